@@ -1,0 +1,28 @@
+# Two commands from a fresh machine:  make demo   |   make test
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+export MUJOCO_GL ?= egl
+export XLA_FLAGS ?= --xla_force_host_platform_device_count=2
+
+.PHONY: install demo test bench clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $@
+
+install: $(VENV)/.installed
+
+demo: install
+	$(PY) -m ppo_mjx.train --preset demo --out runs/demo --video runs/demo/pendulum.mp4
+
+test: install
+	$(PY) -m pytest
+
+bench: install
+	$(PY) -m experiments.bench
+
+clean:
+	rm -rf $(VENV) runs

@@ -1,0 +1,42 @@
+"""MJX robot tasks on Brax's Env/State contract, with a name registry.
+
+    env = envs.make("pendulum", mass=(0.1, 1.0), observe_params=True)
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from envs.base import MjxTask, Param
+from envs.wrappers import TrainingWrapper, wrap
+
+# name -> "module:Class", imported lazily so one task's import cost is not paid by all.
+_REGISTRY: dict[str, str] = {
+    "pendulum": "envs.pendulum:Pendulum",
+}
+
+
+def register(name: str, target: str | type) -> None:
+    """Register a task class (or "module:Class" path) under `name`."""
+    if isinstance(target, type):
+        target = f"{target.__module__}:{target.__qualname__}"
+    _REGISTRY[name] = target
+
+
+def names() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def get_class(name: str) -> type[MjxTask]:
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown env {name!r}; registered envs are {names()}")
+    module, cls = _REGISTRY[name].split(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def make(name: str, **overrides: Any) -> MjxTask:
+    """Build the task `name` with constructor overrides (parameters, reward weights...)."""
+    return get_class(name)(**overrides)
+
+
+__all__ = ["MjxTask", "Param", "TrainingWrapper", "make", "names", "register", "wrap", "get_class"]

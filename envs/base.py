@@ -1,0 +1,220 @@
+"""Base class for single-instance MJX tasks on Brax's `Env`/`State` contract.
+
+A task is a small class: an MJCF file, a reset, a step, named reward terms and a
+weight table. Physical parameters (masses, lengths) are declared once in `PARAMS`
+and can be fixed, randomised per episode, and optionally shown to the policy.
+
+Batching (`jax.vmap`), time limits and auto-reset live in `envs.wrappers`, so that
+Brax's own wrappers and `ppo.train` can also drive the raw task.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any, Mapping, Sequence
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+ASSETS = os.path.join(os.path.dirname(__file__), "assets")
+
+
+@dataclasses.dataclass(frozen=True)
+class Param:
+    """A physical parameter of a task.
+
+    default: value used when nothing is configured.
+    nominal: (low, high) used to normalise the observed value to [-1, 1]; values
+      outside it (extrapolation) map outside [-1, 1]. It does not restrict sampling.
+    """
+
+    default: float
+    nominal: tuple[float, float]
+    unit: str = ""
+
+
+def parse_param(name: str, value: Any) -> tuple[float, float]:
+    """A fixed value `v` or a range `(low, high)` -> (low, high) with low <= high."""
+    if isinstance(value, (int, float)):
+        return float(value), float(value)
+    if isinstance(value, str):
+        parts = [p for p in value.replace(":", ",").split(",") if p]
+        return parse_param(name, tuple(float(p) for p in parts) if len(parts) > 1 else float(parts[0]))
+    if isinstance(value, Sequence) and len(value) == 2:
+        low, high = float(value[0]), float(value[1])
+        if low > high:
+            raise ValueError(f"env parameter {name!r}: range low {low} > high {high}")
+        return low, high
+    raise ValueError(f"env parameter {name!r} must be a number or a (low, high) pair, got {value!r}")
+
+
+class MjxTask(Env):
+    """One MJX robot task (unbatched). Subclasses define:
+
+    XML: MJCF file name in `envs/assets`.
+    PARAMS: {name: Param} of physical parameters.
+    REWARD_WEIGHTS: {term: weight}; reward = reward_scale * sum(weight * term).
+    EPISODE_SECONDS: time limit used by `envs.wrappers.wrap`.
+    n_substeps: physics steps per action.
+    _apply_params(model, params) -> model with params written into it.
+    _reset(key, model, params) -> State (obs without the appended params).
+    _step(state, action, model) -> State.
+    """
+
+    XML: str = ""
+    PARAMS: Mapping[str, Param] = {}
+    REWARD_WEIGHTS: Mapping[str, float] = {}
+    EPISODE_SECONDS: float = 10.0
+    n_substeps: int = 1
+
+    def __init__(
+        self,
+        reward_weights: Mapping[str, float] | None = None,
+        observe_params: bool = False,
+        episode_seconds: float | None = None,
+        **params: Any,
+    ):
+        unknown = sorted(set(params) - set(self.PARAMS))
+        if unknown:
+            raise ValueError(
+                f"{type(self).__name__}: unknown option(s) {unknown}; "
+                f"parameters are {sorted(self.PARAMS)}, options are "
+                "['reward_weights', 'observe_params', 'episode_seconds']"
+            )
+        weights = dict(self.REWARD_WEIGHTS)
+        for term, w in (reward_weights or {}).items():
+            if term not in weights:
+                raise ValueError(
+                    f"{type(self).__name__}: unknown reward term {term!r}; terms are {sorted(weights)}"
+                )
+            weights[term] = float(w)
+        self.reward_weights = weights
+        self.observe_params = bool(observe_params)
+        self.episode_seconds = float(episode_seconds or self.EPISODE_SECONDS)
+        self.param_ranges = {
+            name: parse_param(name, params.get(name, spec.default)) for name, spec in self.PARAMS.items()
+        }
+        self.mj_model = self._load_model()
+        self.mjx_model = mjx.put_model(self.mj_model)
+
+    # ----------------------------------------------------------------- model
+    def _load_model(self) -> mujoco.MjModel:
+        return mujoco.MjModel.from_xml_path(os.path.join(ASSETS, self.XML))
+
+    @property
+    def dt(self) -> float:
+        """Control period in seconds (physics timestep x substeps)."""
+        return float(self.mj_model.opt.timestep) * self.n_substeps
+
+    @property
+    def episode_length(self) -> int:
+        """Time limit in control steps."""
+        return int(round(self.episode_seconds / self.dt))
+
+    def options(self) -> dict[str, Any]:
+        """The constructor options that rebuild this env (stored in run configs)."""
+        return {
+            "reward_weights": dict(self.reward_weights),
+            "observe_params": self.observe_params,
+            "episode_seconds": self.episode_seconds,
+            **{k: (lo if lo == hi else [lo, hi]) for k, (lo, hi) in self.param_ranges.items()},
+        }
+
+    def _apply_params(self, model: mjx.Model, params: Mapping[str, jax.Array]) -> mjx.Model:
+        return model
+
+    def sample_params(self, key: jax.Array) -> dict[str, jax.Array]:
+        """Draw each parameter uniformly from its configured (low, high)."""
+        keys = jax.random.split(key, max(len(self.param_ranges), 1))
+        return {
+            name: jax.random.uniform(k, (), minval=lo, maxval=hi)
+            for k, (name, (lo, hi)) in zip(keys, self.param_ranges.items())
+        }
+
+    def model_for(self, params: Mapping[str, jax.Array]) -> mjx.Model:
+        """The MJX model with this episode's physical parameters written in."""
+        return self._apply_params(self.mjx_model, params)
+
+    def observed_params(self, params: Mapping[str, jax.Array]) -> jax.Array:
+        """Parameters normalised by their nominal range to [-1, 1], shape [P]."""
+        vals = []
+        for name, spec in self.PARAMS.items():
+            lo, hi = spec.nominal
+            vals.append(2.0 * (params[name] - lo) / (hi - lo) - 1.0)
+        return jnp.stack(vals) if vals else jnp.zeros((0,))
+
+    def _with_params_obs(self, state: State) -> State:
+        if not self.observe_params:
+            return state
+        obs = jnp.concatenate([state.obs, self.observed_params(state.info["params"])])
+        return state.replace(obs=obs)
+
+    # --------------------------------------------------------- Env contract
+    def reset(self, rng: jax.Array) -> State:
+        key_params, key_task = jax.random.split(rng)
+        params = self.sample_params(key_params)
+        state = self._reset(key_task, self.model_for(params), params)
+        state.info["params"] = params
+        return self._with_params_obs(state)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        model = self.model_for(state.info["params"])
+        return self._with_params_obs(self._step(state, action, model))
+
+    @property
+    def observation_size(self) -> int:
+        return int(jax.eval_shape(self.reset, jax.random.key(0)).obs.shape[-1])
+
+    @property
+    def action_size(self) -> int:
+        return int(self.mj_model.nu)
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    # -------------------------------------------------------------- helpers
+    def physics_step(self, model: mjx.Model, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
+        """`n_substeps` MJX steps with a held control."""
+        data = data.replace(ctrl=ctrl)
+
+        def substep(d, _):
+            return mjx.step(model, d), None
+
+        return jax.lax.scan(substep, data, None, length=self.n_substeps)[0]
+
+    def reward(self, terms: Mapping[str, jax.Array], scale: float = 1.0) -> jax.Array:
+        """scale * sum(weight * term) over the weight table; unknown terms are an error."""
+        missing = set(self.reward_weights) - set(terms)
+        if missing:
+            raise KeyError(f"reward terms {sorted(missing)} not computed by {type(self).__name__}")
+        return scale * sum(self.reward_weights[k] * terms[k] for k in self.reward_weights)
+
+    # ------------------------------------------------------------ rendering
+    def _prepare_render(self, mj_data: mujoco.MjData, state: State, index: int) -> None:
+        """Hook: write visual-only state (targets, mocap) for frame `index`."""
+
+    def render(
+        self,
+        states: State,
+        height: int = 240,
+        width: int = 320,
+        camera: str | int = -1,
+    ) -> np.ndarray:
+        """Frames [T, H, W, 3] uint8 of a trajectory of unbatched states stacked on axis 0."""
+        qpos = np.asarray(states.pipeline_state.qpos)
+        mj_model = self.mj_model
+        mj_data = mujoco.MjData(mj_model)
+        frames = []
+        with mujoco.Renderer(mj_model, height=height, width=width) as renderer:
+            for t in range(qpos.shape[0]):
+                mj_data.qpos[:] = qpos[t]
+                self._prepare_render(mj_data, states, t)
+                mujoco.mj_forward(mj_model, mj_data)
+                renderer.update_scene(mj_data, camera=camera)
+                frames.append(renderer.render().copy())
+        return np.stack(frames)
