@@ -13,6 +13,9 @@ from envs.wrappers import TrainingWrapper, wrap
 # name -> "module:Class", imported lazily so one task's import cost is not paid by all.
 _REGISTRY: dict[str, str] = {
     "pendulum": "envs.pendulum:Pendulum",
+    "biped": "envs.biped:Biped",
+    "franka_reach": "envs.franka:FrankaReach",
+    "franka_lift": "envs.franka:FrankaLift",
 }
 
 
