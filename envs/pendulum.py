@@ -16,11 +16,12 @@ the bob passes over the top; otherwise the wrapper's time limit (20 s) ends it.
 
 Observation [3 (+1 with observe_params)]: cos(theta), sin(theta), theta_dot / 8.
 Action [1]: motor command in [-1, 1] (torque / tau_max).
-Reward (x dt) = 1.0 * height + 0.2 * swing_speed + 200 * over_top, where
+Reward (x dt) = 1.0 * height + 0.1 * swing_speed + 1.5 * over_top, where
 height = (1 - cos theta) / 2 in [0, 1], swing_speed = |theta_dot| / 8.86 (8.86 rad/s is
-the speed at the bottom after falling from the top) and over_top is 1 on the step
-the bob passes the top (worth 10 after x dt, more than the discounted height reward
-the agent could still collect by swaying on).
+the speed at the bottom after falling from the top) and over_top is, on the step the
+bob passes the top, the number of control steps left in the episode (0 otherwise).
+So passing the top at time t pays 1.5 (20 - t): more than swaying on could still earn,
+and a faster swing-up always has the higher return.
 Metrics: reset_time_s (time since episode start; at the final step, time to reach
 the top or the time limit), success (passed the top), height.
 """
@@ -42,7 +43,7 @@ OMEGA_REF = float((4 * GRAVITY / LENGTH) ** 0.5)  # 8.86 rad/s
 class Pendulum(MjxTask):
     XML = "pendulum.xml"
     PARAMS = {"mass": Param(default=0.1, nominal=(0.1, 1.0), unit="kg")}
-    REWARD_WEIGHTS = {"height": 1.0, "swing_speed": 0.2, "over_top": 200.0}
+    REWARD_WEIGHTS = {"height": 1.0, "swing_speed": 0.1, "over_top": 1.5}
     EPISODE_SECONDS = 20.0
     n_substeps = 5  # 0.01 s physics, 0.05 s control
 
@@ -70,22 +71,28 @@ class Pendulum(MjxTask):
             qvel=jax.random.uniform(k_vel, (1,), minval=-0.1, maxval=0.1),
         )
         zero = jnp.zeros(())
-        metrics = {"reset_time_s": zero, "success": zero, "height": self.reward_terms(data)["height"]}
+        metrics = {"reset_time_s": zero, "success": zero, "height": self.reward_terms(data, zero)["height"]}
         return State(data, self._obs(data), zero, zero, metrics, {"time": zero})
 
-    def reward_terms(self, data: mjx.Data) -> dict[str, jax.Array]:
+    def passed_top(self, data: mjx.Data) -> jax.Array:
+        """1.0 once the unwrapped hinge angle reaches +-pi (bob over the top), else 0.0."""
+        return (jnp.abs(data.qpos[0]) >= jnp.pi).astype(jnp.float32)
+
+    def reward_terms(self, data: mjx.Data, time: jax.Array) -> dict[str, jax.Array]:
+        """Named reward terms at `data`, `time` seconds into the episode."""
         theta, theta_dot = data.qpos[0], data.qvel[0]
+        steps_left = jnp.maximum(self.episode_seconds - time, 0.0) / self.dt
         return {
             "height": (1.0 - jnp.cos(theta)) / 2.0,
             "swing_speed": jnp.abs(theta_dot) / OMEGA_REF,
-            "over_top": (jnp.abs(theta) >= jnp.pi).astype(jnp.float32),
+            "over_top": self.passed_top(data) * steps_left,
         }
 
     def _step(self, state: State, action, model) -> State:
         data = self.physics_step(model, state.pipeline_state, jnp.clip(action, -1.0, 1.0))
-        terms = self.reward_terms(data)
         time = state.info["time"] + self.dt
-        over = terms["over_top"]
+        terms = self.reward_terms(data, time)
+        over = self.passed_top(data)
         metrics = {"reset_time_s": time, "success": over, "height": terms["height"]}
         info = {**state.info, "time": time}
         return state.replace(

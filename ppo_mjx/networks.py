@@ -1,0 +1,79 @@
+"""Flax MLPs: a Gaussian policy with state-independent log-std, and a value net."""
+from __future__ import annotations
+
+from typing import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+LOG_STD_RANGE = (-20.0, 2.0)
+_ACTIVATIONS = {"tanh": nn.tanh, "elu": nn.elu, "relu": nn.relu, "silu": nn.silu}
+
+
+class MLP(nn.Module):
+    hidden: Sequence[int]
+    out: int
+    activation: str = "elu"
+    out_scale: float = 1.0
+
+    @nn.compact
+    def __call__(self, x):
+        act = _ACTIVATIONS[self.activation]
+        for h in self.hidden:
+            x = act(nn.Dense(h, kernel_init=nn.initializers.orthogonal(jnp.sqrt(2.0)))(x))
+        return nn.Dense(self.out, kernel_init=nn.initializers.orthogonal(self.out_scale))(x)
+
+
+class GaussianPolicy(nn.Module):
+    """obs [..., O] -> (mean [..., A], log_std [A])."""
+
+    hidden: Sequence[int]
+    action_size: int
+    activation: str = "elu"
+    init_log_std: float = 0.0
+
+    @nn.compact
+    def __call__(self, obs):
+        mean = MLP(self.hidden, self.action_size, self.activation, out_scale=0.01)(obs)
+        log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
+        return mean, jnp.clip(log_std, *LOG_STD_RANGE)
+
+
+class ValueNet(nn.Module):
+    """obs [..., O] -> value [...] (in the value scaler's normalised units)."""
+
+    hidden: Sequence[int]
+    activation: str = "elu"
+
+    @nn.compact
+    def __call__(self, obs):
+        return MLP(self.hidden, 1, self.activation)(obs)[..., 0]
+
+
+def make_networks(config, action_size: int):
+    """(policy, value) modules for a PPOConfig's static sizes."""
+    policy = GaussianPolicy(config.policy_hidden, action_size, config.activation, config.init_log_std)
+    value = ValueNet(config.value_hidden, config.activation)
+    return policy, value
+
+
+def init_params(policy, value, key, obs_size: int) -> dict:
+    k_pi, k_v = jax.random.split(key)
+    dummy = jnp.zeros((1, obs_size))
+    return {"policy": policy.init(k_pi, dummy), "value": value.init(k_v, dummy)}
+
+
+def log_prob(mean, log_std, action):
+    """Diagonal Gaussian log-density summed over the action axis: [...]."""
+    z = (action - mean) * jnp.exp(-log_std)
+    return jnp.sum(-0.5 * z**2 - log_std - 0.5 * jnp.log(2 * jnp.pi), axis=-1)
+
+
+def entropy(log_std):
+    """Entropy of the diagonal Gaussian (state-independent): []."""
+    return jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e))
+
+
+def sample(key, mean, log_std):
+    return mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)

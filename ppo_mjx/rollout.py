@@ -1,0 +1,70 @@
+"""Acting and rollout collection: one `lax.scan` over time of the batched env."""
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from ppo_mjx import networks, normalize
+
+
+def policy_value(policy, value, params, obs_stats, value_stats, config, obs):
+    """Normalise raw obs [N, O] -> (obs_n [N, O], mean [N, A], log_std [A], V [N] in reward units)."""
+    obs_n = normalize.normalize(obs_stats, obs, config.normalize_obs)
+    mean, log_std = policy.apply(params["policy"], obs_n)
+    v = normalize.denormalize(value_stats, value.apply(params["value"], obs_n), config.normalize_value)
+    return obs_n, mean, log_std, v
+
+
+def rollout(env, policy, value, config, params, obs_stats, value_stats, env_state, key):
+    """Collect `config.rollout_length` steps from the batched `env` (an envs.TrainingWrapper).
+
+    Returns (env_state, transitions) with transitions a dict of time-major arrays:
+    obs [T, N, O] (normalised, as the policy saw them), raw_obs [T, N, O], actions [T, N, A],
+    log_probs, values, rewards (scaled, truncation-bootstrapped), dones [T, N], and
+    episode: {return, length, **metrics} [T, N] of episodes ending at t (valid where done).
+    """
+
+    def bootstrap_value(final_obs):
+        return policy_value(policy, value, params, obs_stats, value_stats, config, final_obs)[3]
+
+    def step(state, key):
+        obs_n, mean, log_std, v = policy_value(policy, value, params, obs_stats, value_stats, config, state.obs)
+        action = networks.sample(key, mean, log_std)
+        next_state = env.step(state, action)
+        reward = next_state.reward * config.reward_scale
+        truncation = next_state.info["truncation"]
+        # Time-limit bootstrap: a truncated episode is not terminal, so r += gamma V(s_final).
+        v_final = jax.lax.cond(
+            config.bootstrap_truncation & jnp.any(truncation > 0),
+            bootstrap_value,
+            lambda o: jnp.zeros(o.shape[:1]),
+            next_state.info["final_obs"],
+        )
+        reward = reward + config.gamma * v_final * truncation
+        transition = {
+            "obs": obs_n,
+            "raw_obs": state.obs,
+            "actions": action,
+            "log_probs": networks.log_prob(mean, log_std, action),
+            "values": v,
+            "rewards": reward,
+            "dones": next_state.done,
+            "episode": next_state.info["episode"],
+        }
+        return next_state, transition
+
+    return jax.lax.scan(step, env_state, jax.random.split(key, config.rollout_length))
+
+
+def episode_summary(transitions: dict[str, Any], previous: dict[str, jax.Array]):
+    """Mean over episodes that ended in this rollout of each `episode` entry ([T, N] -> []).
+    Where none ended, the previous values are carried over. Also returns the count."""
+    dones = transitions["dones"]
+    count = dones.sum()
+    means = {
+        k: jnp.where(count > 0, (v * dones).sum() / jnp.maximum(count, 1.0), previous[k])
+        for k, v in transitions["episode"].items()
+    }
+    return means, count

@@ -1,0 +1,213 @@
+"""The PPO learner as pure functions, and the `python -m ppo_mjx.train` CLI.
+
+    learner = make_learner(env, config)
+    state = learner.init(config, key)              # TrainState
+    state, metrics = learner.updates(config, state, 10)   # lax.scan over 10 updates
+
+`make_train(env, config)` returns PureJaxRL's `train(config, key)`: the whole run
+(rollout, GAE, epochs x mini-batches, schedule, normalisers) as one program, which
+`jax.vmap` turns into a grid. The host loop in `ppo_mjx.runner` only steps over chunks.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+import envs as envs_lib
+from ppo_mjx import gae as gae_lib
+from ppo_mjx import losses, networks, normalize, rollout, schedules
+from ppo_mjx.config import PPOConfig
+
+ADAM_EPS = 1e-8
+
+
+@struct.dataclass
+class TrainState:
+    params: dict  # {"policy": ..., "value": ...}
+    opt_state: Any  # Adam moments over both networks
+    obs_stats: normalize.RunningStats
+    value_stats: normalize.RunningStats
+    env_state: Any  # brax State, leaves [N, ...]
+    key: jax.Array  # raw uint32 PRNG key [2]
+    update: jax.Array  # int32 [], updates done
+    lr: jax.Array  # [], learning rate in use (carried by the KL-adaptive schedule)
+    episode_stats: dict  # {"return", "length", **metrics}: [] means of the last finished episodes
+
+
+class Learner(NamedTuple):
+    init: Callable  # (config, key) -> TrainState
+    update: Callable  # (config, state) -> (state, metrics of one update)
+    updates: Callable  # (config, state, n: static int) -> (state, metrics [n])
+    env: Any  # the batched env (envs.TrainingWrapper)
+    policy: Any
+    value: Any
+
+
+def _tree_where(cond, on_true, on_false):
+    return jax.tree.map(lambda a, b: jnp.where(cond, a, b), on_true, on_false)
+
+
+def _clip_by_global_norm(grads, max_norm):
+    """Scale grads so their global norm is <= max_norm; max_norm = 0 disables."""
+    norm = optax.global_norm(grads)
+    scale = jnp.where((max_norm > 0) & (norm > max_norm), max_norm / (norm + 1e-12), 1.0)
+    return jax.tree.map(lambda g: g * scale, grads), norm
+
+
+def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
+    """Bind a task and a config's static fields; traced fields stay arguments."""
+    config.validate()
+    static = config
+    batched_env = envs_lib.wrap(env, static.num_envs)
+    policy, value = networks.make_networks(static, env.action_size)
+    adam = optax.scale_by_adam(eps=ADAM_EPS)
+    obs_size = env.observation_size
+
+    def check_static(cfg):
+        for f in PPOConfig.static_fields():
+            if getattr(cfg, f) != getattr(static, f):
+                raise ValueError(
+                    f"config field {f!r} is static ({getattr(cfg, f)!r} != {getattr(static, f)!r}): "
+                    "it cannot vary inside one compiled program; run separate programs instead"
+                )
+
+    def init(cfg: PPOConfig, key: jax.Array) -> TrainState:
+        check_static(cfg)
+        key = jax.random.fold_in(key, cfg.seed)
+        k_params, k_env, key = jax.random.split(key, 3)
+        params = networks.init_params(policy, value, k_params, obs_size)
+        env_state = batched_env.reset(k_env)
+        episode_stats = {k: jnp.zeros(()) for k in env_state.info["episode"]}
+        return TrainState(
+            params=params,
+            opt_state=adam.init(params),
+            obs_stats=normalize.init(obs_size),
+            value_stats=normalize.init(1),
+            env_state=env_state,
+            key=key,
+            update=jnp.zeros((), jnp.int32),
+            lr=jnp.asarray(cfg.learning_rate, jnp.float32),
+            episode_stats=episode_stats,
+        )
+
+    def sgd_epochs(cfg, params, opt_state, lr, batch, key):
+        """num_epochs x shuffled num_minibatches with KL early stop (as a mask)."""
+        B, M = static.batch_size, static.num_minibatches
+        loss_grad = jax.value_and_grad(losses.ppo_loss, has_aux=True)
+
+        def minibatch(carry, mb):
+            params, opt_state, stopped = carry
+            (_, aux), grads = loss_grad(params, policy, value, mb, cfg)
+            # Algorithm 2, lines 8-11: once KL > threshold, this and the epoch's remaining
+            # mini-batches make no update.
+            skip = stopped | ((cfg.kl_threshold > 0) & (aux["approx_kl"] > cfg.kl_threshold))
+            grads, grad_norm = _clip_by_global_norm(grads, cfg.max_grad_norm)
+            updates, new_opt_state = adam.update(grads, opt_state, params)
+            new_params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
+            params = _tree_where(skip, params, new_params)
+            opt_state = _tree_where(skip, opt_state, new_opt_state)
+            return (params, opt_state, skip), ({**aux, "grad_norm": grad_norm}, skip, stopped)
+
+        def epoch(carry, key):
+            params, opt_state, lr = carry
+            perm = jax.random.permutation(key, B)
+            mbs = jax.tree.map(lambda x: x[perm].reshape((M, B // M) + x.shape[1:]), batch)
+            (params, opt_state, _), (aux, skipped, was_stopped) = jax.lax.scan(
+                minibatch, (params, opt_state, jnp.zeros((), bool)), mbs
+            )
+            # Epoch KL: mean over the mini-batches that were evaluated (up to the stop).
+            evaluated = 1.0 - was_stopped.astype(jnp.float32)
+            epoch_kl = (aux["approx_kl"] * evaluated).sum() / evaluated.sum()
+            lr = schedules.lr_after_epoch(cfg, lr, epoch_kl)
+            return (params, opt_state, lr), (aux, skipped)
+
+        (params, opt_state, lr), (aux, skipped) = jax.lax.scan(
+            epoch, (params, opt_state, lr), jax.random.split(key, static.num_epochs)
+        )
+        applied = 1.0 - skipped.astype(jnp.float32)
+        n_applied = jnp.maximum(applied.sum(), 1.0)
+        metrics = {k: (v * applied).sum() / n_applied for k, v in aux.items()}
+        metrics["skipped_minibatches"] = skipped.sum().astype(jnp.float32)
+        return params, opt_state, lr, metrics
+
+    def update(cfg: PPOConfig, state: TrainState):
+        key, k_roll, k_sgd = jax.random.split(state.key, 3)
+        lr = schedules.lr_for_update(cfg, state.lr, state.update, static.num_updates)
+        env_state, tr = rollout.rollout(
+            batched_env, policy, value, cfg, state.params, state.obs_stats, state.value_stats, state.env_state, k_roll
+        )
+        last_value = rollout.policy_value(
+            policy, value, state.params, state.obs_stats, state.value_stats, cfg, env_state.obs
+        )[3]
+        returns, advantages = gae_lib.gae(tr["rewards"], tr["dones"], tr["values"], last_value, cfg.gamma, cfg.gae_lambda)
+        # Value targets and old values in the (updated) value scaler's units, as skrl does.
+        value_stats = normalize.update(state.value_stats, returns[..., None])
+        to_value_units = lambda x: normalize.normalize(value_stats, x[..., None], cfg.normalize_value)[..., 0]
+        batch = {
+            "obs": tr["obs"],
+            "actions": tr["actions"],
+            "log_probs": tr["log_probs"],
+            "values": to_value_units(tr["values"]),
+            "returns": to_value_units(returns),
+            "advantages": advantages,
+        }
+        batch = jax.tree.map(lambda x: x.reshape((static.batch_size,) + x.shape[2:]), batch)
+        lr_used = lr
+        params, opt_state, lr, sgd_metrics = sgd_epochs(cfg, state.params, state.opt_state, lr, batch, k_sgd)
+        episode_stats, episodes = rollout.episode_summary(tr, state.episode_stats)
+        new_state = TrainState(
+            params=params,
+            opt_state=opt_state,
+            obs_stats=normalize.update(state.obs_stats, tr["raw_obs"]),
+            value_stats=value_stats,
+            env_state=env_state,
+            key=key,
+            update=state.update + 1,
+            lr=lr,
+            episode_stats=episode_stats,
+        )
+        metrics = {
+            **{f"episode_{k}" if k in ("return", "length") else k: v for k, v in episode_stats.items()},
+            "episodes": episodes,
+            **sgd_metrics,
+            "lr": lr_used,
+            "reward_mean": tr["rewards"].mean(),
+            "env_steps": (state.update + 1).astype(jnp.float32) * static.batch_size,
+        }
+        return new_state, metrics
+
+    def updates(cfg: PPOConfig, state: TrainState, n: int):
+        return jax.lax.scan(lambda s, _: update(cfg, s), state, None, length=n)
+
+    return Learner(init, update, updates, batched_env, policy, value)
+
+
+def make_train(env: envs_lib.MjxTask, config: PPOConfig) -> Callable:
+    """PureJaxRL-style `train(config, key) -> (TrainState, metrics [num_updates])`.
+    Pure and jittable; `jax.vmap` it over stacked configs/keys for grids."""
+    learner = make_learner(env, config)
+
+    def train(cfg: PPOConfig, key: jax.Array):
+        return learner.updates(cfg, learner.init(cfg, key), config.num_updates)
+
+    return train
+
+
+def train(env: envs_lib.MjxTask, config: PPOConfig, key: jax.Array):
+    """Train one config as one compiled program. Returns (TrainState, metrics [num_updates])."""
+    config.validate()
+    return jax.jit(make_train(env, config))(config, key)
+
+
+def main(argv=None) -> None:
+    from ppo_mjx import cli
+
+    cli.train_main(argv)
+
+
+if __name__ == "__main__":
+    main()
