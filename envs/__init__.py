@@ -5,6 +5,9 @@
 from __future__ import annotations
 
 import importlib
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; set MUJOCO_GL=osmesa to fall back
 from typing import Any
 
 from envs.base import MjxTask, Param

@@ -69,6 +69,8 @@ class MjxTask(Env):
     PARAMS: Mapping[str, Param] = {}
     REWARD_WEIGHTS: Mapping[str, float] = {}
     EPISODE_SECONDS: float = 10.0
+    RENDER_CAMERA: str | int = -1  # camera name in the MJCF, or -1 for the free camera
+    CURVE_METRICS: tuple[str, ...] = ("success",)  # task metrics plotted beside the return
     n_substeps: int = 1
 
     def __init__(
@@ -203,9 +205,11 @@ class MjxTask(Env):
         states: State,
         height: int = 240,
         width: int = 320,
-        camera: str | int = -1,
+        camera: str | int | None = None,
     ) -> np.ndarray:
-        """Frames [T, H, W, 3] uint8 of a trajectory of unbatched states stacked on axis 0."""
+        """Frames [T, H, W, 3] uint8 of a trajectory of unbatched states stacked on axis 0,
+        seen from `camera` (default: the task's RENDER_CAMERA)."""
+        camera = self.RENDER_CAMERA if camera is None else camera
         qpos = np.asarray(states.pipeline_state.qpos)
         mj_model = self.mj_model
         mj_data = mujoco.MjData(mj_model)

@@ -45,6 +45,8 @@ class Pendulum(MjxTask):
     PARAMS = {"mass": Param(default=0.1, nominal=(0.1, 1.0), unit="kg")}
     REWARD_WEIGHTS = {"height": 1.0, "swing_speed": 0.1, "over_top": 1.5}
     EPISODE_SECONDS = 20.0
+    RENDER_CAMERA = "front"
+    CURVE_METRICS = ("reset_time_s", "success")
     n_substeps = 5  # 0.01 s physics, 0.05 s control
 
     def __init__(self, **kwargs):

@@ -81,7 +81,8 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
         k_params, k_env, key = jax.random.split(key, 3)
         params = networks.init_params(policy, value, k_params, obs_size)
         env_state = batched_env.reset(k_env)
-        episode_stats = {k: jnp.zeros(()) for k in env_state.info["episode"]}
+        # NaN until the first episode finishes, then carried forward between finishes.
+        episode_stats = {k: jnp.full((), jnp.nan) for k in env_state.info["episode"]}
         return TrainState(
             params=params,
             opt_state=adam.init(params),

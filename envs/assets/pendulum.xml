@@ -3,7 +3,7 @@
 <mujoco model="pendulum">
   <compiler angle="radian" inertiafromgeom="false"/>
   <option timestep="0.01" integrator="Euler">
-    <flag contact="disable"/>
+    <flag contact="disable" constraint="disable"/>
   </option>
   <visual><global offwidth="640" offheight="480"/></visual>
   <asset>
@@ -14,6 +14,7 @@
     <light pos="0 -1 2" dir="0 1 -1"/>
     <geom name="floor" type="plane" pos="0 0 -0.8" size="2 2 .05" material="grid" contype="0" conaffinity="0"/>
     <geom name="mount" type="cylinder" fromto="0 -0.05 0 0 0.05 0" size="0.03" rgba=".5 .5 .5 1" contype="0" conaffinity="0"/>
+    <camera name="front" pos="0 -2.2 0" xyaxes="1 0 0 0 0 1"/>
     <site name="top" pos="0 0 0.5" size="0.02" rgba="0 1 0 .6"/>
     <body name="bob" pos="0 0 0">
       <joint name="hinge" type="hinge" axis="0 1 0" damping="0.005"/>

@@ -1,0 +1,106 @@
+"""Orbax checkpoints of the full training state (grids included) with compatibility checks.
+
+A checkpoint holds every leaf of the run's list of batch TrainStates (params, Adam
+state, current lr, normaliser statistics, env states, PRNG keys, update counter) and a
+JSON `meta` (config of every grid point, env and its options, observation/action sizes,
+leaf shapes). Orbax writes each step into a temporary directory and renames it when
+complete, so a save killed midway leaves the previous step intact and loadable.
+"""
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+# Meta fields that must match between a checkpoint and the run restoring it.
+COMPATIBLE_FIELDS = ("env", "obs_size", "action_size", "num_points", "static_config")
+
+
+class CheckpointError(ValueError):
+    """Missing, corrupt or incompatible checkpoint."""
+
+
+def _manager(directory: str, keep: int | None = None, create: bool = False) -> ocp.CheckpointManager:
+    options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=create, enable_async_checkpointing=False)
+    return ocp.CheckpointManager(os.path.abspath(directory), options=options)
+
+
+def _leaves_dict(tree) -> dict[str, np.ndarray]:
+    """Leaves by position; zero-size leaves (empty contact buffers) are rebuilt from the target."""
+    leaves = jax.tree.leaves(jax.device_get(tree))
+    return {f"{i:05d}": np.asarray(x) for i, x in enumerate(leaves) if np.size(x)}
+
+
+def save(directory: str, step: int, items: dict[str, Any], meta: dict, keep: int = 3) -> None:
+    """Write named pytrees of arrays (`items`) and `meta` as checkpoint `step`; keep the last `keep`."""
+    meta = dict(meta, leaf_shapes={name: [list(np.shape(x)) for x in jax.tree.leaves(t)] for name, t in items.items()})
+    args = {name: ocp.args.StandardSave(_leaves_dict(t)) for name, t in items.items()}
+    with _manager(directory, keep=keep, create=True) as mngr:
+        mngr.save(step, args=ocp.args.Composite(meta=ocp.args.JsonSave(meta), **args))
+        mngr.wait_until_finished()
+
+
+def latest_step(directory: str) -> int:
+    if not os.path.isdir(directory):
+        raise CheckpointError(f"no checkpoint directory at {directory!r}")
+    with _manager(directory) as mngr:
+        step = mngr.latest_step()
+    if step is None:
+        raise CheckpointError(f"no complete checkpoint in {directory!r}")
+    return step
+
+
+def load_meta(directory: str, step: int | None = None) -> tuple[int, dict]:
+    step = latest_step(directory) if step is None else step
+    try:
+        with _manager(directory) as mngr:
+            meta = mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
+    except Exception as e:  # orbax raises many types for unreadable files
+        raise CheckpointError(f"checkpoint step {step} in {directory!r} is corrupt or truncated (meta): {e}") from e
+    return step, meta
+
+
+def check_compatible(meta: dict, expected: dict, directory: str) -> None:
+    """Raise CheckpointError naming each field where the checkpoint differs from this run."""
+    diffs = [
+        f"{k}: checkpoint has {meta.get(k)!r}, this run has {expected[k]!r}"
+        for k in COMPATIBLE_FIELDS
+        if k in expected and meta.get(k) != expected[k]
+    ]
+    if diffs:
+        raise CheckpointError(f"checkpoint in {directory!r} is incompatible with this run: " + "; ".join(diffs))
+
+
+def restore(directory: str, item: str, target: Any, expected_meta: dict | None = None, step: int | None = None):
+    """Restore the pytree saved as `item` into the structure of `target` (arrays or ShapeDtypeStructs).
+
+    Returns (step, tree, meta). Raises CheckpointError if the checkpoint is missing,
+    unreadable, or incompatible with `expected_meta` or with `target`'s leaf shapes.
+    """
+    step, meta = load_meta(directory, step)
+    if expected_meta:
+        check_compatible(meta, expected_meta, directory)
+    leaves, treedef = jax.tree.flatten(target)
+    shapes = [list(np.shape(x)) for x in leaves]
+    saved = meta.get("leaf_shapes", {}).get(item)
+    if saved is None:
+        raise CheckpointError(f"checkpoint in {directory!r} has no item {item!r}")
+    if saved != shapes:
+        mism = [f"leaf {i}: checkpoint {a} vs run {b}" for i, (a, b) in enumerate(zip(saved, shapes)) if a != b][:5]
+        raise CheckpointError(
+            f"checkpoint {item!r} in {directory!r} does not match this run's shapes "
+            f"({len(saved)} vs {len(shapes)} arrays; {mism})"
+        )
+    abstract = {f"{i:05d}": jax.ShapeDtypeStruct(np.shape(x), x.dtype) for i, x in enumerate(leaves) if np.prod(np.shape(x))}
+    try:
+        with _manager(directory) as mngr:
+            restored = mngr.restore(step, args=ocp.args.Composite(**{item: ocp.args.StandardRestore(abstract)}))[item]
+    except Exception as e:
+        raise CheckpointError(f"checkpoint step {step} in {directory!r} is corrupt or truncated: {e}") from e
+    values = [np.asarray(restored[f"{i:05d}"]) if f"{i:05d}" in restored else np.zeros(np.shape(x), x.dtype)
+              for i, x in enumerate(leaves)]
+    tree = jax.tree.unflatten(treedef, values)
+    return step, tree, meta

@@ -1,0 +1,126 @@
+"""Shared command-line pieces: --preset/--env/--set parsing into an Experiment."""
+from __future__ import annotations
+
+import argparse
+import os
+from typing import Any, Sequence
+
+import envs as envs_lib
+from ppo_mjx import presets
+from ppo_mjx.config import PPOConfig
+
+
+def parse_value(text: str) -> Any:
+    """CLI text -> bool / number / (low, high) range / string."""
+    low = text.lower()
+    if low in ("true", "false", "on", "off"):
+        return low in ("true", "on")
+    if "," in text or ":" in text:
+        return [parse_value(t) for t in text.replace(":", ",").split(",")]
+    try:
+        f = float(text)
+        return int(f) if f.is_integer() and "." not in text and "e" not in low else f
+    except ValueError:
+        return text
+
+
+def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
+    """`key=value` pairs -> (config overrides, env options). Keys that are config fields or
+    aliases go to the config; env parameters and options go to the env; others are errors."""
+    cfg, env_opts = {}, {}
+    env_cls = envs_lib.get_class(env_name)
+    env_keys = set(env_cls.PARAMS) | {"reward_weights", "observe_params", "episode_seconds"} | _init_kwargs(env_cls)
+    for pair in pairs:
+        if "=" not in pair:
+            raise ValueError(f"--set expects key=value, got {pair!r}")
+        key, text = pair.split("=", 1)
+        try:
+            PPOConfig.resolve(key)
+            cfg[key] = text
+        except ValueError:
+            if key not in env_keys:
+                raise ValueError(
+                    f"--set {key!r}: not a config field or an option of env {env_name!r}; "
+                    f"config fields: {sorted(PPOConfig.traced_fields() + PPOConfig.static_fields())}; "
+                    f"env options: {sorted(env_keys)}"
+                ) from None
+            env_opts[key] = parse_value(text)
+    return cfg, env_opts
+
+
+def _init_kwargs(cls) -> set[str]:
+    import inspect
+
+    names = set()
+    for klass in cls.__mro__:
+        if "__init__" in vars(klass):
+            names |= {p for p in inspect.signature(klass.__init__).parameters if p not in ("self", "kwargs", "params")}
+    return names
+
+
+def add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--preset", default=None, help=f"named preset: {', '.join(sorted(presets.PRESETS))}")
+    parser.add_argument("--env", default=None, help=f"env name: {', '.join(envs_lib.names())}")
+    parser.add_argument("--num-envs", type=int, default=None)
+    parser.add_argument("--total-steps", type=int, default=None)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="config field (e.g. gamma=0.99, lr_schedule=kl_adaptive) or env option (e.g. mass=0.1,1.0)")
+    parser.add_argument("--out", default=None, help="run directory")
+    parser.add_argument("--checkpoint-every", type=int, default=None, help="checkpoint every K updates (and at the end)")
+    parser.add_argument("--keep", type=int, default=3, help="checkpoints to keep")
+    parser.add_argument("--max-parallel", type=int, default=None, help="cap runs per compiled program (memory)")
+    parser.add_argument("--no-progress", action="store_true")
+
+
+def build(args, default_env: str = "pendulum") -> tuple[str, PPOConfig, dict]:
+    """(env name, config, env options) from --preset, --env, --num-envs, --total-steps, --set."""
+    preset = presets.get(args.preset) if args.preset else None
+    env_name = args.env or (preset.env if preset else default_env)
+    envs_lib.get_class(env_name)  # validates the name
+    cfg_over, env_opts = split_overrides(args.set, env_name)
+    if args.num_envs is not None:
+        cfg_over["num_envs"] = args.num_envs
+    if args.total_steps is not None:
+        cfg_over["total_steps"] = args.total_steps
+    config = preset.build_config(**cfg_over) if preset else PPOConfig().with_overrides(cfg_over)
+    env_options = {**(preset.env_options if preset and preset.env == env_name else {}), **env_opts}
+    return env_name, config.validate(), env_options
+
+
+def train_main(argv=None) -> None:
+    from ppo_mjx import runner
+
+    parser = argparse.ArgumentParser(prog="python -m ppo_mjx.train", description="Train PPO on an MJX task.")
+    add_common(parser)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, default=1, help="number of seeds trained together (vmapped)")
+    parser.add_argument("--resume", default=None, metavar="DIR", help="resume the run in DIR from its latest checkpoint")
+    parser.add_argument("--video", default=None, metavar="MP4", help="after training, render an evaluation video")
+    args = parser.parse_args(argv)
+
+    if args.resume:
+        import json
+
+        with open(os.path.join(args.resume, "config.json")) as f:
+            exp = runner.Experiment.from_json(json.load(f))
+        out = args.resume
+    else:
+        env_name, config, env_options = build(args)
+        exp = runner.Experiment(env=env_name, configs=[config], seeds=[args.seed + i for i in range(args.seeds)],
+                                env_options=env_options, name=args.preset or env_name)
+        out = args.out or os.path.join("runs", f"{env_name}-{args.seed}")
+    cfg = exp.configs[0]
+    print(f"[ppo_mjx] {exp.env}: {cfg.num_envs} envs x {cfg.rollout_length} steps, {cfg.num_updates} updates "
+          f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}")
+    result = runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=args.keep, resume=bool(args.resume),
+                        max_parallel=args.max_parallel, progress=not args.no_progress)
+    final = {k: float(result.metrics[k][..., -1].mean()) for k in ("episode_return", "success") if k in result.metrics}
+    print(f"[ppo_mjx] done in {result.wall_s:.1f} s; final {final}")
+    print(f"[ppo_mjx] wrote {out}/config.json, metrics.csv, learning_curve.png, tb/, checkpoints/")
+    if args.video:
+        from ppo_mjx import evaluate
+
+        policy = evaluate.load_policy(out)
+        report = evaluate.evaluate(policy, steps=policy.env.episode_length, video=args.video)
+        print(evaluate.format_table(report))
+        print(f"[ppo_mjx] video: {args.video}")

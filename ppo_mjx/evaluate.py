@@ -1,0 +1,192 @@
+"""Policy reload, evaluation under the reports' protocol, and video.
+
+    policy = ppo_mjx.load_policy("runs/demo")            # jitted act(obs[, key])
+    report = evaluate(policy, steps=2000, video="pendulum.mp4")
+
+CLI: python -m ppo_mjx.evaluate RUN_DIR [--steps 2000] [--episodes N] [--set mass=1.0]
+     [--index I | --value V] [--stochastic] [--video out.mp4]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import shutil
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs as envs_lib
+from ppo_mjx import checkpoint, networks, normalize
+from ppo_mjx.config import PPOConfig
+
+
+@dataclasses.dataclass
+class Policy:
+    """A trained policy with its normaliser, ready to act on raw observations [..., O]."""
+
+    env: envs_lib.MjxTask
+    config: PPOConfig
+    params: Any  # policy params of this run
+    obs_stats: normalize.RunningStats
+    act: Callable  # act(obs) -> deterministic action; act(obs, key) -> sampled action
+    index: int  # flat run index (point * seeds + seed)
+    run_dir: str
+
+
+def _select_index(exp_json: dict, index, value) -> int:
+    num_seeds = len(exp_json["seeds"])
+    num_points = len(exp_json["configs"])
+    if value is not None:
+        if not exp_json.get("grid"):
+            raise ValueError("this run is not a sweep; select by index instead of value")
+        (field, values), = [(k, v) for k, v in exp_json["grid"].items()][:1]
+        matches = [i for i, v in enumerate(values) if np.isclose(float(v), float(value))]
+        if not matches:
+            raise ValueError(f"no grid point with {field}={value}; values are {values}")
+        return matches[0] * num_seeds
+    if index is None:
+        return 0
+    if isinstance(index, tuple):
+        point, seed = index
+        index = point * num_seeds + seed
+    if not 0 <= index < num_points * num_seeds:
+        raise ValueError(f"index {index} out of range: the run has {num_points} points x {num_seeds} seeds")
+    return int(index)
+
+
+def load_policy(run_dir: str, index: int | tuple[int, int] | None = None, value: float | None = None,
+                env_overrides: dict | None = None, step: int | None = None) -> Policy:
+    """Rebuild the env and policy of a run (or one grid point of a sweep: `index` as a flat
+    index or (point, seed), or `value` of the swept field) from its latest checkpoint.
+    `env_overrides` pin env parameters for evaluation, e.g. {"mass": 1.0}."""
+    cfg_path = os.path.join(run_dir, "config.json")
+    if not os.path.exists(cfg_path):
+        raise checkpoint.CheckpointError(f"{run_dir!r} is not a run directory (no config.json)")
+    with open(cfg_path) as f:
+        exp = json.load(f)
+    b = _select_index(exp, index, value)
+    config = PPOConfig.from_dict(exp["configs"][b // len(exp["seeds"])])
+    env = envs_lib.make(exp["env"], **{**exp.get("env_options", {}), **(env_overrides or {})})
+    obs_size, num_runs = env.observation_size, len(exp["configs"]) * len(exp["seeds"])
+    policy_net, value_net = networks.make_networks(config, env.action_size)
+    one = jax.eval_shape(lambda: {"params": networks.init_params(policy_net, value_net, jax.random.PRNGKey(0), obs_size),
+                                  "obs_stats": normalize.init(obs_size)})
+    target = jax.tree.map(lambda x: jax.ShapeDtypeStruct((num_runs,) + x.shape, x.dtype), one)
+    meta = {"env": exp["env"], "obs_size": obs_size, "action_size": env.action_size}
+    _, tree, _ = checkpoint.restore(os.path.join(run_dir, "checkpoints"), "policy", target, meta, step=step)
+    tree = jax.tree.map(lambda x: jnp.asarray(x[b]), tree)
+    params, obs_stats = tree["params"]["policy"], tree["obs_stats"]
+    normalize_obs = bool(config.normalize_obs)
+
+    @jax.jit
+    def act(obs, key=None):
+        mean, log_std = policy_net.apply(params, normalize.normalize(obs_stats, obs, normalize_obs))
+        return mean if key is None else networks.sample(key, mean, log_std)
+
+    return Policy(env, config, params, obs_stats, act, b, run_dir)
+
+
+def run_episodes(env, act, key, steps: int, num_envs: int, record: bool = False):
+    """Run `num_envs` envs for `steps` steps with `act(obs, key)`; pure and jittable.
+
+    Returns (sums, counts, trajectory): per-episode statistic sums over finished episodes
+    {return, length, **metrics} [], the number finished [], and, if `record`, the State of
+    env 0 at every step (leaves [steps, ...]) for rendering.
+    """
+    batched = envs_lib.wrap(env, num_envs)
+    k_reset, k_run = jax.random.split(key)
+
+    def step(state, key):
+        state = batched.step(state, act(state.obs, key))
+        ep = state.info["episode"]
+        stats = {k: (v * state.done).sum() for k, v in ep.items()}
+        frame = jax.tree.map(lambda x: x[0], state) if record else None
+        return state, (stats, state.done.sum(), frame)
+
+    state0 = batched.reset(k_reset)
+    _, (stats, counts, traj) = jax.lax.scan(step, state0, jax.random.split(k_run, steps))
+    if record:  # prepend the initial state so the video starts at reset
+        traj = jax.tree.map(lambda a, x: jnp.concatenate([a[None, 0], x]), state0, traj)
+    return jax.tree.map(lambda x: x.sum(0), stats), counts.sum(), traj
+
+
+def evaluate(policy: Policy, steps: int = 2000, episodes: int = 1, deterministic: bool = True, seed: int = 0,
+             video: str | None = None, height: int = 240, width: int = 320) -> dict:
+    """The report's protocol: `episodes` parallel instances (default 1) for `steps` steps.
+    Returns {"episodes", "return", "length", **task metrics} as means over finished episodes
+    (or, if none finished, NaN) and writes an MP4 of instance 0 when `video` is a path."""
+    act = (lambda obs, key: policy.act(obs)) if deterministic else policy.act
+    fn = jax.jit(run_episodes, static_argnums=(0, 1, 3, 4, 5))
+    sums, count, traj = fn(policy.env, act, jax.random.PRNGKey(seed), steps, episodes, video is not None)
+    count = int(count)
+    report = {"episodes": count, **{k: float(v) / count if count else float("nan") for k, v in sums.items()}}
+    if video is not None:
+        frames = policy.env.render(traj, height=height, width=width)
+        write_video(video, frames, fps=1.0 / policy.env.dt)
+        report["video_frames"] = int(frames.shape[0])
+    return report
+
+
+def _ensure_ffmpeg() -> None:
+    import mediapy
+
+    if shutil.which("ffmpeg") is None:
+        import imageio_ffmpeg
+
+        mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+
+
+def write_video(path: str, frames: np.ndarray, fps: float) -> None:
+    """Frames [T, H, W, 3] -> MP4 with mediapy (ffmpeg from imageio-ffmpeg if needed)."""
+    import mediapy
+
+    _ensure_ffmpeg()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    mediapy.write_video(path, frames, fps=fps)
+
+
+def show_video(frames: np.ndarray, fps: float) -> None:
+    """Inline video in a notebook."""
+    import mediapy
+
+    _ensure_ffmpeg()
+    mediapy.show_video(frames, fps=fps)
+
+
+def format_table(report: dict) -> str:
+    """Markdown table of an evaluation report."""
+    lines = ["| metric | value |", "|---|---|"]
+    lines += [f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |" for k, v in report.items()]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    from ppo_mjx import cli
+
+    parser = argparse.ArgumentParser(prog="python -m ppo_mjx.evaluate", description="Evaluate a trained run.")
+    parser.add_argument("run_dir")
+    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--episodes", type=int, default=1, help="parallel instances")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="pin env options, e.g. mass=1.0")
+    parser.add_argument("--index", type=int, default=None, help="flat run index of a sweep (point * seeds + seed)")
+    parser.add_argument("--value", type=float, default=None, help="select the sweep's grid point by value")
+    parser.add_argument("--stochastic", action="store_true")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--video", default=None, metavar="MP4")
+    args = parser.parse_args(argv)
+    with open(os.path.join(args.run_dir, "config.json")) as f:
+        env_name = json.load(f)["env"]
+    _, env_over = cli.split_overrides(args.set, env_name)
+    policy = load_policy(args.run_dir, index=args.index, value=args.value, env_overrides=env_over)
+    report = evaluate(policy, args.steps, args.episodes, not args.stochastic, args.seed, args.video)
+    print(format_table(report))
+    if args.video:
+        print(f"video: {args.video}")
+
+
+if __name__ == "__main__":
+    main()

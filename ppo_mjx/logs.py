@@ -1,0 +1,111 @@
+"""Run outputs: metrics CSV, TensorBoard scalars, and learning-curve plots."""
+from __future__ import annotations
+
+import csv
+import os
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+INDEX_COLUMNS = ("point", "seed", "update")
+
+
+def write_rows(path: str, rows: Sequence[Mapping], append: bool = True) -> None:
+    """Append rows to a CSV (header from the first row when the file is new)."""
+    if not rows:
+        return
+    new = not (append and os.path.exists(path))
+    with open(path, "w" if new else "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        if new:
+            w.writeheader()
+        w.writerows(rows)
+
+
+def read_rows(path: str) -> list[dict]:
+    with open(path, newline="") as f:
+        return [{k: _num(v) for k, v in r.items()} for r in csv.DictReader(f)]
+
+
+def truncate_rows(path: str, max_update: int) -> None:
+    """Keep only rows with update <= max_update (atomic rewrite), e.g. before a resume."""
+    if not os.path.exists(path):
+        return
+    rows = [r for r in read_rows(path) if r["update"] <= max_update]
+    tmp = path + ".tmp"
+    if os.path.exists(tmp):
+        os.remove(tmp)
+    write_rows(tmp, rows, append=False)
+    if not rows:
+        open(tmp, "w").close()
+    os.replace(tmp, path)
+
+
+def _num(v: str):
+    try:
+        f = float(v)
+        return int(f) if f.is_integer() and "." not in v and "e" not in v.lower() else f
+    except ValueError:
+        return v
+
+
+def curves(rows: Iterable[Mapping], metric: str, num_points: int, num_seeds: int):
+    """rows -> (env_steps [U], values [P, S, U]) for one metric (NaN where missing)."""
+    rows = list(rows)
+    updates = sorted({int(r["update"]) for r in rows})
+    pos = {u: i for i, u in enumerate(updates)}
+    vals = np.full((num_points, num_seeds, len(updates)), np.nan)
+    steps = np.zeros(len(updates))
+    for r in rows:
+        i = pos[int(r["update"])]
+        vals[int(r["point"]), int(r["seed"]), i] = float(r.get(metric, np.nan))
+        steps[i] = float(r["env_steps"])
+    return steps, vals
+
+
+def plot_curves(rows, path: str, labels: Sequence[str], num_seeds: int, metrics: Sequence[str], title: str = "") -> None:
+    """One panel per metric; one line per grid point with mean +- std over seeds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = list(rows)
+    metrics = [m for m in metrics if rows and m in rows[0]]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5.5 * len(metrics), 4), squeeze=False)
+    for ax, metric in zip(axes[0], metrics):
+        steps, vals = curves(rows, metric, len(labels), num_seeds)
+        for p, label in enumerate(labels):
+            with np.errstate(all="ignore"):
+                mean, std = np.nanmean(vals[p], 0), np.nanstd(vals[p], 0)
+            ax.plot(steps, mean, label=label)
+            if num_seeds > 1:
+                ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+        ax.set_xlabel("env steps")
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
+    if len(labels) > 1 or labels[0]:
+        axes[0][0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+class TensorBoard:
+    """One SummaryWriter per grid point under `root/<label>`; scalars are means over seeds."""
+
+    def __init__(self, root: str, labels: Sequence[str]):
+        from tensorboardX import SummaryWriter
+
+        self.writers = [SummaryWriter(os.path.join(root, label or "run")) for label in labels]
+
+    def write(self, point: int, step: int, scalars: Mapping[str, float]) -> None:
+        for k, v in scalars.items():
+            if np.isfinite(v):
+                self.writers[point].add_scalar(k, float(v), step)
+
+    def close(self) -> None:
+        for w in self.writers:
+            w.close()

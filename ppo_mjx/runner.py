@@ -1,0 +1,282 @@
+"""Host loop: trains a grid of configs x seeds as one vmapped program, chunk by chunk.
+
+The grid x seed axis is flattened to one batch axis B = points * seeds, sharded across
+devices (jax.sharding.Mesh/NamedSharding) when there are several, and split into
+sequential memory batches when it does not fit. Between chunks the host only logs
+(CSV, TensorBoard, progress) and checkpoints; inside a chunk nothing syncs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from typing import Any, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs as envs_lib
+from ppo_mjx import checkpoint, logs
+from ppo_mjx.config import PPOConfig
+from ppo_mjx.train import make_learner
+
+
+@dataclasses.dataclass
+class Experiment:
+    """What to train: an env, one config per grid point (same static fields), and seeds."""
+
+    env: str
+    configs: list[PPOConfig]
+    seeds: list[int] = dataclasses.field(default_factory=lambda: [0])
+    env_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    grid: dict[str, list] = dataclasses.field(default_factory=dict)  # field -> value per point
+    name: str = ""
+
+    @property
+    def labels(self) -> list[str]:
+        if not self.grid:
+            return [""] * len(self.configs)
+        return [",".join(f"{k}={_fmt(v[i])}" for k, v in self.grid.items()) for i in range(len(self.configs))]
+
+    def to_json(self) -> dict:
+        return {
+            "name": self.name,
+            "env": self.env,
+            "env_options": self.env_options,
+            "seeds": list(self.seeds),
+            "grid": self.grid,
+            "configs": [c.to_dict() for c in self.configs],
+        }
+
+    @classmethod
+    def from_json(cls, d: dict) -> "Experiment":
+        return cls(env=d["env"], configs=[PPOConfig.from_dict(c) for c in d["configs"]], seeds=d["seeds"],
+                   env_options=d.get("env_options", {}), grid=d.get("grid", {}), name=d.get("name", ""))
+
+    def validate(self) -> None:
+        if not self.configs:
+            raise ValueError("an experiment needs at least one config")
+        if not self.seeds:
+            raise ValueError("an experiment needs at least one seed")
+        for c in self.configs:
+            c.validate()
+        first = self.configs[0]
+        for c in self.configs[1:]:
+            for f in PPOConfig.static_fields():
+                if getattr(c, f) != getattr(first, f):
+                    raise ValueError(
+                        f"config field {f!r} is static and differs across grid points "
+                        f"({getattr(first, f)!r} vs {getattr(c, f)!r}); static fields cannot be vmapped: "
+                        "run one program per value (experiments.sweep does this)"
+                    )
+
+
+@dataclasses.dataclass
+class Result:
+    experiment: Experiment
+    metrics: dict[str, np.ndarray]  # name -> [points, seeds, updates]
+    states: list  # host copies of the per-batch TrainStates; run b = point * seeds + seed sits
+    # in batch b // runs_per_batch at row b % runs_per_batch (padding copies come last)
+    split: dict  # how the batch was split across devices and memory batches
+    wall_s: float
+
+    def state_of(self, point: int, seed: int = 0):
+        """The final TrainState of one grid point and seed (host arrays)."""
+        b = point * len(self.experiment.seeds) + seed
+        per = self.split["runs_per_batch"]
+        return jax.tree.map(lambda x: np.asarray(x[b % per]), self.states[b // per])
+
+
+def _fmt(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _stack(configs: Sequence[PPOConfig]) -> PPOConfig:
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *configs)
+
+
+def _is_oom(e: Exception) -> bool:
+    return "RESOURCE_EXHAUSTED" in str(e) or "Out of memory" in str(e)
+
+
+def run(
+    exp: Experiment,
+    out_dir: str | None = None,
+    *,
+    chunk_updates: int | None = None,
+    checkpoint_every: int | None = None,
+    keep: int = 3,
+    resume: bool = False,
+    max_parallel: int | None = None,
+    progress: bool = True,
+    tensorboard: bool = True,
+    devices: Sequence[jax.Device] | None = None,
+    stop_after_chunks: int | None = None,
+) -> Result:
+    """Train `exp`; with `out_dir`, write config.json, metrics.csv, TensorBoard events,
+    learning_curve.png and checkpoints/ (every `checkpoint_every` updates and at the end).
+
+    `resume=True` continues from the latest checkpoint in out_dir/checkpoints.
+    `max_parallel` caps how many (point, seed) runs share one program; more are run as
+    sequential memory batches (also chosen automatically after an out-of-memory error).
+    `stop_after_chunks` stops early (as a kill would), for tests of resumption.
+    """
+    exp.validate()
+    cfg0 = exp.configs[0]
+    env = envs_lib.make(exp.env, **exp.env_options)
+    learner = make_learner(env, cfg0)
+    curve_metrics = ("episode_return",) + tuple(env.CURVE_METRICS)
+    P, S = len(exp.configs), len(exp.seeds)
+    B, U = P * S, cfg0.num_updates
+    devices = list(devices or jax.devices())
+    meta = {
+        "env": exp.env,
+        "obs_size": int(env.observation_size),
+        "action_size": int(env.action_size),
+        "num_points": P,
+        "num_seeds": S,
+        "static_config": {f: list(v) if isinstance(v := getattr(cfg0, f), tuple) else v for f in PPOConfig.static_fields()},
+    }
+    ckpt_dir = os.path.join(out_dir, "checkpoints") if out_dir else None
+    if out_dir:
+        _prepare_out_dir(out_dir, exp, meta, resume)
+
+    flat_cfg = [exp.configs[b // S] for b in range(B)]
+    flat_keys = [jax.random.PRNGKey(exp.seeds[b % S]) for b in range(B)]
+    init_b = jax.jit(jax.vmap(learner.init))
+    chunk_b = jax.jit(jax.vmap(learner.updates, in_axes=(0, 0, None)), static_argnums=2, donate_argnums=1)
+
+    per_batch = min(B, max_parallel or B)
+    if resume:  # continue with the checkpoint's split so the saved shapes match
+        per_batch = checkpoint.load_meta(ckpt_dir)[1]["split"]["runs_per_batch"]
+    while True:
+        n_dev = min(len(devices), per_batch)
+        if resume and per_batch % n_dev:
+            n_dev = 1
+        per_batch = math.ceil(per_batch / n_dev) * n_dev
+        num_batches = math.ceil(B / per_batch)
+        slots = np.minimum(np.arange(num_batches * per_batch), B - 1)  # pad with copies of the last run
+        mesh = jax.sharding.Mesh(np.array(devices[:n_dev]), ("batch",))
+        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
+        put = lambda tree: jax.device_put(tree, sharding)
+        batch_cfgs = [put(_stack([flat_cfg[i] for i in slots[k * per_batch:(k + 1) * per_batch]])) for k in range(num_batches)]
+        split = {"runs": B, "devices": n_dev, "memory_batches": num_batches, "runs_per_batch": per_batch,
+                 "padded_runs": int(len(slots) - B)}
+        try:
+            if resume:
+                target = [jax.eval_shape(init_b, c, jnp.stack(flat_keys[:per_batch])) for c in batch_cfgs]
+                _, states, _ = checkpoint.restore(ckpt_dir, "state", target, expected_meta=meta)
+                states = [put(s) for s in states]
+            else:
+                states = [init_b(batch_cfgs[k], put(jnp.stack([flat_keys[i] for i in slots[k * per_batch:(k + 1) * per_batch]])))
+                          for k in range(num_batches)]
+            done = int(np.asarray(states[0].update).reshape(-1)[0])
+            chunk = min(chunk_updates or checkpoint_every or max(1, U // 20), U)
+            if checkpoint_every:
+                chunk = min(chunk, checkpoint_every)
+            result = _loop(exp, learner, chunk_b, batch_cfgs, states, split, done, U, chunk, out_dir,
+                           ckpt_dir, meta, checkpoint_every, keep, progress, tensorboard, stop_after_chunks, cfg0,
+                           curve_metrics)
+            return result
+        except Exception as e:  # noqa: BLE001 - only out-of-memory is handled
+            if not _is_oom(e) or per_batch <= n_dev:
+                raise
+            per_batch = max(n_dev, per_batch // 2)
+            print(f"[ppo_mjx] out of device memory: retrying with {per_batch} runs per program")
+
+
+def _prepare_out_dir(out_dir: str, exp: Experiment, meta: dict, resume: bool) -> None:
+    cfg_path = os.path.join(out_dir, "config.json")
+    has_run = os.path.exists(cfg_path) or os.path.isdir(os.path.join(out_dir, "checkpoints"))
+    if resume:
+        if not has_run:
+            raise checkpoint.CheckpointError(f"nothing to resume in {out_dir!r}: no config.json or checkpoints/")
+        checkpoint.latest_step(os.path.join(out_dir, "checkpoints"))
+        return
+    if has_run:
+        raise FileExistsError(
+            f"{out_dir!r} already holds a run; pass --resume {out_dir} to continue it, or choose another --out"
+        )
+    os.makedirs(out_dir, exist_ok=True)
+    with open(cfg_path, "w") as f:
+        json.dump({**exp.to_json(), "meta": meta, "labels": exp.labels,
+                   "num_updates": exp.configs[0].num_updates, "jax": jax.__version__}, f, indent=2)
+
+
+def _loop(exp, learner, chunk_b, batch_cfgs, states, split, done, U, chunk, out_dir, ckpt_dir, meta,
+          checkpoint_every, keep, progress, tensorboard, stop_after_chunks, cfg0, curve_metrics) -> Result:
+    from tqdm.auto import tqdm
+
+    P, S = len(exp.configs), len(exp.seeds)
+    B = P * S
+    labels = exp.labels
+    csv_path = os.path.join(out_dir, "metrics.csv") if out_dir else None
+    if csv_path:
+        logs.truncate_rows(csv_path, done)
+    tb = logs.TensorBoard(os.path.join(out_dir, "tb"), labels) if (out_dir and tensorboard) else None
+    history: dict[str, list] = {}
+    bar = tqdm(total=U, initial=done, disable=not progress, desc=exp.name or exp.env, unit="upd", dynamic_ncols=True)
+    t_start = time.time()
+    chunks_run = 0
+    while done < U:
+        n = min(chunk, U - done)
+        t0 = time.time()
+        out = []
+        for k in range(len(states)):
+            states[k], m = chunk_b(batch_cfgs[k], states[k], n)
+            out.append(m)
+        metrics = jax.device_get(out)
+        wall = time.time() - t0
+        # [padded B, n] -> [P, S, n]
+        flat = {key: np.concatenate([m[key] for m in metrics], 0) for key in metrics[0]}
+        grid = {key: v[:B].reshape(P, S, n) for key, v in flat.items()}
+        steps_per_s = n * cfg0.batch_size * B / wall
+        grid["steps_per_s"] = np.full((P, S, n), steps_per_s)
+        for key, v in grid.items():
+            history.setdefault(key, []).append(v)
+        if csv_path:
+            logs.write_rows(csv_path, _rows(grid, exp, done, n))
+        if tb:
+            for p in range(P):
+                for i in range(n):
+                    tb.write(p, int(grid["env_steps"][p, 0, i]), {k: float(np.nanmean(v[p, :, i])) for k, v in grid.items()})
+        done += n
+        chunks_run += 1
+        bar.update(n)
+        bar.set_postfix(ret=f"{np.nanmean(grid['episode_return'][..., -1]):.3g}", sps=f"{steps_per_s:.3g}")
+        if ckpt_dir and ((checkpoint_every and done % checkpoint_every == 0) or done >= U):
+            policy = policy_tree(states, B)
+            checkpoint.save(ckpt_dir, done, {"state": states, "policy": policy},
+                            dict(meta, split=split, update=done), keep=keep)
+        if stop_after_chunks and chunks_run >= stop_after_chunks and done < U:
+            break
+    bar.close()
+    if tb:
+        tb.close()
+    if csv_path and os.path.exists(csv_path):
+        logs.plot_curves(logs.read_rows(csv_path), os.path.join(out_dir, "learning_curve.png"), labels, S,
+                         curve_metrics, title=exp.name or exp.env)
+    metrics = {k: np.concatenate(v, -1) for k, v in history.items()}
+    return Result(exp, metrics, jax.device_get(states), split, time.time() - t_start)
+
+
+def policy_tree(states, num_runs: int) -> dict:
+    """{"params", "obs_stats"} of every run, leading axis = flat run index (point * seeds + seed)."""
+    host = jax.device_get([{"params": s.params, "obs_stats": s.obs_stats} for s in states])
+    return jax.tree.map(lambda *xs: np.concatenate(xs, 0)[:num_runs], *host)
+
+
+def _rows(grid: dict[str, np.ndarray], exp: Experiment, start: int, n: int) -> list[dict]:
+    P, S = len(exp.configs), len(exp.seeds)
+    rows = []
+    for p in range(P):
+        for s in range(S):
+            for i in range(n):
+                row = {"point": p, "seed": s, "update": start + i + 1}
+                row.update({f: exp.grid[f][p] for f in exp.grid})
+                row.update({k: float(v[p, s, i]) for k, v in grid.items()})
+                rows.append(row)
+    return rows

@@ -1,0 +1,103 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from ppo_mjx import runner
+from ppo_mjx.config import PPOConfig
+from ppo_mjx.train import make_learner, make_train
+
+TINY = PPOConfig(num_envs=8, rollout_length=16, num_epochs=3, num_minibatches=4, total_steps=8 * 16 * 3,
+                 policy_hidden=(16,), value_hidden=(16,))
+
+
+@pytest.fixture(scope="module")
+def pendulum():
+    return envs.make("pendulum")
+
+
+def test_kl_early_stop_really_skips_updates(pendulum):
+    learner = make_learner(pendulum, TINY)
+    update = jax.jit(learner.update)
+    key = jax.random.PRNGKey(0)
+    # Threshold ~0: the first mini-batch (KL exactly 0) updates, every later one is skipped.
+    cfg = TINY.replace(kl_threshold=1e-12)
+    state = learner.init(cfg, key)
+    new, m = update(cfg, state)
+    assert float(m["skipped_minibatches"]) == TINY.num_epochs * TINY.num_minibatches - 1
+    # the single applied step equals one update with one epoch of one mini-batch... so
+    # params moved, but by exactly one Adam step: |delta| <= lr per parameter (Adam's bound).
+    delta = jax.tree.leaves(jax.tree.map(lambda a, b: jnp.max(jnp.abs(a - b)), new.params, state.params))
+    assert max(float(d) for d in delta) <= cfg.learning_rate * 1.001 and max(float(d) for d in delta) > 0
+    # Disabled (0): nothing skipped and params move further.
+    off = TINY.replace(kl_threshold=0.0)
+    new_off, m_off = update(off, learner.init(off, key))
+    assert float(m_off["skipped_minibatches"]) == 0
+    delta_off = jax.tree.leaves(jax.tree.map(lambda a, b: jnp.max(jnp.abs(a - b)), new_off.params, state.params))
+    assert max(float(d) for d in delta_off) > max(float(d) for d in delta)
+
+
+def test_grid_equals_separate_runs(pendulum):
+    configs = [TINY.replace(gamma=0.9, learning_rate=1e-3), TINY.replace(gamma=0.99, learning_rate=3e-4)]
+    exp = runner.Experiment(env="pendulum", configs=configs, seeds=[0, 1], grid={"gamma": [0.9, 0.99]})
+    result = runner.run(exp, progress=False)
+    assert result.metrics["episode_return"].shape == (2, 2, TINY.num_updates)
+    train_one = jax.jit(make_train(pendulum, TINY))  # one un-vmapped program for every separate run
+    for p, s in ((0, 1), (1, 0)):
+        state, metrics = train_one(configs[p], jax.random.PRNGKey(exp.seeds[s]))
+        grid_state = result.state_of(p, s)
+        for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(grid_state.params)):
+            np.testing.assert_allclose(np.asarray(a), b, rtol=2e-4, atol=2e-5)
+        np.testing.assert_allclose(np.asarray(metrics["value_loss"]), result.metrics["value_loss"][p, s], rtol=1e-3)
+
+
+def test_pendulum_learns_on_cpu(tmp_path):
+    from ppo_mjx import presets
+
+    cfg = presets.get("demo").build_config()
+    exp = runner.Experiment(env="pendulum", configs=[cfg], seeds=[0])
+    result = runner.run(exp, str(tmp_path / "run"), progress=False)
+    ret, t = result.metrics["episode_return"][0, 0], result.metrics["reset_time_s"][0, 0]
+    first = np.flatnonzero(np.isfinite(ret))[0]
+    # The first finished episodes are the luckiest (fastest) ones, so this comparison is conservative.
+    assert ret[-5:].mean() > ret[first] + 0.5
+    assert t[-5:].mean() < 0.6 * t[first]
+    assert result.metrics["success"][0, 0, -5:].mean() > 0.95
+    for f in ("config.json", "metrics.csv", "learning_curve.png"):
+        assert (tmp_path / "run" / f).exists()
+
+
+@pytest.mark.parametrize(
+    "overrides, field",
+    [
+        ({"gamma": 1.5}, "gamma"),
+        ({"gamma": 0.0}, "gamma"),
+        ({"learning_rate": 0.0}, "learning_rate"),
+        ({"learning_rate": -1e-3}, "learning_rate"),
+        ({"num_envs": 10, "rollout_length": 3, "num_minibatches": 4}, "num_minibatches"),
+        ({"clip_ratio": 0.0}, "clip_ratio"),
+        ({"lr_schedule": 7}, "lr_schedule"),
+    ],
+)
+def test_bad_inputs_raise_naming_the_field_before_compiling(overrides, field, monkeypatch):
+    def no_compile(*a, **k):
+        raise AssertionError("compiled before validating")
+
+    monkeypatch.setattr(jax, "jit", no_compile)
+    cfg = TINY.replace(**overrides)
+    with pytest.raises(ValueError, match=field):
+        runner.run(runner.Experiment(env="pendulum", configs=[cfg]), progress=False)
+
+
+def test_unknown_field_and_schedule_names_are_listed():
+    with pytest.raises(ValueError, match="traced:.*gamma"):
+        PPOConfig().with_overrides({"gamma_typo": 0.9})
+    with pytest.raises(ValueError, match="kl_adaptive"):
+        PPOConfig().with_overrides({"lr_schedule": "cosine"})
+
+
+def test_vmapping_a_static_field_is_an_error():
+    configs = [TINY, TINY.replace(num_envs=16)]
+    with pytest.raises(ValueError, match="'num_envs' is static"):
+        runner.run(runner.Experiment(env="pendulum", configs=configs), progress=False)
