@@ -10,6 +10,23 @@ import numpy as np
 INDEX_COLUMNS = ("point", "seed", "update")
 
 
+def nanmean(x, axis=None):
+    """np.nanmean without the all-NaN warning (NaN until an episode has finished)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=RuntimeWarning)
+        return np.nanmean(x, axis=axis)
+
+
+def nanstd(x, axis=None):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=RuntimeWarning)
+        return np.nanstd(x, axis=axis)
+
+
 def write_rows(path: str, rows: Sequence[Mapping], append: bool = True) -> None:
     """Append rows to a CSV (header from the first row when the file is new)."""
     if not rows:
@@ -76,8 +93,7 @@ def plot_curves(rows, path: str, labels: Sequence[str], num_seeds: int, metrics:
     for ax, metric in zip(axes[0], metrics):
         steps, vals = curves(rows, metric, len(labels), num_seeds)
         for p, label in enumerate(labels):
-            with np.errstate(all="ignore"):
-                mean, std = np.nanmean(vals[p], 0), np.nanstd(vals[p], 0)
+            mean, std = nanmean(vals[p], 0), nanstd(vals[p], 0)
             ax.plot(steps, mean, label=label)
             if num_seeds > 1:
                 ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
@@ -109,3 +125,26 @@ class TensorBoard:
     def close(self) -> None:
         for w in self.writers:
             w.close()
+
+
+def read_scalars(run_dir: str) -> dict[str, list[tuple[int, float]]]:
+    """Scalars of every TensorBoard event file under `run_dir`: {tag: [(step, value), ...]}.
+    Reads the TFRecord framing directly, so TensorBoard itself need not be installed."""
+    import struct as _struct
+
+    from tensorboardX.proto import event_pb2
+
+    out: dict[str, list[tuple[int, float]]] = {}
+    for root, _, files in os.walk(run_dir):
+        for name in sorted(f for f in files if "tfevents" in f):
+            with open(os.path.join(root, name), "rb") as f:
+                data = f.read()
+            pos = 0
+            while pos + 12 <= len(data):
+                (length,) = _struct.unpack("<Q", data[pos:pos + 8])
+                record = data[pos + 12:pos + 12 + length]
+                pos += 12 + length + 4
+                event = event_pb2.Event.FromString(record)
+                for v in event.summary.value:
+                    out.setdefault(v.tag, []).append((int(event.step), float(v.simple_value)))
+    return out

@@ -242,11 +242,11 @@ def _loop(exp, learner, chunk_b, batch_cfgs, states, split, done, U, chunk, out_
         if tb:
             for p in range(P):
                 for i in range(n):
-                    tb.write(p, int(grid["env_steps"][p, 0, i]), {k: float(np.nanmean(v[p, :, i])) for k, v in grid.items()})
+                    tb.write(p, int(grid["env_steps"][p, 0, i]), {k: float(logs.nanmean(v[p, :, i])) for k, v in grid.items()})
         done += n
         chunks_run += 1
         bar.update(n)
-        bar.set_postfix(ret=f"{np.nanmean(grid['episode_return'][..., -1]):.3g}", sps=f"{steps_per_s:.3g}")
+        bar.set_postfix(ret=f"{logs.nanmean(grid['episode_return'][..., -1]):.3g}", sps=f"{steps_per_s:.3g}")
         if ckpt_dir and ((checkpoint_every and done % checkpoint_every == 0) or done >= U):
             policy = policy_tree(states, B)
             checkpoint.save(ckpt_dir, done, {"state": states, "policy": policy},

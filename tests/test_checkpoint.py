@@ -1,0 +1,133 @@
+import json
+import os
+
+import jax
+import numpy as np
+import pytest
+
+from ppo_mjx import checkpoint, evaluate, logs, runner
+from ppo_mjx.config import PPOConfig
+
+TINY = PPOConfig(num_envs=8, rollout_length=16, num_epochs=2, num_minibatches=2, total_steps=8 * 16 * 4,
+                 policy_hidden=(16,), value_hidden=(16,))
+
+
+def grid_experiment():
+    configs = [TINY.replace(gamma=0.9), TINY.replace(gamma=0.99)]
+    return runner.Experiment(env="pendulum", configs=configs, seeds=[0, 1], grid={"gamma": [0.9, 0.99]})
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("full") / "run")
+    return out, runner.run(grid_experiment(), out, checkpoint_every=1, keep=2, progress=False)
+
+
+def leaves_equal(a, b):
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_round_trip_of_a_full_grid_state(uninterrupted, tmp_path):
+    _, result = uninterrupted
+    states = result.states
+    meta = {"env": "pendulum", "obs_size": 3}
+    checkpoint.save(str(tmp_path / "ck"), 7, {"state": states}, meta)
+    target = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype), states)
+    step, restored, got_meta = checkpoint.restore(str(tmp_path / "ck"), "state", target, meta)
+    assert step == 7 and got_meta["obs_size"] == 3
+    leaves_equal(restored, states)
+    # grid and seed axes survive: 2 points x 2 seeds in one batch of 4 runs
+    assert np.asarray(restored[0].update).shape == (4,)
+    assert restored[0].env_state.obs.shape[:2] == (4, TINY.num_envs)
+
+
+def test_keep_last_n_and_metrics(uninterrupted):
+    out, result = uninterrupted
+    steps = sorted(int(d) for d in os.listdir(os.path.join(out, "checkpoints")) if d.isdigit())
+    assert steps == [3, 4]
+    rows = logs.read_rows(os.path.join(out, "metrics.csv"))
+    assert len(rows) == 2 * 2 * TINY.num_updates
+
+
+def test_kill_and_resume_equals_uninterrupted(uninterrupted, tmp_path):
+    _, full = uninterrupted
+    out = str(tmp_path / "run")
+    runner.run(grid_experiment(), out, checkpoint_every=1, progress=False, stop_after_chunks=2)
+    assert checkpoint.latest_step(os.path.join(out, "checkpoints")) == 2
+    # a save killed midway leaves only a temporary directory, which is ignored
+    os.makedirs(os.path.join(out, "checkpoints", "3.orbax-checkpoint-tmp-123"))
+    assert checkpoint.latest_step(os.path.join(out, "checkpoints")) == 2
+    resumed = runner.run(grid_experiment(), out, checkpoint_every=1, resume=True, progress=False)
+    leaves_equal(resumed.states[0].params, full.states[0].params)
+    leaves_equal(resumed.states[0].opt_state, full.states[0].opt_state)
+    rows = logs.read_rows(os.path.join(out, "metrics.csv"))
+    assert [r["update"] for r in rows if r["point"] == 0 and r["seed"] == 0] == [1, 2, 3, 4]
+
+
+def test_existing_run_is_never_overwritten(uninterrupted):
+    out, _ = uninterrupted
+    before = open(os.path.join(out, "config.json")).read()
+    with pytest.raises(FileExistsError, match="--resume"):
+        runner.run(grid_experiment(), out, progress=False)
+    assert open(os.path.join(out, "config.json")).read() == before
+
+
+def test_missing_corrupt_and_incompatible_checkpoints(uninterrupted, tmp_path):
+    out, _ = uninterrupted
+    with pytest.raises(checkpoint.CheckpointError, match="nothing to resume"):
+        runner.run(grid_experiment(), str(tmp_path / "empty"), resume=True, progress=False)
+    # incompatible: the same run dir, but the env now shows its mass to the policy
+    exp = grid_experiment()
+    exp.env_options = {"observe_params": True}
+    with pytest.raises(checkpoint.CheckpointError, match="obs_size: checkpoint has 3, this run has 4"):
+        runner.run(exp, out, resume=True, progress=False)
+    wider = runner.Experiment(env="pendulum", configs=[c.replace(policy_hidden=(32,)) for c in grid_experiment().configs],
+                              seeds=[0, 1])
+    with pytest.raises(checkpoint.CheckpointError, match="policy_hidden"):
+        runner.run(wider, out, resume=True, progress=False)
+    # corrupt: truncate every data file of a copy of the latest checkpoint
+    import shutil
+
+    bad = str(tmp_path / "bad")
+    shutil.copytree(out, bad)
+    step_dir = os.path.join(bad, "checkpoints", "4", "policy")
+    for root, _, files in os.walk(step_dir):
+        for f in files:
+            with open(os.path.join(root, f), "r+b") as fh:
+                fh.truncate(3)
+    with pytest.raises(checkpoint.CheckpointError, match="corrupt or truncated"):
+        evaluate.load_policy(bad)
+
+
+def test_load_policy_evaluate_and_video(uninterrupted, tmp_path):
+    out, result = uninterrupted
+    policy = evaluate.load_policy(out, value=0.99)
+    assert policy.index == 2  # point 1, seed 0
+    np.testing.assert_array_equal(np.asarray(policy.params["params"]["log_std"]),
+                                  result.state_of(1, 0).params["policy"]["params"]["log_std"])
+    obs = np.zeros((5, 3), np.float32)
+    assert policy.act(obs).shape == (5, 1)
+    assert not np.allclose(policy.act(obs, jax.random.PRNGKey(0)), policy.act(obs))
+    video = str(tmp_path / "eval.mp4")
+    report = evaluate.evaluate(policy, steps=30, episodes=2, video=video, height=64, width=64)
+    assert report["video_frames"] == 31
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(video)
+    info = next(reader)
+    frames = [np.frombuffer(f, np.uint8).reshape(info["size"][1], info["size"][0], 3) for f in reader]
+    assert len(frames) == 31
+    assert all(f.std() > 5 for f in frames)  # not blank
+    assert not np.array_equal(frames[0], frames[-1])  # the pendulum moved
+
+
+def test_tensorboard_scalars_read_back(uninterrupted):
+    out, result = uninterrupted
+    scalars = logs.read_scalars(os.path.join(out, "tb", "gamma=0.99"))
+    for tag in ("episode_return", "entropy", "policy_loss", "value_loss", "approx_kl", "lr", "skipped_minibatches", "steps_per_s"):
+        assert tag in scalars
+    values = [v for _, v in sorted(scalars["entropy"])]
+    np.testing.assert_allclose(values, result.metrics["entropy"][1].mean(0), rtol=1e-5)
+    cfg = json.load(open(os.path.join(out, "config.json")))
+    assert cfg["labels"] == ["gamma=0.9", "gamma=0.99"]
