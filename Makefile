@@ -3,7 +3,6 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
-export XLA_FLAGS ?= --xla_force_host_platform_device_count=2
 
 .PHONY: install demo test bench clean
 

@@ -6,10 +6,8 @@ import numpy as np
 import pytest
 
 from ppo_mjx import checkpoint, evaluate, logs, runner
-from ppo_mjx.config import PPOConfig
 
-TINY = PPOConfig(num_envs=8, rollout_length=16, num_epochs=2, num_minibatches=2, total_steps=8 * 16 * 4,
-                 policy_hidden=(16,), value_hidden=(16,))
+from tests.common import TINY
 
 
 def grid_experiment():

@@ -8,8 +8,7 @@ from ppo_mjx import runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner, make_train
 
-TINY = PPOConfig(num_envs=8, rollout_length=16, num_epochs=3, num_minibatches=4, total_steps=8 * 16 * 3,
-                 policy_hidden=(16,), value_hidden=(16,))
+from tests.common import TINY
 
 
 @pytest.fixture(scope="module")
@@ -26,8 +25,7 @@ def test_kl_early_stop_really_skips_updates(pendulum):
     state = learner.init(cfg, key)
     new, m = update(cfg, state)
     assert float(m["skipped_minibatches"]) == TINY.num_epochs * TINY.num_minibatches - 1
-    # the single applied step equals one update with one epoch of one mini-batch... so
-    # params moved, but by exactly one Adam step: |delta| <= lr per parameter (Adam's bound).
+    # params moved by exactly one Adam step: |delta| <= lr per parameter (Adam's first-step bound).
     delta = jax.tree.leaves(jax.tree.map(lambda a, b: jnp.max(jnp.abs(a - b)), new.params, state.params))
     assert max(float(d) for d in delta) <= cfg.learning_rate * 1.001 and max(float(d) for d in delta) > 0
     # Disabled (0): nothing skipped and params move further.

@@ -1,0 +1,263 @@
+"""`python -m experiments.sweep PARAM`: a hyperparameter study whose whole grid x seeds
+trains as one compiled, vmapped program (sharded across devices when there are several).
+
+    python -m experiments.sweep gamma --env pendulum --seeds 4 --out runs/gamma
+    python -m experiments.sweep scheduler_preprocessor --preset reach_skrl --seeds 5
+    python -m experiments.sweep --list
+
+Writes to --out: config.json (every grid point's config), metrics.csv (per point, seed
+and update), learning_curve.png (mean +- std over seeds), tb/<point>/ (TensorBoard),
+checkpoints/ (final params of every point; `ppo_mjx.load_policy(out, index=best)`),
+best.json and summary.md. A static parameter (shapes, loop counts) cannot be vmapped:
+each value is then its own compiled program, run one after another, in out/<value>/.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from typing import Any
+
+import numpy as np
+
+import envs
+from ppo_mjx import cli, logs, runner
+from ppo_mjx.config import SCHEDULES, PPOConfig
+
+# Default grids spanning the reports' ranges (Unity report's "typical range" appendix).
+DEFAULT_GRIDS: dict[str, list] = {
+    "gamma": [0.8, 0.9, 0.95, 0.99, 0.995],
+    "gae_lambda": [0.9, 0.93, 0.95, 0.98],
+    "learning_rate": [1e-5, 3e-5, 1e-4, 3e-4, 1e-3],
+    "clip_ratio": [0.1, 0.2, 0.3],
+    "entropy_coef": [1e-4, 1e-3, 1e-2],
+    "value_clip": [0.0, 0.1, 0.2, 0.5],
+    "value_coef": [0.5, 1.0, 2.0],
+    "kl_threshold": [0.0, 0.01, 0.02, 0.05],
+    "max_grad_norm": [0.0, 0.5, 1.0, 5.0],
+    "kl_target": [0.005, 0.01, 0.02],
+    "lr_schedule": ["constant", "linear", "kl_adaptive"],
+    "normalize_obs": [False, True],
+    "normalize_value": [False, True],
+    "reward_scale": [0.01, 0.1, 1.0],
+    "bootstrap_truncation": [False, True],
+    # static: one compiled program per value
+    "num_envs": [256, 1024, 4096],
+    "rollout_length": [16, 24, 32, 64],
+    "num_epochs": [3, 5, 8],
+    "num_minibatches": [2, 4, 8],
+    "policy_hidden": ["64,64", "128,128", "256,128,64"],
+    "value_hidden": ["64,64", "128,128", "256,128,64"],
+}
+# Named studies: a product grid over several fields.
+STUDIES: dict[str, dict[str, list]] = {
+    "scheduler_preprocessor": {"lr_schedule": ["constant", "kl_adaptive"], "normalize_obs": [False, True]},
+}
+WORDS = {"gamma": "γ", "gae_lambda": "λ", "learning_rate": "η", "clip_ratio": "ε", "entropy_coef": "entropy"}
+
+
+def grid_for(param: str, values: list | None) -> dict[str, list]:
+    """{field: [value per point]} for a parameter name/alias or a named study."""
+    if param in STUDIES:
+        fields = STUDIES[param]
+        names = list(fields)
+        mesh = np.array(np.meshgrid(*[np.arange(len(fields[n])) for n in names], indexing="ij")).reshape(len(names), -1)
+        return {n: [fields[n][i] for i in mesh[k]] for k, n in enumerate(names)}
+    try:
+        field = PPOConfig.resolve(param)
+    except ValueError:
+        raise ValueError(
+            f"unknown sweep parameter {param!r}; valid: {sorted(DEFAULT_GRIDS)} + studies {sorted(STUDIES)} "
+            f"(aliases: lambda, lr, clip, entropy, grad_norm, scheduler, ...)"
+        ) from None
+    if values is None:
+        if field not in DEFAULT_GRIDS:
+            raise ValueError(f"no default grid for {field!r}; pass --values")
+        values = DEFAULT_GRIDS[field]
+    return {field: list(values)}
+
+
+def list_text() -> str:
+    lines = ["parameter            kind    default grid"]
+    for field, values in DEFAULT_GRIDS.items():
+        kind = "static" if field in PPOConfig.static_fields() else "traced"
+        lines.append(f"{field:20s} {kind:7s} {', '.join(map(str, values))}")
+    for name, fields in STUDIES.items():
+        lines.append(f"{name:20s} study   " + " x ".join(f"{k} {v}" for k, v in fields.items()))
+    return "\n".join(lines)
+
+
+def sweep(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], out: str, env_options=None,
+          name: str = "", threshold: float | None = None, max_parallel: int | None = None, progress: bool = True,
+          devices=None) -> dict:
+    """Train the grid and write all outputs; returns the summary dict."""
+    configs = [base.with_overrides({f: grid[f][i] for f in grid}) for i in range(len(next(iter(grid.values()))))]
+    static = [f for f in grid if f in PPOConfig.static_fields()]
+    if static:
+        print(f"[sweep] {static} static: {len(configs)} separate compiled programs, run one after another")
+        parts = []
+        for i, cfg in enumerate(configs):
+            sub = {f: [grid[f][i]] for f in grid}
+            exp = runner.Experiment(env=env, configs=[cfg], seeds=seeds, env_options=env_options or {}, grid=sub, name=name)
+            parts.append(runner.run(exp, os.path.join(out, exp.labels[0]), max_parallel=max_parallel, progress=progress,
+                                    devices=devices))
+        results = parts
+    else:
+        exp = runner.Experiment(env=env, configs=configs, seeds=seeds, env_options=env_options or {}, grid=grid, name=name)
+        print(f"[sweep] {len(configs)} points x {len(seeds)} seeds = {len(configs) * len(seeds)} runs in one program")
+        results = [runner.run(exp, out, max_parallel=max_parallel, progress=progress, devices=devices)]
+    metrics = {k: np.concatenate([r.metrics[k] for r in results], 0) for k in results[0].metrics}
+    summary = summarize(grid, metrics, threshold)
+    summary["split"] = [r.split for r in results]
+    summary["static"] = bool(static)
+    os.makedirs(out, exist_ok=True)
+    if static:  # one combined plot/CSV across the separate programs
+        rows = []
+        for i, r in enumerate(results):
+            for row in logs.read_rows(os.path.join(out, _label(grid, i), "metrics.csv")):
+                rows.append({**row, "point": i})
+        logs.write_rows(os.path.join(out, "metrics.csv"), rows, append=False)
+        labels = [_label(grid, i) for i in range(len(configs))]
+        curve_metrics = ("episode_return",) + tuple(envs.get_class(env).CURVE_METRICS)
+        logs.plot_curves(rows, os.path.join(out, "learning_curve.png"), labels, len(seeds), curve_metrics, title=name or env)
+    with open(os.path.join(out, "best.json"), "w") as f:
+        json.dump({"point": summary["best_point"], "index": summary["best_point"] * len(seeds),
+                   "values": {k: v[summary["best_point"]] for k, v in grid.items()},
+                   "load": (f"ppo_mjx.load_policy({out!r}, index={summary['best_point'] * len(seeds)})" if not static
+                            else f"ppo_mjx.load_policy({os.path.join(out, _label(grid, summary['best_point']))!r})")},
+                  f, indent=2)
+    with open(os.path.join(out, "summary.md"), "w") as f:
+        f.write(summary_markdown(name or env, grid, summary, len(seeds)))
+    return summary
+
+
+def _label(grid: dict[str, list], i: int) -> str:
+    return ",".join(f"{k}={runner.format_value(v[i])}" for k, v in grid.items())
+
+
+def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: float | None = None) -> dict:
+    """Final return/success per point (mean/std over seeds, last 10% of updates), steps to
+    threshold, the best point, diverged points, and a one-line takeaway computed from the data."""
+    ret = metrics["episode_return"]  # [P, S, U]
+    P, S, U = ret.shape
+    tail = max(1, U // 10)
+    final = logs.nanmean(ret[..., -tail:], -1)  # [P, S]
+    diverged = [p for p in range(P) if not np.all(np.isfinite(final[p])) or not np.all(np.isfinite(metrics["value_loss"][p]))]
+    final_mean = np.array([logs.nanmean(final[p]) if p not in diverged else np.nan for p in range(P)])
+    success = metrics.get("success")
+    final_success = logs.nanmean(success[..., -tail:], -1) if success is not None else None
+    best = int(np.nanargmax(np.where(np.isfinite(final_mean), final_mean, -np.inf))) if np.isfinite(final_mean).any() else 0
+    if threshold is None and np.isfinite(final_mean).any():
+        lo = logs.nanmean(ret[..., : max(1, U // 20)])
+        threshold = float(lo + 0.8 * (np.nanmax(final_mean) - lo)) if np.isfinite(lo) else float(0.8 * np.nanmax(final_mean))
+    steps = metrics["env_steps"][0, 0]
+    seed_mean = logs.nanmean(ret, 1)  # [P, U]
+    to_threshold = []
+    for p in range(P):
+        hit = np.flatnonzero(seed_mean[p] >= threshold) if threshold is not None else []
+        to_threshold.append(float(steps[hit[0]]) if len(hit) else None)
+    points = []
+    for p in range(P):
+        points.append({
+            "values": {k: v[p] for k, v in grid.items()},
+            "final_return_mean": float(final_mean[p]),
+            "final_return_std": float(logs.nanstd(final[p])),
+            "final_success": float(logs.nanmean(final_success[p])) if final_success is not None and p not in diverged else None,
+            "steps_to_threshold": to_threshold[p],
+            "diverged": p in diverged,
+        })
+    return {"points": points, "best_point": best, "threshold": threshold, "diverged": diverged,
+            "takeaway": takeaway(grid, final_mean, best)}
+
+
+def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> str:
+    fields = list(grid)
+    ok = np.isfinite(final_mean)
+    best_desc = ", ".join(f"{f}={runner.format_value(grid[f][best])}" for f in fields)
+    if len(fields) > 1 or ok.sum() < 2:
+        return f"best: {best_desc} (final return {final_mean[best]:.3g})"
+    field = fields[0]
+    word = WORDS.get(field, field)
+    vals = np.array([_as_number(v) for v in grid[field]], dtype=float)
+    order = np.argsort(vals)
+    v, r = vals[order][ok[order]], final_mean[order][ok[order]]
+    rho = _spearman(v, r)
+    lo_txt = f"{r[0]:.3g} at {word}={runner.format_value(v[0])}"
+    hi_txt = f"{r[-1]:.3g} at {word}={runner.format_value(v[-1])}"
+    if best in (order[ok[order]][0], order[ok[order]][-1]) and abs(rho) >= 0.5:
+        direction = "higher" if rho > 0 else "lower"
+        return f"{direction} {word} was better: final return {lo_txt} vs {hi_txt} (Spearman ρ = {rho:+.2f}); best {best_desc}"
+    return f"a middle {word} was best: {best_desc} (final return {final_mean[best]:.3g}; {lo_txt}, {hi_txt})"
+
+
+def _as_number(v: Any) -> float:
+    if isinstance(v, str):
+        return float(SCHEDULES.get(v, v))
+    return float(v)
+
+
+def _spearman(x: np.ndarray, y: np.ndarray) -> float:
+    rx, ry = np.argsort(np.argsort(x)), np.argsort(np.argsort(y))
+    if rx.std() == 0 or ry.std() == 0:
+        return 0.0
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
+def summary_markdown(title: str, grid: dict[str, list], summary: dict, num_seeds: int) -> str:
+    fields = list(grid)
+    head = "| " + " | ".join(fields) + " | final return (mean ± std) | success | steps to threshold | note |"
+    lines = [f"# Sweep: {title}", "", f"Seeds per point: {num_seeds}. Final = mean of the last 10% of updates. "
+             f"Threshold: return ≥ {summary['threshold']:.4g}." if summary["threshold"] is not None else "", "", head,
+             "|" + "---|" * (len(fields) + 4)]
+    for p, pt in enumerate(summary["points"]):
+        vals = " | ".join(runner.format_value(pt["values"][f]) for f in fields)
+        succ = f"{pt['final_success']:.2f}" if pt["final_success"] is not None and np.isfinite(pt["final_success"]) else "–"
+        steps = f"{pt['steps_to_threshold']:,.0f}" if pt["steps_to_threshold"] else "not reached"
+        note = "**diverged (non-finite)**" if pt["diverged"] else ("**best**" if p == summary["best_point"] else "")
+        lines.append(f"| {vals} | {pt['final_return_mean']:.4g} ± {pt['final_return_std']:.2g} | {succ} | {steps} | {note} |")
+    lines += ["", f"**Takeaway:** {summary['takeaway']}", ""]
+    if summary["diverged"]:
+        lines.append(f"Diverged points (excluded from the takeaway): {summary['diverged']}")
+    splits = summary.get("split", [])
+    if splits:
+        s = splits[0]
+        lines.append(f"Execution: {s['runs']} runs per program on {s['devices']} device(s), "
+                     f"{s['memory_batches']} memory batch(es) of {s['runs_per_batch']} ({s['padded_runs']} padding), "
+                     f"{len(splits)} program(s).")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m experiments.sweep", description=__doc__.split("\n\n")[0])
+    parser.add_argument("param", nargs="?", help="traced hyperparameter, static field, or study name")
+    parser.add_argument("--values", default=None, help="comma-separated grid values")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=0, help="first seed")
+    parser.add_argument("--threshold", type=float, default=None, help="return threshold for 'steps to threshold'")
+    parser.add_argument("--list", action="store_true", help="print every sweepable parameter with its default grid")
+    cli.add_common(parser)
+    args = parser.parse_args(argv)
+    if args.list or not args.param:
+        print(list_text())
+        return
+    try:
+        values = [cli.parse_value(v) for v in args.values.split(",")] if args.values else None
+        if values and args.param in ("policy_hidden", "value_hidden"):
+            values = [v.replace("x", ",") for v in args.values.split(";")]
+        grid = grid_for(args.param, values)
+        env, base, env_options = cli.build(args)
+        out = args.out or os.path.join("runs", f"sweep-{args.param}-{env}")
+        seeds = [args.seed + i for i in range(args.seeds)]
+        for i in range(len(next(iter(grid.values())))):  # validate every point before compiling
+            base.with_overrides({f: grid[f][i] for f in grid}).validate()
+    except ValueError as e:
+        sys.exit(f"error: {e}")
+    summary = sweep(env, base, grid, seeds, out, env_options, name=f"{args.param} on {env}", threshold=args.threshold,
+                    max_parallel=args.max_parallel, progress=not args.no_progress)
+    print(open(os.path.join(out, "summary.md")).read())
+    print(f"[sweep] wrote {out}: config.json, metrics.csv, learning_curve.png, summary.md, best.json, tb/, checkpoints/")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,99 @@
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import numpy as np
+import pytest
+
+from experiments import sweep
+from ppo_mjx import evaluate, runner
+
+from tests.common import TINY as BASE
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_list_prints_every_parameter_with_its_grid(capsys):
+    sweep.main(["--list"])
+    out = capsys.readouterr().out
+    for name in ("gamma", "gae_lambda", "learning_rate", "clip_ratio", "entropy_coef", "scheduler_preprocessor", "num_envs"):
+        assert name in out
+    assert "0.8, 0.9, 0.95, 0.99, 0.995" in out
+
+
+def test_unknown_parameter_lists_valid_names():
+    with pytest.raises(SystemExit, match=r"unknown sweep parameter 'gama'.*gamma.*scheduler_preprocessor"):
+        sweep.main(["gama"])
+
+
+def test_scheduler_preprocessor_study_is_a_2x2_grid():
+    grid = sweep.grid_for("scheduler_preprocessor", None)
+    pairs = set(zip(grid["lr_schedule"], grid["normalize_obs"]))
+    assert pairs == {("constant", False), ("constant", True), ("kl_adaptive", False), ("kl_adaptive", True)}
+    assert sweep.grid_for("lambda", [0.9, 0.95]) == {"gae_lambda": [0.9, 0.95]}
+
+
+@pytest.fixture(scope="module")
+def lr_sweep(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("sweep") / "lr")
+    summary = sweep.sweep("pendulum", BASE, {"learning_rate": [1e-3, 1e30]}, [0, 1], out, progress=False)
+    return out, summary
+
+
+def test_sweep_writes_every_output(lr_sweep):
+    out, summary = lr_sweep
+    for f in ("config.json", "metrics.csv", "learning_curve.png", "summary.md", "best.json", "checkpoints"):
+        assert os.path.exists(os.path.join(out, f)), f
+    assert sorted(os.listdir(os.path.join(out, "tb"))) == ["learning_rate=0.001", "learning_rate=1e+30"]
+    cfg = json.load(open(os.path.join(out, "config.json")))
+    assert [c["learning_rate"] for c in cfg["configs"]] == [1e-3, 1e30]
+    best = json.load(open(os.path.join(out, "best.json")))
+    assert best["point"] == 0 and best["values"] == {"learning_rate": 1e-3}
+    policy = evaluate.load_policy(out, index=best["index"])  # the best config's final params reload
+    assert policy.config.learning_rate == pytest.approx(1e-3)
+
+
+def test_diverging_point_is_flagged_and_isolated(lr_sweep):
+    out, summary = lr_sweep
+    assert summary["diverged"] == [1]
+    assert "diverged" in open(os.path.join(out, "summary.md")).read()
+    # the healthy point equals a separate run with the same config and seed
+    single = runner.run(runner.Experiment(env="pendulum", configs=[BASE.replace(learning_rate=1e-3)], seeds=[1]),
+                        progress=False)
+    policy = evaluate.load_policy(out, index=1)  # point 0, seed 1
+    for a, b in zip(jax.tree.leaves(policy.params), jax.tree.leaves(single.state_of(0, 0).params["policy"])):
+        np.testing.assert_allclose(np.asarray(a), b, rtol=2e-4, atol=2e-5)
+    assert np.all(np.isfinite(single.metrics["episode_return"][..., -1]))
+
+
+def test_static_parameter_runs_separate_programs(tmp_path, capsys):
+    out = str(tmp_path / "mb")
+    summary = sweep.sweep("pendulum", BASE, {"num_minibatches": [1, 2]}, [0, 1], out, progress=False)
+    assert "separate compiled programs" in capsys.readouterr().out
+    assert summary["static"] and len(summary["split"]) == 2
+    assert os.path.isdir(os.path.join(out, "num_minibatches=1")) and os.path.exists(os.path.join(out, "metrics.csv"))
+
+
+def test_sharded_run_equals_unsharded():
+    code = textwrap.dedent(
+        """
+        import jax, numpy as np
+        from ppo_mjx import runner
+        assert len(jax.devices()) == 2
+        from tests.common import TINY as base
+        exp = runner.Experiment(env="pendulum", configs=[base.replace(gamma=0.9), base.replace(gamma=0.99)],
+                                seeds=[0, 1], grid={"gamma": [0.9, 0.99]})
+        sharded = runner.run(exp, progress=False)
+        single = runner.run(exp, progress=False, devices=jax.devices()[:1])
+        assert sharded.split["devices"] == 2 and single.split["devices"] == 1
+        for a, b in zip(jax.tree.leaves(sharded.states), jax.tree.leaves(single.states)):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
+        print("SHARDED_OK")
+        """
+    )
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu",
+               PYTHONPATH=ROOT)
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
+    assert "SHARDED_OK" in res.stdout, res.stderr[-3000:]
