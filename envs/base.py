@@ -156,9 +156,11 @@ class MjxTask(Env):
         return state.replace(obs=obs)
 
     # --------------------------------------------------------- Env contract
-    def reset(self, rng: jax.Array) -> State:
+    def reset(self, rng: jax.Array, params: Mapping[str, jax.Array] | None = None) -> State:
+        """New episode; physical `params` are sampled from their ranges unless given
+        (e.g. to evaluate many pinned values in one vmapped program)."""
         key_params, key_task = jax.random.split(rng)
-        params = self.sample_params(key_params)
+        params = self.sample_params(key_params) if params is None else dict(params)
         state = self._reset(key_task, self.model_for(params), params)
         state.info["params"] = params
         return self._with_params_obs(state)

@@ -39,7 +39,7 @@ class Experiment:
     def labels(self) -> list[str]:
         if not self.grid:
             return [""] * len(self.configs)
-        return [",".join(f"{k}={_fmt(v[i])}" for k, v in self.grid.items()) for i in range(len(self.configs))]
+        return [",".join(f"{k}={format_value(v[i])}" for k, v in self.grid.items()) for i in range(len(self.configs))]
 
     def to_json(self) -> dict:
         return {
@@ -90,7 +90,8 @@ class Result:
         return jax.tree.map(lambda x: np.asarray(x[b % per]), self.states[b // per])
 
 
-def _fmt(v) -> str:
+def format_value(v) -> str:
+    """Grid value as used in labels: 0.99, 0.0003, kl_adaptive, True."""
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
