@@ -167,7 +167,9 @@ class MjxTask(Env):
 
     def step(self, state: State, action: jax.Array) -> State:
         model = self.model_for(state.info["params"])
-        return self._with_params_obs(self._step(state, action, model))
+        new = self._step(state, action, model)
+        # Keep metrics that wrappers added (Brax's EvalWrapper adds "reward").
+        return self._with_params_obs(new.replace(metrics={**state.metrics, **new.metrics}))
 
     @property
     def observation_size(self) -> int:

@@ -1,0 +1,1 @@
+"""GPU benchmarks (`python -m experiments.bench`); see experiments/bench/__main__.py."""

@@ -1,0 +1,108 @@
+"""Markdown for docs/benchmarks.md from the benchmark's JSON results.
+
+Text between `<!-- analysis -->` and `<!-- /analysis -->` in the existing file (the
+hand-written reading of the numbers) is kept when the tables are regenerated.
+"""
+from __future__ import annotations
+
+MARK, END = "<!-- analysis -->", "<!-- /analysis -->"
+
+GOALS = {
+    "fused": ("fused/raw ≥ 0.8 on franka_reach and franka_lift (skrl presets, 4,096 envs)",
+              "fails if learning (policy forward, GAE, SGD over epochs × mini-batches) costs more than 25% "
+              "of the physics time of the same rollout"),
+    "brax": ("ours/Brax steps/s ≥ 1.5 at equal or better return",
+             "fails if Brax's fused scan is as fast per step, or if our return at the same wall-clock is lower"),
+    "sweep": ("vmapped 8 × 4 grid ≥ 8× faster than 32 sequential runs (512 envs per config)",
+              "fails if one 512-env config already saturates the GPU, so batching 32 of them gains little"),
+}
+
+
+def _f(x, nd=3):
+    if x is None:
+        return "–"
+    if isinstance(x, (int,)) or (isinstance(x, float) and abs(x) >= 1000):
+        return f"{x:,.0f}"
+    return f"{x:.{nd}g}"
+
+
+def markdown(res: dict, previous: str = "") -> str:
+    info = res["info"]
+    out = [
+        "# Benchmarks",
+        "",
+        f"Device: **{info['device']}** ({info['platform']}, {info['num_devices']} device(s)); JAX {info['jax']}, "
+        f"MuJoCo {info['mujoco']}, MJX {info['mujoco_mjx']}, Brax {info['brax']}; {info['date']}. "
+        "All numbers from one `python -m experiments.bench` process on that device; timings after compile, "
+        "medians over repeats. Rerun: `make bench`.",
+        "",
+    ]
+    if "raw" in res:
+        out += ["## Raw physics (env alone, random actions, auto-reset included)", "",
+                "| env | num_envs | env steps/s | compile s |", "|---|---|---|---|"]
+        out += [f"| {r['env']} | {r['num_envs']:,} | {_f(r['steps_per_s'])} | {_f(r['compile_s'])} |" for r in res["raw"]]
+        out.append("")
+    if "fused" in res:
+        out += ["## Fused training (rollout + GAE + epochs × mini-batches, one program)", "",
+                "| env | preset | num_envs | env steps/s | ratio to raw | compile s | program MiB |", "|---|---|---|---|---|---|---|"]
+        for r in res["fused"]:
+            mib = r["program_bytes"] / 2**20 if r.get("program_bytes") else None
+            out.append(f"| {r['env']} | {r['preset']} | {r['num_envs']:,} | {_f(r['steps_per_s'])} | "
+                       f"{_f(r.get('ratio_to_raw'))} | {_f(r['compile_s'])} | {_f(mib)} |")
+        out += ["", "Where the time goes (per update, by ablation: physics alone, then the rollout with the policy, "
+                "then the full update):", "", "| env | num_envs | physics s | policy forward s | GAE + SGD s | total s |",
+                "|---|---|---|---|---|---|"]
+        for r in res["fused"]:
+            b = r.get("breakdown_s_per_update")
+            if b:
+                out.append(f"| {r['env']} | {r['num_envs']:,} | {_f(b['physics'])} | {_f(b['policy_forward_and_sampling'])} | "
+                           f"{_f(b['gae_and_sgd'])} | {_f(b['total'])} |")
+        out.append("")
+    if "brax" in res:
+        b = res["brax"]
+        out += [f"## Against Brax's PPO ({b['env']} {b['env_options']}, {b['num_envs']:,} envs, {b['total_steps']:,} steps)", "",
+                "| | env steps/s | wall s (incl. compile) | final return | time to return ≥ "
+                f"{b['threshold']} (s) |", "|---|---|---|---|---|"]
+        for who in ("ours", "brax"):
+            r = b[who]
+            out.append(f"| {who} | {_f(r['steps_per_s'])} | {_f(r['wall_s'])} | {_f(r['final_return'])} | "
+                       f"{_f(r['time_to_threshold_s'])} |")
+        out += ["", f"Speed ratio ours/Brax: **{_f(b['speedup'])}×**. {b['note']}.", ""]
+    if "sweep" in res:
+        s = res["sweep"]
+        out += [f"## Sweep scaling ({s['env']}, {s['grid']}, {s['num_envs_per_config']} envs per config, "
+                f"{s['updates']} updates)", "",
+                "| | seconds |", "|---|---|",
+                f"| one vmapped program | {_f(s['grid_s'])} |", f"| 32 runs one after another | {_f(s['sequential_s'])} |",
+                f"| compile: grid / one run | {_f(s['compile_grid_s'])} / {_f(s['compile_one_s'])} |", "",
+                f"Speedup: **{_f(s['speedup'])}×** (execution only; {_f(s['speedup_incl_compile_per_separate_run'])}× "
+                "counting one compile per separate run).", ""]
+    if "scaling" in res:
+        out += ["## Scaling curve (fused training)", "", "| num_envs | env steps/s | program MiB | peak GPU MiB |",
+                "|---|---|---|---|"]
+        for r in res["scaling"]:
+            if "error" in r:
+                out.append(f"| {r['num_envs']:,} | {r['error']} | | |")
+            else:
+                mib = r["program_bytes"] / 2**20 if r.get("program_bytes") else None
+                peak = r["peak_bytes_in_use"] / 2**20 if r.get("peak_bytes_in_use") else None
+                out.append(f"| {r['num_envs']:,} | {_f(r['steps_per_s'])} | {_f(mib)} | {_f(peak)} |")
+        out.append("")
+    out += ["## Goals", "", "| goal | measured | met | what would make it fail |", "|---|---|---|---|"]
+    fused = {r["env"]: r.get("ratio_to_raw") for r in res.get("fused", []) if r["num_envs"] == 4096}
+    checks = {
+        "fused": [fused.get("franka_reach"), fused.get("franka_lift")],
+        "brax": [res.get("brax", {}).get("speedup")],
+        "sweep": [res.get("sweep", {}).get("speedup")],
+    }
+    limits = {"fused": 0.8, "brax": 1.5, "sweep": 8.0}
+    for key, (goal, fail) in GOALS.items():
+        vals = [v for v in checks[key] if v is not None]
+        met = "not measured" if not vals else ("yes" if all(v >= limits[key] for v in vals) else "**no**")
+        out.append(f"| {goal} | {', '.join(_f(v) for v in vals) or '–'} | {met} | {fail} |")
+    out.append("")
+    if MARK in previous and END in previous:
+        out.append(previous[previous.index(MARK):previous.index(END) + len(END)])
+    else:
+        out += [MARK, "## Reading the numbers", "", "(to be written after a GPU run)", END]
+    return "\n".join(out) + "\n"
