@@ -129,6 +129,8 @@ def sweep(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], ou
                   f, indent=2)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write(summary_markdown(name or env, grid, summary, len(seeds)))
+    with open(os.path.join(out, "summary.json"), "w") as f:
+        json.dump({"name": name or env, "env": env, "grid": grid, "seeds": seeds, **summary}, f, indent=1, default=float)
     return summary
 
 
@@ -167,16 +169,18 @@ def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: 
             "steps_to_threshold": to_threshold[p],
             "diverged": p in diverged,
         })
+    text, direction = takeaway(grid, final_mean, best)
     return {"points": points, "best_point": best, "threshold": threshold, "diverged": diverged,
-            "takeaway": takeaway(grid, final_mean, best)}
+            "takeaway": text, "direction": direction}
 
 
-def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> str:
+def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> tuple[str, str]:
+    """(one-line takeaway, direction in {"higher", "lower", "middle", "best"}) from final returns."""
     fields = list(grid)
     ok = np.isfinite(final_mean)
     best_desc = ", ".join(f"{f}={runner.format_value(grid[f][best])}" for f in fields)
     if len(fields) > 1 or ok.sum() < 2:
-        return f"best: {best_desc} (final return {final_mean[best]:.3g})"
+        return f"best: {best_desc} (final return {final_mean[best]:.3g})", "best"
     field = fields[0]
     word = WORDS.get(field, field)
     vals = np.array([_as_number(v) for v in grid[field]], dtype=float)
@@ -187,8 +191,9 @@ def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> str:
     hi_txt = f"{r[-1]:.3g} at {word}={runner.format_value(v[-1])}"
     if best in (order[ok[order]][0], order[ok[order]][-1]) and abs(rho) >= 0.5:
         direction = "higher" if rho > 0 else "lower"
-        return f"{direction} {word} was better: final return {lo_txt} vs {hi_txt} (Spearman ρ = {rho:+.2f}); best {best_desc}"
-    return f"a middle {word} was best: {best_desc} (final return {final_mean[best]:.3g}; {lo_txt}, {hi_txt})"
+        text = f"{direction} {word} was better: final return {lo_txt} vs {hi_txt} (Spearman ρ = {rho:+.2f}); best {best_desc}"
+        return text, direction
+    return f"a middle {word} was best: {best_desc} (final return {final_mean[best]:.3g}; {lo_txt}, {hi_txt})", "middle"
 
 
 def _as_number(v: Any) -> float:

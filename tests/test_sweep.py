@@ -97,3 +97,24 @@ def test_sharded_run_equals_unsharded():
                PYTHONPATH=ROOT)
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert "SHARDED_OK" in res.stdout, res.stderr[-3000:]
+
+
+def test_report_collects_summaries(lr_sweep, tmp_path):
+    from experiments import report
+
+    out, summary = lr_sweep
+    study = tmp_path / "reach" / "learning_rate"
+    import shutil
+
+    shutil.copytree(out, study, ignore=shutil.ignore_patterns("checkpoints", "tb"))
+    doc = tmp_path / "docs" / "results.md"
+    report.main([str(tmp_path / "reach"), "--out", str(doc)])
+    text = doc.read_text()
+    assert "![reach_learning_rate](figures/reach_learning_rate.png)" in text
+    assert (tmp_path / "docs" / "figures" / "reach_learning_rate.png").exists()
+    assert "high η converges faster" in text and summary["takeaway"] in text
+    # the agreement verdict follows the measured direction
+    expected = "agrees" if summary["direction"] == "higher" else "disagrees"
+    assert f"**Agreement:** {expected}" in text
+    report.main([str(tmp_path / "reach"), "--out", str(doc)])  # regenerating replaces, not appends
+    assert doc.read_text().count("### ") == 1

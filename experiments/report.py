@@ -1,0 +1,67 @@
+"""`python -m experiments.report DIR...`: collect sweep summaries into docs/results.md.
+
+For each study directory (written by experiments.sweep / experiments.studies) it shows
+the learning-curve plot, our takeaway computed from the data, report 1's takeaway, and
+whether they agree. Plots are copied next to the markdown so the document is portable.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+
+from experiments.studies import REPORT_TAKEAWAYS
+
+BEGIN, END = "<!-- studies -->", "<!-- /studies -->"
+
+
+def agreement(study: str, summary: dict) -> str:
+    if study not in REPORT_TAKEAWAYS:
+        return "n/a"
+    direction, _, best_values = REPORT_TAKEAWAYS[study]
+    if best_values is not None:
+        best = summary["points"][summary["best_point"]]["values"]
+        return "agrees" if all(best.get(k) == v for k, v in best_values.items()) else "disagrees"
+    return "agrees" if summary.get("direction") == direction else "disagrees"
+
+
+def section(study_dir: str, docs: str) -> str:
+    summary = json.load(open(os.path.join(study_dir, "summary.json")))
+    study = next((s for s in REPORT_TAKEAWAYS if os.path.basename(os.path.normpath(study_dir)) == s), None)
+    tag = os.path.basename(os.path.dirname(os.path.normpath(study_dir))) + "_" + os.path.basename(os.path.normpath(study_dir))
+    plot = os.path.join(docs, "figures", f"{tag}.png")
+    os.makedirs(os.path.dirname(plot), exist_ok=True)
+    shutil.copy(os.path.join(study_dir, "learning_curve.png"), plot)
+    theirs = REPORT_TAKEAWAYS[study][1] if study else "–"
+    lines = [f"### {summary['name']} ({len(summary['seeds'])} seeds)", "", f"![{tag}](figures/{tag}.png)", "",
+             f"- **Ours:** {summary['takeaway']}", f"- **Report 1:** {theirs}",
+             f"- **Agreement:** {agreement(study, summary) if study else 'n/a'}", ""]
+    md = open(os.path.join(study_dir, "summary.md")).read().split("\n")
+    table = [l for l in md if l.startswith("|")]
+    return "\n".join(lines + table + [""])
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog="python -m experiments.report", description=__doc__.split("\n\n")[0])
+    p.add_argument("dirs", nargs="+", help="study directories (each with summary.json) or parents of them")
+    p.add_argument("--out", default="docs/results.md")
+    args = p.parse_args(argv)
+    docs = os.path.dirname(os.path.abspath(args.out))
+    study_dirs = []
+    for d in args.dirs:
+        if os.path.exists(os.path.join(d, "summary.json")):
+            study_dirs.append(d)
+        else:
+            study_dirs += sorted(os.path.join(d, s) for s in os.listdir(d) if os.path.exists(os.path.join(d, s, "summary.json")))
+    body = "\n".join([BEGIN, "## Hyperparameter studies (report 1)", ""] + [section(d, docs) for d in study_dirs] + [END])
+    text = open(args.out).read() if os.path.exists(args.out) else "# Results\n\n"
+    text = text[: text.index(BEGIN)] + body + text[text.index(END) + len(END):] if BEGIN in text else text + "\n" + body + "\n"
+    os.makedirs(docs, exist_ok=True)
+    with open(args.out, "w") as f:
+        f.write(text)
+    print(f"[report] wrote {args.out} with {len(study_dirs)} studies")
+
+
+if __name__ == "__main__":
+    main()
