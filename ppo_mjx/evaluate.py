@@ -190,3 +190,130 @@ def main(argv=None) -> None:
 
 if __name__ == "__main__":
     main()
+
+
+# ------------------------------------------------------ evaluation at pinned parameters
+from brax.envs.base import Wrapper as _Wrapper  # noqa: E402
+
+
+class PinnedParams(_Wrapper):
+    """A task whose every reset uses `params` ({name: scalar}, may be traced) for the named
+    physical parameters; the others are drawn from their configured ranges as usual. The
+    reset key is used exactly as `MjxTask.reset(rng)` uses it, so a pinned reset and an
+    unpinned one of an env configured with the fixed value agree bit for bit."""
+
+    def __init__(self, env, params):
+        super().__init__(env)
+        self.pinned = dict(params)
+
+    def reset(self, rng: jax.Array):
+        sampled = self.env.sample_params(jax.random.split(rng)[0])
+        return self.env.reset(rng, {**sampled, **self.pinned})
+
+
+def evaluate_at_params(env, config: PPOConfig, policy_params, obs_stats, param_values: dict, key: jax.Array,
+                       num_envs: int, steps: int | None = None) -> dict:
+    """First-episode statistics of every (policy, pinned parameter value) pair; pure and jittable.
+
+    env: the task (unbatched) with the same `observe_params` as the policies' training env.
+    config: the policies' PPOConfig (static sizes build the network; `normalize_obs` is used).
+    policy_params: policy-network params stacked on a leading policy axis [S, ...]
+      (`TrainState.params["policy"]` of each seed, e.g. from `stack_policies`/`load_policies`).
+    obs_stats: their observation normalisers (`normalize.RunningStats`) stacked [S].
+    param_values: {name: [V]} values to pin (every name the same V); unnamed params are
+      sampled from `env`'s configured ranges ({} pins nothing: V = 1).
+    key: PRNG key; every (policy, value) pair sees the same initial states (common random
+      numbers), derived as `run_episodes(env, act, key, ...)` derives them.
+    Runs `num_envs` envs for `steps` (default `env.episode_length`) control steps with the
+    deterministic (mean) action and records each env's FIRST episode (return, length and the
+    task metrics at its final step, as `state.info["episode"]`), so the wrapper's auto-reset
+    never mixes in other parameters. Returns {"return", "length", **metrics, "finished"},
+    each [S, V, num_envs]; "finished" is 1 where the first episode ended within `steps`
+    (always, with the default `steps`), entries are NaN where it did not.
+    """
+    steps = int(steps or env.episode_length)
+    policy_net, _ = networks.make_networks(config, env.action_size)
+    k_reset, _ = jax.random.split(key)
+
+    def one(params, stats, values):
+        batched = envs_lib.wrap(PinnedParams(env, values), num_envs)
+
+        def act(obs):
+            mean, _ = policy_net.apply(params, normalize.normalize(stats, obs, config.normalize_obs))
+            return mean
+
+        def step(carry, _):
+            state, first, seen = carry
+            state = batched.step(state, act(state.obs))
+            new = (state.done > 0) & ~seen
+            first = jax.tree.map(lambda f, e: jnp.where(new, e, f), first, state.info["episode"])
+            return (state, first, seen | new), None
+
+        state0 = batched.reset(k_reset)
+        first0 = jax.tree.map(lambda x: jnp.full(x.shape, jnp.nan, jnp.float32), state0.info["episode"])
+        carry = (state0, first0, jnp.zeros((num_envs,), bool))
+        (_, first, seen), _ = jax.lax.scan(step, carry, None, length=steps)
+        return {**first, "finished": seen.astype(jnp.float32)}
+
+    if param_values:
+        per_value = jax.vmap(one, in_axes=(None, None, 0))
+    else:  # nothing pinned: one "value" (V = 1), parameters sampled as the env configures them
+        per_value = lambda p, s, v: jax.tree.map(lambda x: x[None], one(p, s, {}))
+    values = {k: jnp.asarray(v, jnp.float32) for k, v in param_values.items()}
+    return jax.vmap(per_value, in_axes=(0, 0, None))(policy_params, obs_stats, values)
+
+
+# env, num_envs and steps are static; config, policies, values and key are traced.
+evaluate_at_params_jit = jax.jit(evaluate_at_params, static_argnums=(0, 6, 7))
+
+
+@dataclasses.dataclass
+class PolicyBatch:
+    """The policies of several runs stacked on a leading axis, ready for `evaluate_at_params`."""
+
+    env: envs_lib.MjxTask  # the training env (its options as in the run's config.json)
+    config: PPOConfig
+    params: Any  # policy-network params [R, ...]
+    obs_stats: normalize.RunningStats  # [R]
+    step: int | None = None  # checkpoint step (updates done) when loaded from disk
+
+
+def stack_policies(result, point: int = 0) -> PolicyBatch:
+    """Every seed's final policy of one grid point of a `runner.Result`, stacked [S]."""
+    exp = result.experiment
+    states = [result.state_of(point, s) for s in range(len(exp.seeds))]
+    params = jax.tree.map(lambda *xs: np.stack(xs), *[s.params["policy"] for s in states])
+    stats = jax.tree.map(lambda *xs: np.stack(xs), *[s.obs_stats for s in states])
+    env = envs_lib.make(exp.env, **exp.env_options)
+    return PolicyBatch(env, exp.configs[point], params, stats, int(np.asarray(states[0].update)))
+
+
+def checkpoint_steps(run_dir: str) -> list[int]:
+    """Steps (updates done) of the complete checkpoints in run_dir/checkpoints, ascending."""
+    ckpt = os.path.join(run_dir, "checkpoints")
+    if not os.path.isdir(ckpt):
+        return []
+    return sorted(int(d) for d in os.listdir(ckpt) if d.isdigit() and os.path.isdir(os.path.join(ckpt, d)))
+
+
+def load_policies(run_dir: str, point: int | None = None, step: int | None = None) -> PolicyBatch:
+    """The policies of a run directory from its checkpoint (latest, or `step`), stacked on the
+    flat run axis (point * seeds + seed); with `point`, only that grid point's seeds [S]."""
+    cfg_path = os.path.join(run_dir, "config.json")
+    if not os.path.exists(cfg_path):
+        raise checkpoint.CheckpointError(f"{run_dir!r} is not a run directory (no config.json)")
+    with open(cfg_path) as f:
+        exp = json.load(f)
+    num_seeds, num_points = len(exp["seeds"]), len(exp["configs"])
+    config = PPOConfig.from_dict(exp["configs"][point or 0])
+    env = envs_lib.make(exp["env"], **exp.get("env_options", {}))
+    obs_size = env.observation_size
+    policy_net, value_net = networks.make_networks(config, env.action_size)
+    one = jax.eval_shape(lambda: {"params": networks.init_params(policy_net, value_net, jax.random.PRNGKey(0), obs_size),
+                                  "obs_stats": normalize.init(obs_size)})
+    target = jax.tree.map(lambda x: jax.ShapeDtypeStruct((num_points * num_seeds,) + x.shape, x.dtype), one)
+    meta = {"env": exp["env"], "obs_size": obs_size, "action_size": env.action_size}
+    step, tree, _ = checkpoint.restore(os.path.join(run_dir, "checkpoints"), "policy", target, meta, step=step)
+    if point is not None:
+        tree = jax.tree.map(lambda x: x[point * num_seeds:(point + 1) * num_seeds], tree)
+    return PolicyBatch(env, config, tree["params"]["policy"], tree["obs_stats"], step)

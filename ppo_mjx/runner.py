@@ -99,6 +99,25 @@ def _stack(configs: Sequence[PPOConfig]) -> PPOConfig:
     return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *configs)
 
 
+def _put_global(tree, sharding):
+    """Host arrays -> arrays sharded over the mesh; each process supplies its own shards, so
+    this also works across hosts after jax.distributed.initialize()."""
+    def put(x):
+        x = np.asarray(x)
+        return jax.make_array_from_callback(x.shape, sharding, lambda index: x[index])
+
+    return jax.tree.map(put, tree)
+
+
+def _gather(tree):
+    """Device arrays -> host numpy, all-gathering shards held by other processes."""
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return multihost_utils.process_allgather(tree, tiled=True)
+    return jax.device_get(tree)
+
+
 def _is_oom(e: Exception) -> bool:
     return "RESOURCE_EXHAUSTED" in str(e) or "Out of memory" in str(e)
 
@@ -162,7 +181,7 @@ def run(
         slots = np.minimum(np.arange(num_batches * per_batch), B - 1)  # pad with copies of the last run
         mesh = jax.sharding.Mesh(np.array(devices[:n_dev]), ("batch",))
         sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
-        put = lambda tree: jax.device_put(tree, sharding)
+        put = lambda tree: _put_global(tree, sharding)
         batch_cfgs = [put(_stack([flat_cfg[i] for i in slots[k * per_batch:(k + 1) * per_batch]])) for k in range(num_batches)]
         split = {"runs": B, "devices": n_dev, "memory_batches": num_batches, "runs_per_batch": per_batch,
                  "padded_runs": int(len(slots) - B)}
@@ -229,7 +248,7 @@ def _loop(exp, learner, chunk_b, batch_cfgs, states, split, done, U, chunk, out_
         for k in range(len(states)):
             states[k], m = chunk_b(batch_cfgs[k], states[k], n)
             out.append(m)
-        metrics = jax.device_get(out)
+        metrics = _gather(out)
         wall = time.time() - t0
         # [padded B, n] -> [P, S, n]
         flat = {key: np.concatenate([m[key] for m in metrics], 0) for key in metrics[0]}
@@ -261,12 +280,12 @@ def _loop(exp, learner, chunk_b, batch_cfgs, states, split, done, U, chunk, out_
         logs.plot_curves(logs.read_rows(csv_path), os.path.join(out_dir, "learning_curve.png"), labels, S,
                          curve_metrics, title=exp.name or exp.env)
     metrics = {k: np.concatenate(v, -1) for k, v in history.items()}
-    return Result(exp, metrics, jax.device_get(states), split, time.time() - t_start)
+    return Result(exp, metrics, _gather(states), split, time.time() - t_start)
 
 
 def policy_tree(states, num_runs: int) -> dict:
     """{"params", "obs_stats"} of every run, leading axis = flat run index (point * seeds + seed)."""
-    host = jax.device_get([{"params": s.params, "obs_stats": s.obs_stats} for s in states])
+    host = _gather([{"params": s.params, "obs_stats": s.obs_stats} for s in states])
     return jax.tree.map(lambda *xs: np.concatenate(xs, 0)[:num_runs], *host)
 
 
