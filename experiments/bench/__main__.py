@@ -68,8 +68,10 @@ def raw_physics(env_name: str, num_envs: int, steps: int, repeats: int) -> dict:
     return {"env": env_name, "num_envs": num_envs, "steps_per_s": num_envs * steps / sec, "compile_s": compile_s}
 
 
-def fused_training(env_name: str, num_envs: int, updates: int, repeats: int, quick: bool, breakdown: bool) -> dict:
-    """Our full training program; optionally time physics / rollout / full update by ablation."""
+def fused_training(env_name: str, num_envs: int, updates: int, repeats: int, quick: bool, breakdown: bool,
+                   raw_steps_per_s: float | None = None) -> dict:
+    """Our full training program; optionally time physics / rollout / full update by ablation
+    (physics from `raw_steps_per_s` of the same env and num_envs when given)."""
     env = envs.make(env_name)
     cfg = _config(env_name, num_envs, quick)
     learner = make_learner(env, cfg)
@@ -94,8 +96,8 @@ def fused_training(env_name: str, num_envs: int, updates: int, repeats: int, qui
 
         jax.block_until_ready(rollout_only(state, jax.random.PRNGKey(3)))
         t_roll = _median_time(lambda: rollout_only(state, jax.random.PRNGKey(3)), repeats)
-        phys = raw_physics(env_name, num_envs, cfg.rollout_length, repeats)
-        t_phys = cfg.batch_size / phys["steps_per_s"]
+        phys = raw_steps_per_s or raw_physics(env_name, num_envs, cfg.rollout_length, repeats)["steps_per_s"]
+        t_phys = cfg.batch_size / phys
         t_update = sec / updates
         out["breakdown_s_per_update"] = {
             "physics": t_phys,
@@ -269,41 +271,55 @@ def main(argv=None) -> None:
         args.brax_steps, args.brax_num_envs, args.sweep_updates, args.scaling_max = 16 * 8 * 4, 16, 1, 32
     results = {"info": device_info(), "args": vars(args)}
     t_all = time.time()
+    os.makedirs(args.out, exist_ok=True)
+    name = "benchmarks_quick" if args.quick else "benchmarks"
+
+    def save():  # after every section, so a run cut short keeps what it measured
+        from experiments.bench.report import markdown
+
+        results["total_s"] = time.time() - t_all
+        with open(os.path.join(args.out, f"{name}.json"), "w") as f:
+            json.dump(results, f, indent=1)
+        md_path = os.path.join(args.out, f"{name}.md")
+        previous = open(md_path).read() if os.path.exists(md_path) else ""
+        with open(md_path, "w") as f:
+            f.write(markdown(results, previous))
+
     if "raw" in sections:
-        results["raw"] = [raw_physics(e, n, args.steps, args.repeats) for e in env_names for n in counts]
-        print("[bench] raw", json.dumps(results["raw"], indent=1))
+        results["raw"] = []
+        for e in env_names:
+            for n in counts:
+                results["raw"].append(raw_physics(e, n, args.steps, args.repeats))
+                print("[bench] raw", json.dumps(results["raw"][-1]))
+                save()
     if "fused" in sections:
-        results["fused"] = [fused_training(e, n, args.updates, args.repeats, args.quick, breakdown=(n == fused_counts[0]))
-                            for e in env_names for n in fused_counts]
         raw = {(r["env"], r["num_envs"]): r["steps_per_s"] for r in results.get("raw", [])}
-        for r in results["fused"]:
-            r["ratio_to_raw"] = r["steps_per_s"] / raw[(r["env"], r["num_envs"])] if (r["env"], r["num_envs"]) in raw else None
-        print("[bench] fused", json.dumps(results["fused"], indent=1))
+        results["fused"] = []
+        for e in env_names:
+            for n in fused_counts:
+                r = fused_training(e, n, args.updates, args.repeats, args.quick, breakdown=(n == fused_counts[0]),
+                                   raw_steps_per_s=raw.get((e, n)))
+                r["ratio_to_raw"] = r["steps_per_s"] / raw[(e, n)] if (e, n) in raw else None
+                results["fused"].append(r)
+                print("[bench] fused", json.dumps(r))
+                save()
     if "brax" in sections:
         opts = dict(pair.split("=", 1) for pair in args.brax_set)
         results["brax"] = brax_comparison(args.brax_env, args.brax_num_envs, args.brax_steps, args.brax_threshold,
                                           args.quick, {k: parse_value(v) for k, v in opts.items()})
         print("[bench] brax", json.dumps({k: v for k, v in results["brax"].items() if k not in ("ours", "brax")}))
+        save()
     if "sweep" in sections:
         results["sweep"] = sweep_scaling(args.sweep_env, 2 if args.quick else 8, 2 if args.quick else 4,
                                          16 if args.quick else 512, args.sweep_updates, args.repeats, args.quick)
         print("[bench] sweep", json.dumps(results["sweep"]))
+        save()
     if "scaling" in sections:
         results["scaling"] = scaling_curve(env_names[0] if args.quick else args.scaling_env, 16 if args.quick else 256,
                                            args.scaling_max,
                                            args.updates, args.repeats, args.quick)
         print("[bench] scaling", json.dumps(results["scaling"]))
-    results["total_s"] = time.time() - t_all
-    os.makedirs(args.out, exist_ok=True)
-    name = "benchmarks_quick" if args.quick else "benchmarks"
-    with open(os.path.join(args.out, f"{name}.json"), "w") as f:
-        json.dump(results, f, indent=1)
-    from experiments.bench.report import markdown
-
-    md_path = os.path.join(args.out, f"{name}.md")
-    previous = open(md_path).read() if os.path.exists(md_path) else ""
-    with open(md_path, "w") as f:
-        f.write(markdown(results, previous))
+    save()
     print(f"[bench] wrote {args.out}/{name}.json and {name}.md in {results['total_s']:.0f} s")
 
 
