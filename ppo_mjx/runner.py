@@ -118,6 +118,23 @@ def _gather(tree):
     return jax.device_get(tree)
 
 
+@dataclasses.dataclass
+class _Outputs:
+    """Where and how a run writes: run dir, checkpoint cadence, logs."""
+
+    out_dir: str | None
+    meta: dict
+    checkpoint_every: int | None
+    keep: int
+    tensorboard: bool
+    progress: bool
+    curve_metrics: tuple[str, ...]
+
+    @property
+    def ckpt_dir(self) -> str | None:
+        return os.path.join(self.out_dir, "checkpoints") if self.out_dir else None
+
+
 def _is_oom(e: Exception) -> bool:
     return "RESOURCE_EXHAUSTED" in str(e) or "Out of memory" in str(e)
 
@@ -148,7 +165,6 @@ def run(
     cfg0 = exp.configs[0]
     env = envs_lib.make(exp.env, **exp.env_options)
     learner = make_learner(env, cfg0)
-    curve_metrics = ("episode_return",) + tuple(env.CURVE_METRICS)
     P, S = len(exp.configs), len(exp.seeds)
     B, U = P * S, cfg0.num_updates
     devices = list(devices or jax.devices())
@@ -160,7 +176,9 @@ def run(
         "num_seeds": S,
         "static_config": {f: list(v) if isinstance(v := getattr(cfg0, f), tuple) else v for f in PPOConfig.static_fields()},
     }
-    ckpt_dir = os.path.join(out_dir, "checkpoints") if out_dir else None
+    outputs = _Outputs(out_dir, meta, checkpoint_every, keep, tensorboard, progress,
+                       ("episode_return",) + tuple(env.CURVE_METRICS))
+    ckpt_dir = outputs.ckpt_dir
     if out_dir:
         _prepare_out_dir(out_dir, exp, meta, resume)
 
@@ -197,10 +215,7 @@ def run(
             chunk = min(chunk_updates or checkpoint_every or max(1, U // 20), U)
             if checkpoint_every:
                 chunk = min(chunk, checkpoint_every)
-            result = _loop(exp, learner, chunk_b, batch_cfgs, states, split, done, U, chunk, out_dir,
-                           ckpt_dir, meta, checkpoint_every, keep, progress, tensorboard, stop_after_chunks, cfg0,
-                           curve_metrics)
-            return result
+            return _loop(exp, chunk_b, batch_cfgs, states, split, done, chunk, outputs, stop_after_chunks)
         except Exception as e:  # noqa: BLE001 - only out-of-memory is handled
             if not _is_oom(e) or per_batch <= n_dev:
                 raise
@@ -226,19 +241,20 @@ def _prepare_out_dir(out_dir: str, exp: Experiment, meta: dict, resume: bool) ->
                    "num_updates": exp.configs[0].num_updates, "jax": jax.__version__}, f, indent=2)
 
 
-def _loop(exp, learner, chunk_b, batch_cfgs, states, split, done, U, chunk, out_dir, ckpt_dir, meta,
-          checkpoint_every, keep, progress, tensorboard, stop_after_chunks, cfg0, curve_metrics) -> Result:
+def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, chunk: int, outputs: _Outputs,
+          stop_after_chunks: int | None) -> Result:
+    """Step every memory batch through chunks of updates; log and checkpoint in between."""
     from tqdm.auto import tqdm
 
     P, S = len(exp.configs), len(exp.seeds)
-    B = P * S
-    labels = exp.labels
+    B, U, batch_size = P * S, exp.configs[0].num_updates, exp.configs[0].batch_size
+    labels, out_dir, ckpt_dir = exp.labels, outputs.out_dir, outputs.ckpt_dir
     csv_path = os.path.join(out_dir, "metrics.csv") if out_dir else None
     if csv_path:
         logs.truncate_rows(csv_path, done)
-    tb = logs.TensorBoard(os.path.join(out_dir, "tb"), labels) if (out_dir and tensorboard) else None
+    tb = logs.TensorBoard(os.path.join(out_dir, "tb"), labels) if (out_dir and outputs.tensorboard) else None
     history: dict[str, list] = {}
-    bar = tqdm(total=U, initial=done, disable=not progress, desc=exp.name or exp.env, unit="upd", dynamic_ncols=True)
+    bar = tqdm(total=U, initial=done, disable=not outputs.progress, desc=exp.name or exp.env, unit="upd", dynamic_ncols=True)
     t_start = time.time()
     chunks_run = 0
     while done < U:
@@ -253,7 +269,7 @@ def _loop(exp, learner, chunk_b, batch_cfgs, states, split, done, U, chunk, out_
         # [padded B, n] -> [P, S, n]
         flat = {key: np.concatenate([m[key] for m in metrics], 0) for key in metrics[0]}
         grid = {key: v[:B].reshape(P, S, n) for key, v in flat.items()}
-        steps_per_s = n * cfg0.batch_size * B / wall
+        steps_per_s = n * batch_size * B / wall
         grid["steps_per_s"] = np.full((P, S, n), steps_per_s)
         for key, v in grid.items():
             history.setdefault(key, []).append(v)
@@ -267,10 +283,10 @@ def _loop(exp, learner, chunk_b, batch_cfgs, states, split, done, U, chunk, out_
         chunks_run += 1
         bar.update(n)
         bar.set_postfix(ret=f"{logs.nanmean(grid['episode_return'][..., -1]):.3g}", sps=f"{steps_per_s:.3g}")
-        if ckpt_dir and ((checkpoint_every and done % checkpoint_every == 0) or done >= U):
-            policy = policy_tree(states, B)
-            checkpoint.save(ckpt_dir, done, {"state": states, "policy": policy},
-                            dict(meta, split=split, update=done), keep=keep)
+        every = outputs.checkpoint_every
+        if ckpt_dir and ((every and done % every == 0) or done >= U):
+            checkpoint.save(ckpt_dir, done, {"state": states, "policy": policy_tree(states, B)},
+                            dict(outputs.meta, split=split, update=done), keep=outputs.keep)
         if stop_after_chunks and chunks_run >= stop_after_chunks and done < U:
             break
     bar.close()
@@ -278,7 +294,7 @@ def _loop(exp, learner, chunk_b, batch_cfgs, states, split, done, U, chunk, out_
         tb.close()
     if csv_path and os.path.exists(csv_path):
         logs.plot_curves(logs.read_rows(csv_path), os.path.join(out_dir, "learning_curve.png"), labels, S,
-                         curve_metrics, title=exp.name or exp.env)
+                         outputs.curve_metrics, title=exp.name or exp.env)
     metrics = {k: np.concatenate(v, -1) for k, v in history.items()}
     return Result(exp, metrics, _gather(states), split, time.time() - t_start)
 
