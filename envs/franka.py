@@ -1,0 +1,331 @@
+"""Franka Panda reach and cube lift, after Isaac Lab's Isaac-Reach-Franka-v0 and
+Isaac-Lift-Cube-Franka-v0, on our own primitive-geom Panda (assets/franka_panda.xml).
+
+Robot. World = robot base frame; the table top is the plane z = 0. The end effector
+("TCP") is site "tcp", 0.1034 m beyond the flange along the hand z axis (the centre
+of the finger pads, Isaac Lab's ee_frame offset); its orientation is the hand's.
+Arm joints are position servos with gravity compensation (kp 300 / kv 30 on joints
+1-4, 100 / 10 on 5-7, force-limited 87 / 12 N m); the implicitfast integrator
+treats the servo damping implicitly, so these gains are stable at 1/60 s. Arm action
+a [7] sets the servo targets q* = q_default + 0.5 a (clamped to the joint limits by
+the actuators' ctrlrange); actions are not clipped, as in Isaac Lab.
+
+Reward = dt * sum(weight * term). Rewards and metrics use the kinematics MJX computed
+at the start of the last physics substep (one substep stale, no extra FK pass);
+observations use qpos/qvel only, so reset needs no forward pass. Metrics at reset are
+zeros (the wrapper reads them at an episode's final step).
+
+curriculum=True (Isaac's modify_reward_weight): once State.info["total_steps"]
+(kept by envs.wrappers.TrainingWrapper; 0 when absent) reaches CURRICULUM_STEPS, the
+weights of the CURRICULUM terms are multiplied by the listed factors.
+
+FrankaReach, 1/60 s physics x 2 substeps (30 Hz), 12 s episodes.
+  Observation [28]: arm q - q_default (7), arm qdot (7), target pose in the base frame
+    (pos 3, quat wxyz 4), last action (7). Fingers are held open (not actuated by a).
+  Target: pos x in [0.35, 0.65], y in [-0.2, 0.2], z in [0.15, 0.5]; orientation
+    roll 0, pitch pi (TCP z down), yaw in [-pi, pi]; resampled every 4 s.
+  Reset: arm q = q_default * U(0.5, 1.5) per joint, clipped to the limits; qdot = 0.
+  The default pose tilts the TCP z axis 0.8 rad from vertical, so pitch-pi targets
+  need joint-6 offsets of ~1 rad, i.e. |a| up to ~2.3: the policy's actions must not
+  be squashed to [-1, 1].
+  Terms: end_effector_pos_track -0.2 (|p - p*|), end_effector_pos_track_fine +0.1
+    (1 - tanh(|p - p*| / 0.1)), end_effector_orientation_track -0.1 (rotation angle
+    between TCP and target), action_rate -1e-4 (|a - a_prev|^2), joint_vel -1e-4
+    (|arm qdot|^2). Curriculum (4,500 steps): action_rate x50 (-> -0.005), joint_vel
+    x10 (-> -0.001).
+  Metrics: pos_error (m), orient_error (rad), success (pos < 0.02 and orient < 0.1).
+
+FrankaLift, 0.01 s physics x 2 substeps (50 Hz), 5 s episodes.
+  Observation [32]: robot q - q_default (9, incl. the two fingers), robot qdot (9),
+    cube position (3), target position (3), last action (8); all in the base frame.
+  Action [8]: 7 arm offsets as above + gripper (< 0 closes to 0, >= 0 opens to 0.04).
+  Reset: robot at the default pose, at rest. Cube: 5 cm, 0.1 kg, spawned at (0.5 + U(-0.1, 0.1), U(-0.25, 0.25)) on the table;
+    target x in [0.4, 0.6], y in [-0.25, 0.25], z in [0.25, 0.5], once per episode.
+  Terms (d_o = |TCP - cube|, d_g = |cube - target|, lifted = cube z > rest + 0.04):
+    reaching_object +1 (1 - tanh(d_o / 0.1)), lifting_object +15 (lifted),
+    obj_goal_track +16 (lifted * (1 - tanh(d_g / 0.3))), obj_goal_track_fine +5
+    (std 0.05), action_rate -1e-4, joint_vel -1e-4 (all 9 robot joints). Curriculum
+    (10,000 steps): both x1000 (-> -0.1).
+  Terminates when the cube falls off the table (cube z < -0.05).
+  Metrics: lifted, cube_target_dist (m), success (cube within 5 cm of the target).
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import State
+from mujoco import mjx
+
+from envs.base import MjxTask
+
+ARM_DOF = 7
+ACTION_SCALE = 0.5
+FINGER_OPEN = 0.04
+
+
+def quat_mul(a: jax.Array, b: jax.Array) -> jax.Array:
+    """Hamilton product of wxyz quaternions [4] x [4] -> [4]."""
+    w1, v1, w2, v2 = a[0], a[1:], b[0], b[1:]
+    return jnp.concatenate([jnp.stack([w1 * w2 - v1 @ v2]), w1 * v2 + w2 * v1 + jnp.cross(v1, v2)])
+
+
+def quat_from_euler_xyz(roll: jax.Array, pitch: jax.Array, yaw: jax.Array) -> jax.Array:
+    """wxyz quaternion [4] of Rz(yaw) Ry(pitch) Rx(roll) (Isaac Lab's convention)."""
+    cr, sr = jnp.cos(roll / 2), jnp.sin(roll / 2)
+    cp, sp = jnp.cos(pitch / 2), jnp.sin(pitch / 2)
+    cy, sy = jnp.cos(yaw / 2), jnp.sin(yaw / 2)
+    return jnp.stack([
+        cy * cp * cr + sy * sp * sr,
+        cy * cp * sr - sy * sp * cr,
+        cy * sp * cr + sy * cp * sr,
+        sy * cp * cr - cy * sp * sr,
+    ])
+
+
+def quat_angle(q1: jax.Array, q2: jax.Array) -> jax.Array:
+    """Rotation angle in [0, pi] between orientations q1 and q2 (wxyz [4])."""
+    err = quat_mul(q1, q2 * jnp.array([1.0, -1.0, -1.0, -1.0]))
+    return 2.0 * jnp.arctan2(jnp.linalg.norm(err[1:]), jnp.abs(err[0]))
+
+
+def _uniform(key: jax.Array, low: tuple[float, ...], high: tuple[float, ...]) -> jax.Array:
+    """Uniform sample [len(low)] from the box [low, high]."""
+    return jax.random.uniform(key, (len(low),), minval=jnp.array(low), maxval=jnp.array(high))
+
+
+class _Franka(MjxTask):
+    """Shared model ids, arm action mapping, curriculum and target rendering."""
+
+    CURRICULUM: Mapping[str, float] = {}
+    CURRICULUM_STEPS: int = 0
+
+    def __init__(self, curriculum: bool = False, **kwargs: Any):
+        super().__init__(**kwargs)
+        self.curriculum = bool(curriculum)
+        m = self.mj_model
+        self._tcp = m.site("tcp").id
+        self._hand = m.body("hand").id
+        self._target = int(m.body("target").mocapid[0])
+        self._qpos0 = jnp.asarray(m.key("home").qpos, dtype=jnp.float32)
+        self._q0 = self._qpos0[:ARM_DOF]
+        self._arm_range = jnp.asarray(m.jnt_range[:ARM_DOF], dtype=jnp.float32)
+
+    def options(self) -> dict[str, Any]:
+        return {**super().options(), "curriculum": self.curriculum}
+
+    def arm_targets(self, action: jax.Array) -> jax.Array:
+        """Servo targets [7] = q_default + 0.5 * action[:7]."""
+        return self._q0 + ACTION_SCALE * action[:ARM_DOF]
+
+    def curriculum_terms(self, terms: dict[str, jax.Array], info: Mapping[str, Any]) -> dict[str, jax.Array]:
+        """Terms with the curriculum factors applied once total_steps >= CURRICULUM_STEPS."""
+        if not self.curriculum:
+            return terms
+        active = info.get("total_steps", 0.0) >= self.CURRICULUM_STEPS
+        return {k: v * jnp.where(active, self.CURRICULUM.get(k, 1.0), 1.0) for k, v in terms.items()}
+
+    def _prepare_render(self, mj_data: mujoco.MjData, state: State, index: int) -> None:
+        mj_data.mocap_pos[self._target] = np.asarray(state.info["target_pos"][index])
+        if "target_quat" in state.info:
+            mj_data.mocap_quat[self._target] = np.asarray(state.info["target_quat"][index])
+
+
+class FrankaReach(_Franka):
+    XML = "franka_reach.xml"
+    PARAMS = {}
+    REWARD_WEIGHTS = {
+        "end_effector_pos_track": -0.2,
+        "end_effector_pos_track_fine": 0.1,
+        "end_effector_orientation_track": -0.1,
+        "action_rate": -1e-4,
+        "joint_vel": -1e-4,
+    }
+    EPISODE_SECONDS = 12.0
+    CURVE_METRICS = ("success", "pos_error")
+    n_substeps = 2  # 1/60 s physics, 1/30 s control
+    CURRICULUM = {"action_rate": 50.0, "joint_vel": 10.0}
+    CURRICULUM_STEPS = 4_500
+    TARGET_LOW = (0.35, -0.2, 0.15)
+    TARGET_HIGH = (0.65, 0.2, 0.5)
+    RESAMPLE_SECONDS = 4.0
+
+    @property
+    def action_size(self) -> int:
+        return ARM_DOF
+
+    def sample_target(self, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """Target position [3] and orientation (wxyz) [4] in the base frame."""
+        k_pos, k_yaw = jax.random.split(key)
+        yaw = jax.random.uniform(k_yaw, (), minval=-jnp.pi, maxval=jnp.pi)
+        return _uniform(k_pos, self.TARGET_LOW, self.TARGET_HIGH), quat_from_euler_xyz(0.0, jnp.pi, yaw)
+
+    def _obs(self, data: mjx.Data, info: Mapping[str, jax.Array]) -> jax.Array:
+        """Observation [28] (layout in the module docstring)."""
+        return jnp.concatenate([
+            data.qpos[:ARM_DOF] - self._q0, data.qvel[:ARM_DOF],
+            info["target_pos"], info["target_quat"], info["last_action"],
+        ])
+
+    def _reset(self, key, model, params) -> State:
+        k_q, k_target, k_next = jax.random.split(key, 3)
+        q = self._q0 * jax.random.uniform(k_q, (ARM_DOF,), minval=0.5, maxval=1.5)
+        q = jnp.clip(q, self._arm_range[:, 0], self._arm_range[:, 1])
+        data = mjx.make_data(model).replace(qpos=self._qpos0.at[:ARM_DOF].set(q))
+        target_pos, target_quat = self.sample_target(k_target)
+        info = {
+            "rng": k_next,
+            "target_pos": target_pos,
+            "target_quat": target_quat,
+            "command_time_left": jnp.asarray(self.RESAMPLE_SECONDS),
+            "last_action": jnp.zeros(ARM_DOF),
+        }
+        zero = jnp.zeros(())
+        metrics = {"pos_error": zero, "orient_error": zero, "success": zero}
+        return State(data, self._obs(data, info), zero, zero, metrics, info)
+
+    def reward_terms(
+        self, tcp_pos, tcp_quat, target_pos, target_quat, action, last_action, arm_qvel
+    ) -> dict[str, jax.Array]:
+        """Unweighted terms from TCP pose [3], [4], target pose [3], [4], actions [7] and arm qdot [7]."""
+        dist = jnp.linalg.norm(tcp_pos - target_pos)
+        return {
+            "end_effector_pos_track": dist,
+            "end_effector_pos_track_fine": 1.0 - jnp.tanh(dist / 0.1),
+            "end_effector_orientation_track": quat_angle(tcp_quat, target_quat),
+            "action_rate": jnp.sum(jnp.square(action - last_action)),
+            "joint_vel": jnp.sum(jnp.square(arm_qvel)),
+        }
+
+    def _step(self, state: State, action, model) -> State:
+        ctrl = jnp.concatenate([self.arm_targets(action), jnp.array([FINGER_OPEN])])
+        data = self.physics_step(model, state.pipeline_state, ctrl)
+        info = state.info
+        terms = self.reward_terms(
+            data.site_xpos[self._tcp], data.xquat[self._hand], info["target_pos"], info["target_quat"],
+            action, info["last_action"], data.qvel[:ARM_DOF],
+        )
+        pos_err = terms["end_effector_pos_track"]
+        orient_err = terms["end_effector_orientation_track"]
+        metrics = {
+            "pos_error": pos_err,
+            "orient_error": orient_err,
+            "success": ((pos_err < 0.02) & (orient_err < 0.1)).astype(jnp.float32),
+        }
+        reward = self.reward(self.curriculum_terms(terms, info), scale=self.dt)
+
+        # The command is resampled after the reward, as Isaac Lab's command manager does.
+        rng, k_target = jax.random.split(info["rng"])
+        time_left = info["command_time_left"] - self.dt
+        resample = time_left < 0.5 * self.dt  # float32 timer: half a step of slack
+        new_pos, new_quat = self.sample_target(k_target)
+        info = {
+            **info,
+            "rng": rng,
+            "target_pos": jnp.where(resample, new_pos, info["target_pos"]),
+            "target_quat": jnp.where(resample, new_quat, info["target_quat"]),
+            "command_time_left": jnp.where(resample, self.RESAMPLE_SECONDS, time_left),
+            "last_action": action,
+        }
+        return state.replace(
+            pipeline_state=data, obs=self._obs(data, info), reward=reward,
+            done=jnp.zeros(()), metrics=metrics, info=info,
+        )
+
+
+class FrankaLift(_Franka):
+    XML = "franka_lift.xml"
+    PARAMS = {}
+    REWARD_WEIGHTS = {
+        "reaching_object": 1.0,
+        "lifting_object": 15.0,
+        "obj_goal_track": 16.0,
+        "obj_goal_track_fine": 5.0,
+        "action_rate": -1e-4,
+        "joint_vel": -1e-4,
+    }
+    EPISODE_SECONDS = 5.0
+    CURVE_METRICS = ("success", "lifted")
+    n_substeps = 2  # 0.01 s physics, 0.02 s control
+    CURRICULUM = {"action_rate": 1000.0, "joint_vel": 1000.0}
+    CURRICULUM_STEPS = 10_000
+    ROBOT_DOF = 9  # 7 arm + 2 finger joints
+    CUBE_LOW = (0.4, -0.25)
+    CUBE_HIGH = (0.6, 0.25)
+    TARGET_LOW = (0.4, -0.25, 0.25)
+    TARGET_HIGH = (0.6, 0.25, 0.5)
+    LIFT_HEIGHT = 0.04  # above the resting height
+    FALL_Z = -0.05  # cube z below this (table top minus 5 cm) terminates
+
+    def __init__(self, **kwargs: Any):
+        super().__init__(**kwargs)
+        m = self.mj_model
+        self._cube = m.body("cube").id
+        self._cube_qpos = int(m.jnt_qposadr[m.joint("cube").id])
+        self.cube_rest_z = float(m.geom("cube").size[2])  # half size above the table top
+
+    def sample_cube(self, key: jax.Array) -> jax.Array:
+        """Cube spawn position [3] resting on the table."""
+        return jnp.concatenate([_uniform(key, self.CUBE_LOW, self.CUBE_HIGH), jnp.array([self.cube_rest_z])])
+
+    def sample_target(self, key: jax.Array) -> jax.Array:
+        """Goal position [3] for the cube, base frame."""
+        return _uniform(key, self.TARGET_LOW, self.TARGET_HIGH)
+
+    def _obs(self, data: mjx.Data, info: Mapping[str, jax.Array]) -> jax.Array:
+        """Observation [32] (layout in the module docstring)."""
+        n, c = self.ROBOT_DOF, self._cube_qpos
+        return jnp.concatenate([
+            data.qpos[:n] - self._qpos0[:n], data.qvel[:n], data.qpos[c:c + 3],
+            info["target_pos"], info["last_action"],
+        ])
+
+    def _reset(self, key, model, params) -> State:
+        k_cube, k_target = jax.random.split(key)
+        c = self._cube_qpos
+        qpos = self._qpos0.at[c:c + 3].set(self.sample_cube(k_cube))
+        data = mjx.make_data(model).replace(qpos=qpos)
+        info = {"target_pos": self.sample_target(k_target), "last_action": jnp.zeros(self.action_size)}
+        zero = jnp.zeros(())
+        metrics = {"lifted": zero, "cube_target_dist": zero, "success": zero}
+        return State(data, self._obs(data, info), zero, zero, metrics, info)
+
+    def reward_terms(self, tcp_pos, cube_pos, target_pos, action, last_action, qvel) -> dict[str, jax.Array]:
+        """Unweighted terms from TCP [3], cube [3], target [3], actions [8] and robot qdot [9]."""
+        lifted = (cube_pos[2] > self.cube_rest_z + self.LIFT_HEIGHT).astype(jnp.float32)
+        goal_dist = jnp.linalg.norm(cube_pos - target_pos)
+        return {
+            "reaching_object": 1.0 - jnp.tanh(jnp.linalg.norm(tcp_pos - cube_pos) / 0.1),
+            "lifting_object": lifted,
+            "obj_goal_track": lifted * (1.0 - jnp.tanh(goal_dist / 0.3)),
+            "obj_goal_track_fine": lifted * (1.0 - jnp.tanh(goal_dist / 0.05)),
+            "action_rate": jnp.sum(jnp.square(action - last_action)),
+            "joint_vel": jnp.sum(jnp.square(qvel)),
+        }
+
+    def _step(self, state: State, action, model) -> State:
+        gripper = jnp.where(action[ARM_DOF] < 0.0, 0.0, FINGER_OPEN)
+        ctrl = jnp.concatenate([self.arm_targets(action), gripper[None]])
+        data = self.physics_step(model, state.pipeline_state, ctrl)
+        info = state.info
+        cube_pos = data.xpos[self._cube]
+        terms = self.reward_terms(
+            data.site_xpos[self._tcp], cube_pos, info["target_pos"], action, info["last_action"],
+            data.qvel[:self.ROBOT_DOF],
+        )
+        goal_dist = jnp.linalg.norm(cube_pos - info["target_pos"])
+        metrics = {
+            "lifted": terms["lifting_object"],
+            "cube_target_dist": goal_dist,
+            "success": (goal_dist < 0.05).astype(jnp.float32),
+        }
+        done = (data.qpos[self._cube_qpos + 2] < self.FALL_Z).astype(jnp.float32)
+        info = {**info, "last_action": action}
+        return state.replace(
+            pipeline_state=data, obs=self._obs(data, info),
+            reward=self.reward(self.curriculum_terms(terms, info), scale=self.dt),
+            done=done, metrics=metrics, info=info,
+        )

@@ -1,0 +1,320 @@
+"""Franka reach / lift: kinematics against DH, sampling ranges, reward terms, a scripted
+grasp in MJX, and random-action stability through the batched wrapper (CPU; conftest.py
+sets the XLA flag that keeps MJX fast on the Panda's deep kinematic chain)."""
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+import envs
+from envs import franka
+
+N_ENVS = 4
+N_STEPS = 1000
+DOWN = np.array([0.0, 0.0, 1.0, 0.0])  # roll 0, pitch pi, yaw 0: TCP z down, fingers close along y
+
+
+def dh_chain(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Flange and TCP transforms [4, 4] from the published modified-DH parameters."""
+
+    def link(a, d, alpha, theta):
+        ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
+        return np.array([
+            [ct, -st, 0, a],
+            [st * ca, ct * ca, -sa, -d * sa],
+            [st * sa, ct * sa, ca, d * ca],
+            [0, 0, 0, 1],
+        ])
+
+    params = [(0, 0.333, 0), (0, 0, -np.pi / 2), (0, 0.316, np.pi / 2), (0.0825, 0, np.pi / 2),
+              (-0.0825, 0.384, -np.pi / 2), (0, 0, np.pi / 2), (0.088, 0, np.pi / 2)]
+    T = np.eye(4)
+    for (a, d, alpha), theta in zip(params, q):
+        T = T @ link(a, d, alpha, theta)
+    flange = T @ link(0, 0.107, 0, 0)
+    hand = flange @ link(0, 0, 0, -np.pi / 4)
+    return flange, hand @ link(0, 0.1034, 0, 0)
+
+
+def ik(m: mujoco.MjModel, q: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """Arm joints [7] putting the TCP at pos [3] with hand orientation quat [4] (damped least squares)."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    tcp, hand = m.site("tcp").id, m.body("hand").id
+    jacp, jacr, rot = np.zeros((3, m.nv)), np.zeros((3, m.nv)), np.zeros(3)
+    for _ in range(300):
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_jacSite(m, d, jacp, jacr, tcp)
+        mujoco.mju_subQuat(rot, quat, d.xquat[hand])
+        err = np.concatenate([pos - d.site_xpos[tcp], d.xmat[hand].reshape(3, 3) @ rot])
+        if np.linalg.norm(err) < 1e-7:
+            break
+        J = np.vstack([jacp, jacr])[:, :7]
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err)
+        dq *= min(1.0, 0.2 / np.abs(dq).max())
+        d.qpos[:7] = np.clip(d.qpos[:7] + dq, m.jnt_range[:7, 0], m.jnt_range[:7, 1])
+    assert np.linalg.norm(err) < 1e-5
+    return d.qpos[:7].copy()
+
+
+def make_rollout(wrapped):
+    """Jitted (state, actions [T, N, A]) -> (final state, per-step outputs stacked on T)."""
+
+    @jax.jit
+    def rollout(state, actions):
+        def body(s, a):
+            s = wrapped.step(s, a)
+            out = {"obs": s.obs, "reward": s.reward, "done": s.done, "qpos": s.pipeline_state.qpos,
+                   "target_pos": s.info["target_pos"], "steps": s.info["steps"], "metrics": s.metrics}
+            return s, out
+
+        return jax.lax.scan(body, state, actions)
+
+    return rollout
+
+
+@pytest.fixture(scope="module")
+def reach():
+    env = envs.make("franka_reach")
+    wrapped = envs.wrap(env, N_ENVS)
+    return env, wrapped, jax.jit(wrapped.reset), make_rollout(wrapped)
+
+
+@pytest.fixture(scope="module")
+def lift():
+    env = envs.make("franka_lift")
+    wrapped = envs.wrap(env, N_ENVS)
+    return env, wrapped, jax.jit(wrapped.reset), make_rollout(wrapped)
+
+
+# ------------------------------------------------------------------ model
+@pytest.mark.parametrize("name", ["franka_reach", "franka_lift"])
+def test_default_pose_matches_dh(name):
+    env = envs.make(name)
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+    mujoco.mj_forward(m, d)
+    q = np.array([0, -0.569, 0, -2.810, 0, 3.037, 0.741])
+    np.testing.assert_allclose(d.qpos[:9], np.r_[q, 0.04, 0.04])
+    flange, tcp = dh_chain(q)
+    np.testing.assert_allclose(d.site("flange").xpos, flange[:3, 3], atol=1e-3)
+    np.testing.assert_allclose(d.site("tcp").xpos, tcp[:3, 3], atol=1e-3)
+    np.testing.assert_allclose(d.body("hand").xmat.reshape(3, 3), tcp[:3, :3], atol=1e-3)
+    # A second, non-default pose checks every joint axis.
+    q2 = np.array([0.3, 0.4, -0.5, -1.5, 0.6, 1.7, -0.8])
+    d.qpos[:7] = q2
+    mujoco.mj_kinematics(m, d)
+    np.testing.assert_allclose(d.site("tcp").xpos, dh_chain(q2)[1][:3, 3], atol=1e-3)
+
+
+def test_model_limits_and_contacts():
+    m = envs.make("franka_lift").mj_model
+    np.testing.assert_allclose(m.jnt_range[:7, 0], [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+    np.testing.assert_allclose(m.jnt_range[:7, 1], [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+    np.testing.assert_allclose(m.jnt_range[7:9], [[0, 0.04], [0, 0.04]])
+    assert 16.5 < m.body_subtreemass[m.body("link1").id] < 17.2  # arm + hand, published masses
+    # Only pad-cube, cube-table, palm/fingertip-table pairs can collide.
+    from mujoco.mjx._src.collision_driver import geom_pairs
+
+    names = {tuple(sorted((m.geom(g1).name, m.geom(g2).name))) for g1, g2, _ in geom_pairs(m)}
+    assert names == {
+        ("cube", "table"), ("cube", "left_pad"), ("cube", "right_pad"),
+        ("palm", "table"), ("left_tip", "table"), ("right_tip", "table"),
+    }
+    primitives = {int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE)}
+    assert all(int(m.geom_type[g]) in primitives for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g])
+
+
+# ------------------------------------------------- sampling and observations
+def test_sampling_ranges():
+    keys = jax.random.split(jax.random.key(0), 2000)
+    reach = envs.make("franka_reach")
+    pos, quat = jax.jit(jax.vmap(reach.sample_target))(keys)
+    pos, quat = np.asarray(pos), np.asarray(quat)
+    assert (pos >= np.array([0.35, -0.2, 0.15])).all() and (pos <= np.array([0.65, 0.2, 0.5])).all()
+    np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-5)
+    # roll 0, pitch pi: the target's z axis points straight down, its yaw spans [-pi, pi].
+    z_axes = np.stack([_quat_to_mat(q).reshape(3, 3)[:, 2] for q in quat[:200]])
+    np.testing.assert_allclose(z_axes, np.tile([0, 0, -1.0], (200, 1)), atol=1e-5)
+    yaw = np.arctan2(-quat[:, 1], quat[:, 2]) * 2  # q = (0, -sin(yaw/2), cos(yaw/2), 0)
+    yaw = (yaw + np.pi) % (2 * np.pi) - np.pi
+    assert yaw.min() < -3.0 and yaw.max() > 3.0
+
+    lift = envs.make("franka_lift")
+    cube = np.asarray(jax.jit(jax.vmap(lift.sample_cube))(keys))
+    assert (cube[:, :2] >= [0.4, -0.25]).all() and (cube[:, :2] <= [0.6, 0.25]).all()
+    np.testing.assert_allclose(cube[:, 2], 0.025)
+    goal = np.asarray(jax.jit(jax.vmap(lift.sample_target))(keys))
+    assert (goal >= [0.4, -0.25, 0.25]).all() and (goal <= [0.6, 0.25, 0.5]).all()
+
+
+def _quat_to_mat(q):
+    m = np.zeros(9)
+    mujoco.mju_quat2Mat(m, np.asarray(q, dtype=np.float64))
+    return m
+
+
+def test_sizes_reset_and_options():
+    reach, lift = envs.make("franka_reach"), envs.make("franka_lift")
+    assert (reach.observation_size, reach.action_size) == (28, 7)
+    assert (lift.observation_size, lift.action_size) == (32, 8)
+    assert reach.dt == pytest.approx(1 / 30) and reach.episode_length == 360
+    assert lift.dt == pytest.approx(0.02) and lift.episode_length == 250
+    states = jax.jit(jax.vmap(reach.reset))(jax.random.split(jax.random.key(1), 500))
+    q = np.asarray(states.pipeline_state.qpos[:, :7])
+    q0 = np.asarray(reach.mj_model.key("home").qpos[:7])
+    lo, hi = reach.mj_model.jnt_range[:7].T
+    assert (q >= lo - 1e-6).all() and (q <= hi + 1e-6).all()
+    ratio = q[:, [1, 3, 5, 6]] / q0[[1, 3, 5, 6]]  # joints 4 and 6 may be clipped, never beyond
+    assert ratio.min() >= 0.5 - 1e-6 and ratio.max() <= 1.5 + 1e-6 and ratio.max() - ratio.min() > 0.5
+    np.testing.assert_array_equal(q[:, [0, 2, 4]], 0.0)  # zero default x scale
+    rebuilt = envs.make("franka_reach", **envs.make("franka_reach", curriculum=True).options())
+    assert rebuilt.curriculum and rebuilt.options()["curriculum"]
+
+
+# --------------------------------------------------------------- rewards
+def test_reach_reward_terms():
+    env = envs.make("franka_reach")
+    target_q = franka.quat_from_euler_xyz(0.0, jnp.pi, 0.3)
+    p = jnp.array([0.5, 0.0, 0.3])
+    zeros = jnp.zeros(7)
+    t = env.reward_terms(p, target_q, p, target_q, zeros, zeros, zeros)
+    assert float(t["end_effector_pos_track"]) == pytest.approx(0.0, abs=1e-7)
+    assert float(t["end_effector_pos_track_fine"]) == pytest.approx(1.0)
+    assert float(t["end_effector_orientation_track"]) == pytest.approx(0.0, abs=1e-3)
+    # 5 cm offset, tcp rotated 0.4 rad about its z axis (and the double cover -q).
+    tilt = franka.quat_mul(target_q, jnp.array([np.cos(0.2), 0.0, 0.0, np.sin(0.2)]))
+    t = env.reward_terms(p + jnp.array([0.03, 0.0, 0.04]), -tilt, p, target_q, zeros, zeros, zeros)
+    assert float(t["end_effector_pos_track"]) == pytest.approx(0.05, rel=1e-5)
+    assert float(t["end_effector_pos_track_fine"]) == pytest.approx(1 - np.tanh(0.5), rel=1e-5)
+    assert float(t["end_effector_orientation_track"]) == pytest.approx(0.4, abs=1e-4)
+    flip = franka.quat_mul(target_q, jnp.array([0.0, 1.0, 0.0, 0.0]))  # 180 deg about x
+    assert float(env.reward_terms(p, flip, p, target_q, zeros, zeros, zeros)["end_effector_orientation_track"]) == pytest.approx(np.pi, abs=1e-3)
+    a, a_prev, qd = jnp.arange(7.0) / 10, jnp.full(7, 0.1), jnp.array([1.0, -2, 0, 0, 0, 0, 0.5])
+    t = env.reward_terms(p, target_q, p, target_q, a, a_prev, qd)
+    assert float(t["action_rate"]) == pytest.approx(float(np.sum((np.arange(7) / 10 - 0.1) ** 2)), rel=1e-5)
+    assert float(t["joint_vel"]) == pytest.approx(5.25)
+    w = env.reward_weights
+    assert float(env.reward(t, scale=env.dt)) == pytest.approx(
+        env.dt * sum(w[k] * float(v) for k, v in t.items()), rel=1e-5)
+
+
+def test_lift_reward_terms():
+    env = envs.make("franka_lift")
+    zeros8, zeros9 = jnp.zeros(8), jnp.zeros(9)
+    cube = jnp.array([0.5, 0.0, 0.025])
+    target = jnp.array([0.5, 0.0, 0.3])
+    t = env.reward_terms(cube, cube, target, zeros8, zeros8, zeros9)
+    assert float(t["reaching_object"]) == pytest.approx(1.0)
+    assert float(t["lifting_object"]) == 0.0 and float(t["obj_goal_track"]) == 0.0
+    t = env.reward_terms(cube + jnp.array([0.0, 0.0, 0.05]), cube, target, zeros8, zeros8, zeros9)
+    assert float(t["reaching_object"]) == pytest.approx(1 - np.tanh(0.5), rel=1e-5)
+    below = cube.at[2].set(0.025 + 0.039)
+    above = cube.at[2].set(0.025 + 0.041)
+    assert float(env.reward_terms(below, below, target, zeros8, zeros8, zeros9)["lifting_object"]) == 0.0
+    t = env.reward_terms(above, above, target, zeros8, zeros8, zeros9)
+    assert float(t["lifting_object"]) == 1.0
+    assert float(t["obj_goal_track"]) == pytest.approx(1 - np.tanh((0.3 - 0.066) / 0.3), rel=1e-5)
+    near = target - jnp.array([0.0, 0.0, 0.03])
+    t = env.reward_terms(near, near, target, zeros8, zeros8, zeros9)
+    assert float(t["obj_goal_track"]) == pytest.approx(1 - np.tanh(0.1), rel=1e-5)
+    assert float(t["obj_goal_track_fine"]) == pytest.approx(1 - np.tanh(0.6), rel=1e-5)
+    at_goal = env.reward_terms(target, target, target, jnp.ones(8), zeros8, jnp.ones(9))
+    assert float(at_goal["obj_goal_track"]) == pytest.approx(1.0) and float(at_goal["obj_goal_track_fine"]) == pytest.approx(1.0)
+    assert float(at_goal["action_rate"]) == pytest.approx(8.0) and float(at_goal["joint_vel"]) == pytest.approx(9.0)
+
+
+def test_curriculum_scales_penalties():
+    terms = {"action_rate": jnp.array(2.0), "joint_vel": jnp.array(3.0), "reaching_object": jnp.array(1.0)}
+    lift = envs.make("franka_lift", curriculum=True)
+    early = lift.curriculum_terms(terms, {"total_steps": jnp.array(9_999.0)})
+    late = lift.curriculum_terms(terms, {"total_steps": jnp.array(10_000.0)})
+    assert float(early["action_rate"]) == 2.0 and float(late["action_rate"]) == 2000.0
+    assert float(late["joint_vel"]) * lift.reward_weights["joint_vel"] == pytest.approx(3.0 * -0.1)
+    assert float(late["reaching_object"]) == 1.0
+    reach = envs.make("franka_reach", curriculum=True)
+    late = reach.curriculum_terms(terms, {"total_steps": jnp.array(4_500.0)})
+    assert float(late["action_rate"]) * reach.reward_weights["action_rate"] == pytest.approx(2.0 * -0.005)
+    assert float(late["joint_vel"]) * reach.reward_weights["joint_vel"] == pytest.approx(3.0 * -0.001)
+    assert float(reach.curriculum_terms(terms, {})["action_rate"]) == 2.0  # no total_steps: off
+    assert float(envs.make("franka_reach").curriculum_terms(terms, {"total_steps": 1e6})["action_rate"]) == 2.0
+
+
+# --------------------------------------------------------------- physics
+def test_scripted_grasp_holds_cube(lift):
+    """IK waypoints (CPU) -> joint targets; MJX runs the grasp through the batched wrapper."""
+    env, _, reset, rollout = lift
+    m = env.mj_model
+    state = reset(jax.random.key(0))
+    q0 = np.asarray(m.key("home").qpos)
+    dt = env.dt
+
+    def segment(qa, qb, seconds, gripper):
+        s = np.linspace(0.0, 1.0, int(round(seconds / dt)))[:, None]
+        s = 3 * s**2 - 2 * s**3
+        q = qa + s * (qb - qa)
+        return np.c_[(q - q0[:7]) / franka.ACTION_SCALE, np.full(len(s), gripper)]
+
+    plans = []
+    for cube in np.asarray(state.pipeline_state.qpos[:, 9:12]):
+        q_above = ik(m, q0, cube + [0, 0, 0.12], DOWN)
+        q_grasp = ik(m, np.r_[q_above, q0[7:]], cube, DOWN)
+        q_up = ik(m, np.r_[q_grasp, q0[7:]], cube + [0, 0, 0.10], DOWN)
+        plan = np.concatenate([
+            segment(q0[:7], q_above, 0.8, 1.0), segment(q_above, q_grasp, 0.6, 1.0),
+            segment(q_grasp, q_grasp, 0.4, -1.0), segment(q_grasp, q_up, 0.7, -1.0),
+            segment(q_up, q_up, N_STEPS * dt - 2.5, -1.0),
+        ])
+        plans.append(plan)
+    actions = jnp.asarray(np.stack(plans, axis=1), dtype=jnp.float32)
+    assert actions.shape == (N_STEPS, N_ENVS, 8)
+    _, out = rollout(state, actions)
+    steps = np.asarray(out["steps"])
+    hold = slice(int(2.5 / dt), int(4.5 / dt))  # 2 s after the lift
+    assert (steps[hold.stop - 1] == hold.stop).all(), "no reset may interrupt the grasp"
+    cube_z = np.asarray(out["qpos"])[hold, :, 11]
+    assert (cube_z > 0.025 + 0.09).all(), cube_z.min(axis=0)
+    assert (cube_z[0] - cube_z[-1] < 0.01).all(), "cube slipped"
+    fingers = np.asarray(out["qpos"])[hold, :, 7:9]
+    assert (np.abs(fingers - 0.025) < 0.003).all(), "fingers not closed on the 5 cm cube"
+    lifted_reward = np.asarray(out["reward"])[hold]
+    assert (lifted_reward > 15 * env.dt).all()  # lifting_object is paid during the hold
+
+
+def test_reach_servos_track_ik_pose(reach):
+    """Holding the IK solution of each env's first target as the action reaches it (success)."""
+    env, _, reset, rollout = reach
+    m = env.mj_model
+    state = reset(jax.random.key(5))
+    q0 = np.asarray(m.key("home").qpos)
+    plans = []
+    for pos, quat in zip(np.asarray(state.info["target_pos"]), np.asarray(state.info["target_quat"])):
+        q = ik(m, q0, pos, quat)
+        plans.append(np.tile((q - q0[:7]) / franka.ACTION_SCALE, (N_STEPS, 1)))
+    _, out = rollout(state, jnp.asarray(np.stack(plans, axis=1), dtype=jnp.float32))
+    first_command = slice(int(1.5 / env.dt), int(4.0 / env.dt))  # before the 4 s resample
+    metrics = {k: np.asarray(v)[first_command] for k, v in out["metrics"].items()}
+    assert (metrics["success"] == 1.0).all()
+    assert metrics["pos_error"].max() < 0.005 and metrics["orient_error"].max() < 0.02
+
+
+@pytest.mark.parametrize("task", ["reach", "lift"])
+def test_random_actions_stay_finite(task, request):
+    env, wrapped, reset, rollout = request.getfixturevalue(task)
+    state = reset(jax.random.key(1))
+    actions = jax.random.uniform(jax.random.key(2), (N_STEPS, N_ENVS, env.action_size), minval=-1.0, maxval=1.0)
+    final, out = rollout(state, actions)
+    obs, reward = np.asarray(out["obs"]), np.asarray(out["reward"])
+    assert obs.shape == (N_STEPS, N_ENVS, env.observation_size)
+    assert np.isfinite(obs).all() and np.isfinite(reward).all()
+    assert np.abs(np.asarray(out["qpos"])[..., :9]).max() < 4.0
+    steps = np.asarray(out["steps"])
+    if task == "reach":
+        # Time limit resets at 360 steps; the target is resampled every 120 steps.
+        assert (steps[wrapped.episode_length - 1] == 0).all()
+        changed = np.any(np.diff(np.asarray(out["target_pos"]), axis=0) != 0, axis=-1)
+        expected = (steps[1:] % 120 == 0)
+        np.testing.assert_array_equal(changed, expected)
