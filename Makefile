@@ -3,8 +3,6 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
-# CPU-only XLA flag: MJX on deep kinematic chains (Franka) is ~1000x slower without it on jax 0.10 CPU.
-export XLA_FLAGS ?= --xla_cpu_use_fusion_emitters=false
 
 .PHONY: install demo test bench clean
 

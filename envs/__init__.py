@@ -8,6 +8,21 @@ import importlib
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; set MUJOCO_GL=osmesa to fall back
+
+
+def _cpu_only() -> bool:
+    """True when no JAX GPU/TPU plugin is installed (decided without starting JAX)."""
+    from importlib.util import find_spec
+
+    plugins = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm60_plugin", "libtpu")
+    return os.environ.get("JAX_PLATFORMS", "") == "cpu" or not any(find_spec(p) for p in plugins)
+
+
+# On jax 0.10's CPU backend, MJX kinematics of deep chains (the 10-body Panda) is ~1000x
+# slower with XLA's fusion emitters; this CPU-only flag fixes it if set before JAX starts.
+_CPU_FLAG = "--xla_cpu_use_fusion_emitters=false"
+if _cpu_only() and _CPU_FLAG not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _CPU_FLAG).strip()
 from typing import Any
 
 from envs.base import MjxTask, Param

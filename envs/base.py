@@ -55,7 +55,7 @@ def parse_param(name: str, value: Any) -> tuple[float, float]:
 class MjxTask(Env):
     """One MJX robot task (unbatched). Subclasses define:
 
-    XML: MJCF file name in `envs/assets`.
+    XML: MJCF file name in `envs/assets`, an absolute path, or MJCF text.
     PARAMS: {name: Param} of physical parameters.
     REWARD_WEIGHTS: {term: weight}; reward = reward_scale * sum(weight * term).
     EPISODE_SECONDS: time limit used by `envs.wrappers.wrap`.
@@ -105,7 +105,10 @@ class MjxTask(Env):
 
     # ----------------------------------------------------------------- model
     def _load_model(self) -> mujoco.MjModel:
-        return mujoco.MjModel.from_xml_path(os.path.join(ASSETS, self.XML))
+        """XML is MJCF text, an absolute path, or a file name in envs/assets."""
+        if self.XML.lstrip().startswith("<"):
+            return mujoco.MjModel.from_xml_string(self.XML)
+        return mujoco.MjModel.from_xml_path(self.XML if os.path.isabs(self.XML) else os.path.join(ASSETS, self.XML))
 
     @property
     def dt(self) -> float:

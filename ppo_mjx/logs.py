@@ -80,16 +80,15 @@ def curves(rows: Iterable[Mapping], metric: str, num_points: int, num_seeds: int
     return steps, vals
 
 
-def plot_curves(rows, path: str, labels: Sequence[str], num_seeds: int, metrics: Sequence[str], title: str = "") -> None:
-    """One panel per metric; one line per grid point with mean +- std over seeds."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_curves(rows, path: str, labels: Sequence[str], num_seeds: int, metrics: Sequence[str], title: str = ""):
+    """One panel per metric; one line per grid point with mean +- std over seeds. Saves the
+    figure to `path` and returns it (no pyplot state is touched, so notebooks keep their backend)."""
+    from matplotlib.figure import Figure
 
     rows = list(rows)
     metrics = [m for m in metrics if rows and m in rows[0]]
-    fig, axes = plt.subplots(1, len(metrics), figsize=(5.5 * len(metrics), 4), squeeze=False)
+    fig = Figure(figsize=(5.5 * len(metrics), 4))
+    axes = fig.subplots(1, len(metrics), squeeze=False)
     for ax, metric in zip(axes[0], metrics):
         steps, vals = curves(rows, metric, len(labels), num_seeds)
         for p, label in enumerate(labels):
@@ -106,7 +105,7 @@ def plot_curves(rows, path: str, labels: Sequence[str], num_seeds: int, metrics:
         fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 class TensorBoard:

@@ -82,7 +82,8 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
         params = networks.init_params(policy, value, k_params, obs_size)
         env_state = batched_env.reset(k_env)
         # NaN until the first episode finishes, then carried forward between finishes.
-        episode_stats = {k: jnp.full((), jnp.nan) for k in env_state.info["episode"]}
+        # (strongly typed f32, like the values that replace it, so the program compiles once)
+        episode_stats = {k: jnp.full((), jnp.nan, jnp.float32) for k in env_state.info["episode"]}
         return TrainState(
             params=params,
             opt_state=adam.init(params),
