@@ -36,14 +36,14 @@ evaluation envs; tables give mean +- 95% CI over seeds with the t-distribution
 
 Convergence. For each setting and seed, the env steps (and wall-clock, including compile)
 until the training return, smoothed by a trailing moving average over 5% of the updates,
-first reaches 90% of the way from its initial to its own final return (final = mean of the
-last 10% of updates) - i.e. ~90% of its final return. The report found co-optimization
-converged ~20% faster (25 vs 34 minutes).
+reaches 90% of its own final return (mean of the last 10% of updates) and stays there to the
+end of training. The report found co-optimization converged ~20% faster (25 vs 34 minutes).
 
 Writes to --out: table.md, generalization.png, training_curves.png, results.json.
 --tiny (or PPO_MJX_TINY=1): 2 seeds, 16 envs, 4 updates, 4 masses, 4 evaluation envs.
-GPU defaults: pendulum = preset pendulum_gpu (2048 envs, 20M steps per seed), biped =
-preset biped_gpu with total_steps reduced (see SPECS) so the study takes ~10 min on an H100.
+GPU defaults (10 seeds): pendulum = preset pendulum_gpu (2048 envs, 20M env steps per seed;
+~7.5M env steps/s per program on one H100, the study ~4 min), biped = preset biped_gpu (4096
+envs) with total_steps cut from 200M to 12M per seed (~1.4M env steps/s, the study ~7 min).
 """
 from __future__ import annotations
 
@@ -81,9 +81,11 @@ SPECS: dict[str, dict[str, Any]] = {
         metrics=[("distance", "distance (m)", "higher"), ("return", "cumulative reward", "higher")],
         extra_metrics=[("time_upright", "time upright (s)", "higher")],
         curve_metric="distance", preset="biped_gpu",
-        # biped_gpu trains 200M steps per seed; the study uses 30M (see the report's sizing
-        # note in table.md) so 3 settings x 10 seeds finish in ~10 min on one H100.
-        overrides={"total_steps": 30_000_000}, eval_envs=32, report={},
+        # biped_gpu trains 200M steps per seed; the study uses 12M so that 3 settings x 10
+        # seeds (40960 envs per program: ~1.4M env steps/s on one H100, plus ~30 s of compile,
+        # init and checkpoint and ~20 s of evaluation per setting) finish in ~7 minutes,
+        # inside a 10-minute call.
+        overrides={"total_steps": 12_000_000}, eval_envs=32, report={},
     ),
 }
 SETTINGS = {  # key -> (report number, description, random mass?, mass input?)
@@ -190,8 +192,11 @@ def wall_per_update(result: runner.Result) -> np.ndarray:
 
 
 def convergence(result: runner.Result, fraction: float = 0.9) -> dict:
-    """Per seed: env steps and wall-clock until the smoothed return first reaches `fraction`
-    of the way from its initial to its own final return; with mean +- CI over seeds."""
+    """Per seed: env steps and wall-clock until the training return, smoothed by a trailing
+    moving average over 5% of the updates, reaches `fraction` of its own final return (final =
+    mean of the last 10% of updates; for a negative final, final - (1 - fraction) |final|) and
+    stays there to the end. "Stays" makes it robust to early overshoots: while few episodes
+    have finished, the mean return is biased towards the short (e.g. quickly successful) ones."""
     ret = result.metrics["episode_return"][0]  # [S, U]
     S, U = ret.shape
     steps = result.metrics["env_steps"][0, 0]
@@ -200,15 +205,15 @@ def convergence(result: runner.Result, fraction: float = 0.9) -> dict:
     final = logs.nanmean(ret[:, -max(1, U // 10):], -1)
     out_steps, out_wall, targets = [], [], []
     for s in range(S):
-        finite = np.flatnonzero(np.isfinite(sm[s]))
-        if not len(finite) or not np.isfinite(final[s]) or final[s] <= sm[s, finite[0]]:
+        if not np.isfinite(final[s]):
             out_steps.append(float("nan")), out_wall.append(float("nan")), targets.append(float("nan"))
             continue
-        target = sm[s, finite[0]] + fraction * (final[s] - sm[s, finite[0]])
-        hit = np.flatnonzero(sm[s] >= target)
+        target = final[s] - (1.0 - fraction) * abs(final[s])
+        below = ~(sm[s] >= target)  # NaN (no episode finished yet) counts as below
+        hit = (int(np.flatnonzero(below)[-1]) + 1) if below.any() else 0
         targets.append(float(target))
-        out_steps.append(float(steps[hit[0]]) if len(hit) else float("nan"))
-        out_wall.append(float(wall[hit[0]]) if len(hit) else float("nan"))
+        out_steps.append(float(steps[hit]) if hit < U else float("nan"))
+        out_wall.append(float(wall[hit]) if hit < U else float("nan"))
     return {"fraction": fraction, "target_return": targets, "final_return": [float(v) for v in final],
             "steps": {**ci95(out_steps), "per_seed": out_steps}, "wall_s": {**ci95(out_wall), "per_seed": out_wall},
             "total_wall_s": float(result.wall_s)}
@@ -250,6 +255,9 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
         exp = runner.Experiment(env=env_name, configs=[config], seeds=seeds, env_options=opts,
                                 name=f"{env_name} {SETTINGS[key][0]} {key}")
         results[key] = runner.run(exp, os.path.join(out, key), progress=progress, max_parallel=max_parallel)
+        sps = results[key].metrics["steps_per_s"][0, 0]
+        print(f"[co-opt] trained {SETTINGS[key][0]} {key} in {results[key].wall_s:.1f} s "
+              f"({np.median(sps[1:] if sps.size > 1 else sps):,.0f} env steps/s after the first chunk)", flush=True)
 
     # ------------------------------------------------------------ evaluation
     metric_keys = [m for m, _, _ in spec["metrics"] + spec["extra_metrics"]]
@@ -268,6 +276,7 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
                                                 jax.random.PRNGKey(eval_seed), eval_envs, None)
         stats = jax.device_get(stats)
         eval_wall[key] = time.time() - t0
+        print(f"[co-opt] evaluated {key} in {eval_wall[key]:.1f} s", flush=True)
         per_seed[key] = {m: logs.nanmean(np.asarray(stats[m]), -1) for m in metric_keys + ["length"]}  # [S, V]
 
     curves = {key: {m: [ci95(per_seed[key][m][:, v]) for v in range(len(values))] for m in metric_keys}
@@ -413,8 +422,8 @@ def table_markdown(summary: dict, spec: dict) -> str:
         lines.append(f"- **{name}** — {v['claim']}. " + "; ".join(parts) + ".")
     lines += ["", "## Convergence", "",
               "Env steps and wall-clock (including compilation; seeds of a setting share one program) until the "
-              "training return, smoothed over 5% of the updates, first reaches 90% of the way from its initial to "
-              "its own final return (final = mean of the last 10% of updates).", "",
+              "training return, smoothed over 5% of the updates, reaches 90% of its own final return (mean of the "
+              "last 10% of updates) and stays there to the end.", "",
               "| policy | final return | env steps to 90% | wall-clock to 90% (s) | training wall-clock (s) |",
               "|---|---|---|---|---|"]
     for key, s in summary["settings"].items():
@@ -438,18 +447,17 @@ def table_markdown(summary: dict, spec: dict) -> str:
 # -------------------------------------------------------------------- plots
 def plot_generalization(values: Sequence[float], curves: dict[str, dict[str, list[dict]]],
                         metrics: Sequence[tuple], path: str, train_range: tuple[float, float] | None = None,
-                        fixed_value: float | None = None, xlabel: str = "", title: str = "") -> None:
+                        fixed_value: float | None = None, xlabel: str = "", title: str = ""):
     """One panel per metric: for each label, mean ± 95% CI (dicts from `ci95`) over `values`;
     the training range is shaded and the fixed training value marked, so extrapolation shows.
 
-    curves: {label: {metric: [ci95 dict per value]}}; metrics: [(key, axis label, ...)]."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    curves: {label: {metric: [ci95 dict per value]}}; metrics: [(key, axis label, ...)].
+    Saves to `path` and returns the matplotlib Figure (pyplot untouched: shows in notebooks)."""
+    from matplotlib.figure import Figure  # no pyplot state: notebooks keep their backend
 
     x = np.asarray(values, float)
-    fig, axes = plt.subplots(1, len(metrics), figsize=(5.5 * len(metrics), 4), squeeze=False)
+    fig = Figure(figsize=(5.5 * len(metrics), 4))
+    axes = fig.subplots(1, len(metrics), squeeze=False)
     for ax, (metric, label, *_) in zip(axes[0], metrics):
         if train_range is not None:
             ax.axvspan(*train_range, color="0.85", alpha=0.6, label="training range (random)")
@@ -466,21 +474,20 @@ def plot_generalization(values: Sequence[float], curves: dict[str, dict[str, lis
     axes[0][0].legend(fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def plot_training_curves(results: dict[str, runner.Result], metrics: Sequence[str], path: str,
-                         marks: dict[str, float] | None = None, title: str = "") -> None:
+                         marks: dict[str, float] | None = None, title: str = ""):
     """Panels of `metrics` vs env steps, mean ± std over seeds, one line per labelled Result;
-    `marks` draws a dashed vertical line per label (e.g. steps to 90% of final return)."""
-    import matplotlib
+    `marks` draws a dashed vertical line per label (e.g. steps to 90% of final return).
+    Saves to `path` and returns the matplotlib Figure."""
+    from matplotlib.figure import Figure  # no pyplot state: notebooks keep their backend
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(metrics), figsize=(5.5 * len(metrics), 4), squeeze=False)
+    fig = Figure(figsize=(5.5 * len(metrics), 4))
+    axes = fig.subplots(1, len(metrics), squeeze=False)
     for ax, metric in zip(axes[0], metrics):
         for i, (name, res) in enumerate(results.items()):
             if metric not in res.metrics:
@@ -498,9 +505,9 @@ def plot_training_curves(results: dict[str, runner.Result], metrics: Sequence[st
     axes[0][0].legend(fontsize=7)
     if title:
         fig.suptitle(title + " — dashed: 90% of own final return", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 # ---------------------------------------------------------------------- CLI

@@ -27,7 +27,9 @@ excluded) and, per setting, the runner's total `Result.wall_s`.
 
 Writes to --out: fall_detection.md, fall_detection.png, results.json.
 --tiny (or PPO_MJX_TINY=1): 2 seeds, 8 envs, 2 updates, 1 s episodes, 2 snapshots.
-GPU defaults: preset biped_gpu with 5 seeds and 30M env steps per seed (see GPU_DEFAULTS).
+GPU defaults: preset biped_gpu (4096 envs) with 5 seeds and 20M env steps per seed, 20 snapshots
+(estimated ~6 min on one H100: ~1.1M env steps/s for 5 x 4096 envs, plus compile, 20
+checkpoints of ~180 MB and the snapshot evaluation per setting).
 """
 from __future__ import annotations
 
@@ -52,7 +54,7 @@ SETTINGS = {"with_detection": True, "without_detection": False}
 LABELS = {"with_detection": "with fall detection", "without_detection": "without fall detection"}
 METRICS = {"distance": "distance before falling (m)", "return": "evaluation return (fall-detection env)",
            "time_upright": "time before falling (s)"}
-GPU_DEFAULTS = dict(preset="biped_gpu", seeds=5, total_steps=30_000_000, snapshots=20, eval_envs=16)
+GPU_DEFAULTS = dict(preset="biped_gpu", seeds=5, total_steps=20_000_000, snapshots=20, eval_envs=16)
 TINY_CONFIG = dict(num_envs=8, rollout_length=16, num_epochs=2, num_minibatches=2, total_steps=8 * 16 * 2,
                    policy_hidden=(16,), value_hidden=(16,))
 TINY = dict(seeds=2, snapshots=2, eval_envs=2, env_options={"episode_seconds": 1.0})
@@ -105,6 +107,9 @@ def run_study(out: str | None = None, seeds: int | Sequence[int] | None = None, 
         res = runner.run(exp, run_dir, progress=progress, max_parallel=max_parallel, checkpoint_every=every,
                          keep=snapshots + 2)
         results[key] = res
+        sps = res.metrics["steps_per_s"][0, 0]
+        print(f"[fall] trained {key} in {res.wall_s:.1f} s "
+              f"({np.median(sps[1:] if sps.size > 1 else sps):,.0f} env steps/s after the first chunk)", flush=True)
         steps = [s for s in evaluate.checkpoint_steps(run_dir) if s <= U]
         batches = [evaluate.load_policies(run_dir, point=0, step=s) for s in steps]
         params = jax.tree.map(lambda *xs: np.concatenate(xs), *[b.params for b in batches])
@@ -113,6 +118,7 @@ def run_study(out: str | None = None, seeds: int | Sequence[int] | None = None, 
         ev = jax.device_get(evaluate.evaluate_at_params_jit(eval_env, config, params, stats, {},
                                                             jax.random.PRNGKey(eval_seed), eval_envs, None))
         eval_wall[key] = time.time() - t0
+        print(f"[fall] evaluated {len(steps)} snapshots of {key} in {eval_wall[key]:.1f} s", flush=True)
         K, S = len(steps), len(seeds)
         curves[key] = {m: logs.nanmean(np.asarray(ev[m]), -1).reshape(K, S) for m in METRICS}  # [K, S]
         wall = wall_per_update(res)
@@ -126,7 +132,8 @@ def run_study(out: str | None = None, seeds: int | Sequence[int] | None = None, 
     finals = {key: float(logs.nanmean(curves[key][metric][-1])) for key in SETTINGS}
     auto = threshold is None
     if auto:
-        threshold = 0.5 * max(finals.values())
+        best = max(finals.values())
+        threshold = 0.5 * best if best > 0 else best
     per_setting = {}
     for key in SETTINGS:
         vals = curves[key][metric]  # [K, S]
@@ -188,13 +195,13 @@ def markdown(summary: dict) -> str:
         f"Cells: mean ± 95% CI over the seeds that reached it (t-distribution). Wall-clock: the setting's program "
         "time up to that snapshot (first chunk includes compilation).", "",
         f"| setting | env steps to threshold | wall-clock to threshold (s) | reached | final {summary['metric']} | "
-        "final distance (m) | training wall-clock (s) | throughput (steps/s) |",
+        "final time before falling (s) | training wall-clock (s) | throughput (steps/s) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for key, s in summary["settings"].items():
         lines.append(f"| {s['label']} | {fmt(s['steps_to_threshold'], 4)} | {fmt(s['wall_to_threshold_s'])} | "
-                     f"{s['reached']}/{s['seeds']} | {fmt(s['final'][summary['metric']])} | {fmt(s['final']['distance'])} | "
-                     f"{s['train_wall_s']:.1f} | {s['steps_per_s']:,.0f} |")
+                     f"{s['reached']}/{s['seeds']} | {fmt(s['final'][summary['metric']])} | "
+                     f"{fmt(s['final']['time_upright'])} | {s['train_wall_s']:.1f} | {s['steps_per_s']:,.0f} |")
     sp = summary["speedup"]
     words = []
     for k, name in (("steps_to_threshold", "env steps"), ("wall_to_threshold_s", "wall-clock")):
@@ -213,14 +220,12 @@ def markdown(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot(summary: dict, results: dict, path: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot(summary: dict, results: dict, path: str):
+    from matplotlib.figure import Figure  # no pyplot state: notebooks keep their backend
 
     metric = summary["metric"]
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4))
+    fig = Figure(figsize=(16, 4))
+    axes = fig.subplots(1, 3)
     for key, s in summary["settings"].items():
         vals = np.asarray(s["curve"][metric], float)  # [K, S]
         c = [ci95(v) for v in vals]
@@ -239,15 +244,15 @@ def plot(summary: dict, results: dict, path: str) -> None:
         ax.set_xlabel(xl)
         ax.set_ylabel(summary["metric_label"])
     axes[2].set_xlabel("env steps")
-    axes[2].set_ylabel("training episode return (own env, not comparable)")
+    axes[2].set_ylabel("training return (own env; not comparable)")
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(f"biped: fall detection (evaluated with fall detection; mean ± 95% CI over {len(summary['seeds'])} seeds)",
                  fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def main(argv=None) -> None:

@@ -1,0 +1,133 @@
+"""Co-optimization and fall-detection studies: tiny end-to-end runs, and the vectorised
+pinned-parameter evaluation checked against the independent `evaluate()` path.
+
+The pendulum study reuses the shared tiny learner config (tests.common.TINY) with one
+evaluation env per (seed, mass), so that `ppo_mjx.evaluate.evaluate` (one instance) sees
+exactly the same initial state as the study's evaluation of that seed and mass.
+"""
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from experiments import co_optimization as co
+from ppo_mjx import evaluate
+
+from tests.common import TINY
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MASSES = [0.1, 0.55, 1.0, 1.5]
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("coopt") / "pendulum")
+    summary = co.run_study("pendulum", out, seeds=2, config=TINY, tiny=True, values=MASSES, eval_envs=1,
+                           progress=False)
+    return out, summary
+
+
+def test_study_writes_table_plots_and_results(study):
+    out, summary = study
+    for f in ("table.md", "generalization.png", "training_curves.png", "results.json"):
+        assert os.path.getsize(os.path.join(out, f)) > 0, f
+    for setting in ("co_opt", "fixed", "random_blind"):
+        assert os.path.exists(os.path.join(out, setting, "config.json"))
+        assert evaluate.checkpoint_steps(os.path.join(out, setting)) == [TINY.num_updates]
+    table = open(os.path.join(out, "table.md")).read()
+    rows = [line for line in table.splitlines() if line.startswith("| (")]
+    assert len(rows) == 5 + 3  # the report's five rows + three convergence rows
+    for policy, at in (("(2)", "0.1 kg (low)"), ("(1)", "0.1 kg (low)"), ("(1)", "1 kg (high)"),
+                       ("(2)", "1 kg (high)"), ("(5)", "1 kg (high)")):
+        assert any(r.startswith(f"| {policy} |") and at in r for r in rows), (policy, at)
+    for name in ("**A**", "**B**", "**Extra**"):
+        line = next(line for line in table.splitlines() if line.startswith(f"- {name}"))
+        assert "reset time (s): **" in line and "cumulative reward: **" in line
+        assert any(w in line for w in ("agrees", "disagrees", "tie"))
+    res = json.load(open(os.path.join(out, "results.json")))
+    assert res["values"] == MASSES and len(res["table"]) == 5
+    assert [v["name"] for v in res["verdicts"]] == ["A", "B", "extra"]
+    ev = np.asarray(res["evaluation"]["co_opt"]["return"]["per_seed"])
+    assert ev.shape == (2, len(MASSES)) and np.all(np.isfinite(ev))
+    # the observed mass makes the co-optimization policy's program one input wider
+    assert res["settings"]["co_opt"]["env_options"] == {"mass": [0.1, 1.0], "observe_params": True}
+    assert res["settings"]["fixed"]["env_options"] == {"mass": 0.1, "observe_params": False}
+
+
+def test_pinned_mass_changes_the_outcome(study):
+    _, summary = study
+    for setting in ("co_opt", "fixed"):
+        ret = np.asarray(summary["evaluation"][setting]["return"]["per_seed"])  # [S, V]
+        assert not np.allclose(ret[:, 0], ret[:, 2]), setting  # 0.1 kg vs 1.0 kg, same policy and start
+
+
+def test_pinned_reset_sets_and_observes_the_mass():
+    env = envs.make("pendulum", mass=(0.1, 1.0), observe_params=True)
+    key = jax.random.PRNGKey(0)
+    for m in (0.1, 0.37, 1.5):  # 1.5 lies outside the training and nominal ranges
+        state = evaluate.PinnedParams(env, {"mass": jnp.float32(m)}).reset(key)
+        assert float(state.info["params"]["mass"]) == pytest.approx(m)
+        assert float(state.obs[-1]) == pytest.approx(2 * (m - 0.1) / 0.9 - 1, abs=1e-6)
+        bob = env._bob
+        assert float(env.model_for(state.info["params"]).body_mass[bob]) == pytest.approx(m)
+    # the same key as an env configured with that fixed mass gives the same start
+    fixed = envs.make("pendulum", mass=0.37, observe_params=True).reset(key)
+    pinned = evaluate.PinnedParams(env, {"mass": jnp.float32(0.37)}).reset(key)
+    np.testing.assert_array_equal(np.asarray(fixed.obs), np.asarray(pinned.obs))
+
+
+@pytest.mark.parametrize("setting,mass", [("co_opt", 1.0), ("fixed", 0.1)])
+def test_vectorised_evaluation_equals_evaluate(study, setting, mass):
+    """One seed and mass of the study's vmapped evaluation == ppo_mjx.evaluate.evaluate on the
+    reloaded policy with envs.make("pendulum", mass=m, observe_params=...) (an independent path)."""
+    out, summary = study
+    seed, v = 1, MASSES.index(mass)
+    ev = summary["evaluation"][setting]
+    length = int(ev["length"]["per_seed"][seed][v])
+    policy = evaluate.load_policy(os.path.join(out, setting), index=seed, env_overrides={"mass": mass})
+    assert policy.env.observe_params == (setting == "co_opt") and policy.env.param_ranges["mass"] == (mass, mass)
+    report = evaluate.evaluate(policy, steps=length, episodes=1, seed=summary["eval_seed"])
+    assert report["episodes"] == 1 and report["length"] == length  # exactly its first episode
+    np.testing.assert_allclose(report["return"], ev["return"]["per_seed"][seed][v], rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(report["reset_time_s"], ev["reset_time_s"]["per_seed"][seed][v], rtol=1e-5)
+
+
+def test_ci95_uses_the_t_distribution():
+    c = co.ci95([1.0, 2.0, 3.0])
+    assert c["mean"] == 2.0 and c["n"] == 3
+    assert c["ci"] == pytest.approx(4.302653 * 1.0 / np.sqrt(3), rel=1e-5)  # t_{0.975, 2} = 4.3027
+    assert np.isnan(co.ci95([5.0])["ci"]) and co.ci95([np.nan, 1.0])["n"] == 1
+
+
+def test_fall_detection_study_writes_its_files(tmp_path):
+    """Tiny biped study in a subprocess compiled at XLA optimisation level 0 (the biped's
+    compile dominates; its programs are cached in the shared compile cache)."""
+    out = str(tmp_path / "fall")
+    cache = os.path.join(ROOT, ".pytest_cache", "jax")
+    env = dict(os.environ, PYTHONPATH=ROOT, JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=cache,
+               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0",
+               XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip())
+    res = subprocess.run([sys.executable, "-m", "experiments.fall_detection", "--tiny", "--out", out, "--no-progress",
+                          "--threshold", "-100"], env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert res.returncode == 0, res.stderr[-3000:]
+    for f in ("fall_detection.md", "fall_detection.png", "results.json"):
+        assert os.path.getsize(os.path.join(out, f)) > 0, f
+    r = json.load(open(os.path.join(out, "results.json")))
+    assert set(r["settings"]) == {"with_detection", "without_detection"} and r["threshold"] == -100
+    for s in r["settings"].values():
+        assert s["reached"] == 2  # any distance beats -100 m: reached at the first snapshot
+        assert s["steps_to_threshold"]["mean"] == 8 * 16  # one update of 8 envs x 16 steps
+        assert len(s["curve"]["env_steps"]) == 2 and np.asarray(s["curve"]["distance"]).shape == (2, 2)
+    assert r["speedup"]["steps_to_threshold"]["ratio"] == pytest.approx(1.0)
+    md = open(os.path.join(out, "fall_detection.md")).read()
+    assert "| with fall detection |" in md and "| without fall detection |" in md and "Speedup" in md
+    # intermediate checkpoints pruned, the final one reloads
+    assert evaluate.checkpoint_steps(os.path.join(out, "with_detection")) == [2]
+    policy = evaluate.load_policy(os.path.join(out, "without_detection"), index=1)
+    assert policy.env.fall_detection is False and policy.env.episode_seconds == 1.0
