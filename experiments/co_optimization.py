@@ -100,10 +100,10 @@ TINY_SEEDS, TINY_EVAL_ENVS, GPU_SEEDS = 2, 4, 10
 
 
 def is_tiny(tiny: bool | None = None) -> bool:
-    """`tiny` if given, else the environment variable PPO_MJX_TINY=1."""
-    if tiny is not None:
-        return bool(tiny)
-    return os.environ.get("PPO_MJX_TINY", "").lower() in ("1", "true", "yes", "on")
+    """`tiny` if given, else the one shared setting PPO_MJX_TINY=1 (ppo_mjx.notebook.tiny)."""
+    from ppo_mjx import notebook
+
+    return bool(tiny) if tiny is not None else notebook.tiny()
 
 
 def default_config(env_name: str, tiny: bool = False, preset: str | None = None, **overrides) -> PPOConfig:

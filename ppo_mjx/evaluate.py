@@ -115,18 +115,23 @@ def run_episodes(env, act, key, steps: int, num_envs: int, record: bool = False)
 
 
 def evaluate(policy: Policy, steps: int = 2000, episodes: int = 1, deterministic: bool = True, seed: int = 0,
-             video: str | None = None, height: int = 240, width: int = 320) -> dict:
+             video: str | None = None, height: int = 240, width: int = 320, show: bool = False) -> dict:
     """The report's protocol: `episodes` parallel instances (default 1) for `steps` steps.
     Returns {"episodes", "return", "length", **task metrics} as means over finished episodes
-    (or, if none finished, NaN) and writes an MP4 of instance 0 when `video` is a path."""
+    (or, if none finished, NaN). Instance 0 is rendered when `video` is a path (written as
+    MP4) or `show` is true (shown inline in a notebook with mediapy)."""
     act = (lambda obs, key: policy.act(obs)) if deterministic else policy.act
     fn = jax.jit(run_episodes, static_argnums=(0, 1, 3, 4, 5))
-    sums, count, traj = fn(policy.env, act, jax.random.PRNGKey(seed), steps, episodes, video is not None)
+    record = video is not None or show
+    sums, count, traj = fn(policy.env, act, jax.random.PRNGKey(seed), steps, episodes, record)
     count = int(count)
     report = {"episodes": count, **{k: float(v) / count if count else float("nan") for k, v in sums.items()}}
-    if video is not None:
+    if record:
         frames = policy.env.render(traj, height=height, width=width)
-        write_video(video, frames, fps=1.0 / policy.env.dt)
+        if video is not None:
+            write_video(video, frames, fps=1.0 / policy.env.dt)
+        if show:
+            show_video(frames, fps=1.0 / policy.env.dt)
         report["video_frames"] = int(frames.shape[0])
     return report
 
