@@ -7,7 +7,15 @@ from __future__ import annotations
 import importlib
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; set MUJOCO_GL=osmesa to fall back
+
+def _headless_gl() -> str:
+    """MuJoCo's headless GL backend: EGL where libEGL exists, else OSMesa (software)."""
+    from ctypes.util import find_library
+
+    return "egl" if find_library("EGL") or not find_library("OSMesa") else "osmesa"
+
+
+os.environ.setdefault("MUJOCO_GL", _headless_gl())  # set MUJOCO_GL yourself to override
 
 
 def _cpu_only() -> bool:
