@@ -63,23 +63,15 @@ def load_policy(run_dir: str, index: int | tuple[int, int] | None = None, value:
     """Rebuild the env and policy of a run (or one grid point of a sweep: `index` as a flat
     index or (point, seed), or `value` of the swept field) from its latest checkpoint.
     `env_overrides` pin env parameters for evaluation, e.g. {"mass": 1.0}."""
-    cfg_path = os.path.join(run_dir, "config.json")
-    if not os.path.exists(cfg_path):
-        raise checkpoint.CheckpointError(f"{run_dir!r} is not a run directory (no config.json)")
-    with open(cfg_path) as f:
+    batch = load_policies(run_dir, step=step)  # every run of the directory, [points * seeds]
+    with open(os.path.join(run_dir, "config.json")) as f:
         exp = json.load(f)
     b = _select_index(exp, index, value)
     config = PPOConfig.from_dict(exp["configs"][b // len(exp["seeds"])])
-    env = envs_lib.make(exp["env"], **{**exp.get("env_options", {}), **(env_overrides or {})})
-    obs_size, num_runs = env.observation_size, len(exp["configs"]) * len(exp["seeds"])
-    policy_net, value_net = networks.make_networks(config, env.action_size)
-    one = jax.eval_shape(lambda: {"params": networks.init_params(policy_net, value_net, jax.random.PRNGKey(0), obs_size),
-                                  "obs_stats": normalize.init(obs_size)})
-    target = jax.tree.map(lambda x: jax.ShapeDtypeStruct((num_runs,) + x.shape, x.dtype), one)
-    meta = {"env": exp["env"], "obs_size": obs_size, "action_size": env.action_size}
-    _, tree, _ = checkpoint.restore(os.path.join(run_dir, "checkpoints"), "policy", target, meta, step=step)
-    tree = jax.tree.map(lambda x: jnp.asarray(x[b]), tree)
-    params, obs_stats = tree["params"]["policy"], tree["obs_stats"]
+    env = envs_lib.make(exp["env"], **{**exp.get("env_options", {}), **env_overrides}) if env_overrides else batch.env
+    params = jax.tree.map(lambda x: jnp.asarray(x[b]), batch.params)
+    obs_stats = jax.tree.map(lambda x: jnp.asarray(x[b]), batch.obs_stats)
+    policy_net, _ = networks.make_networks(config, env.action_size)
     normalize_obs = bool(config.normalize_obs)
 
     @jax.jit
