@@ -43,14 +43,21 @@ def save(directory: str, step: int, items: dict[str, Any], meta: dict, keep: int
         mngr.wait_until_finished()
 
 
+def all_steps(directory: str) -> list[int]:
+    """Steps of the complete checkpoints in `directory` (as Orbax sees them), ascending."""
+    if not os.path.isdir(directory):
+        return []
+    with _manager(directory) as mngr:
+        return sorted(mngr.all_steps())
+
+
 def latest_step(directory: str) -> int:
     if not os.path.isdir(directory):
         raise CheckpointError(f"no checkpoint directory at {directory!r}")
-    with _manager(directory) as mngr:
-        step = mngr.latest_step()
-    if step is None:
+    steps = all_steps(directory)
+    if not steps:
         raise CheckpointError(f"no complete checkpoint in {directory!r}")
-    return step
+    return steps[-1]
 
 
 def load_meta(directory: str, step: int | None = None) -> tuple[int, dict]:

@@ -287,10 +287,7 @@ def stack_policies(result, point: int = 0) -> PolicyBatch:
 
 def checkpoint_steps(run_dir: str) -> list[int]:
     """Steps (updates done) of the complete checkpoints in run_dir/checkpoints, ascending."""
-    ckpt = os.path.join(run_dir, "checkpoints")
-    if not os.path.isdir(ckpt):
-        return []
-    return sorted(int(d) for d in os.listdir(ckpt) if d.isdigit() and os.path.isdir(os.path.join(ckpt, d)))
+    return checkpoint.all_steps(os.path.join(run_dir, "checkpoints"))
 
 
 def load_policies(run_dir: str, point: int | None = None, step: int | None = None) -> PolicyBatch:

@@ -95,7 +95,8 @@ def format_value(v) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def _stack(configs: Sequence[PPOConfig]) -> PPOConfig:
+def stack_configs(configs: Sequence[PPOConfig]) -> PPOConfig:
+    """Configs with equal static fields -> one config whose traced leaves have a leading axis."""
     return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *configs)
 
 
@@ -200,7 +201,7 @@ def run(
         mesh = jax.sharding.Mesh(np.array(devices[:n_dev]), ("batch",))
         sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
         put = lambda tree: _put_global(tree, sharding)
-        batch_cfgs = [put(_stack([flat_cfg[i] for i in slots[k * per_batch:(k + 1) * per_batch]])) for k in range(num_batches)]
+        batch_cfgs = [put(stack_configs([flat_cfg[i] for i in slots[k * per_batch:(k + 1) * per_batch]])) for k in range(num_batches)]
         split = {"runs": B, "devices": n_dev, "memory_batches": num_batches, "runs_per_batch": per_batch,
                  "padded_runs": int(len(slots) - B)}
         try:

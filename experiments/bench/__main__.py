@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from ppo_mjx import presets, rollout
+from ppo_mjx import presets, rollout, runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
 
@@ -166,10 +166,9 @@ def sweep_scaling(env_name: str, points: int, seeds: int, num_envs: int, updates
     base = _config(env_name, num_envs, quick)
     configs = [base.replace(learning_rate=float(lr)) for lr in np.geomspace(1e-4, 3e-3, points)]
     learner = make_learner(env, base)
-    stack = lambda xs: jax.tree.map(lambda *v: jnp.stack([jnp.asarray(a) for a in v]), *xs)
     flat = [c for c in configs for _ in range(seeds)]
     keys = jnp.stack([jax.random.PRNGKey(s) for _ in configs for s in range(seeds)])
-    cfg_b = stack(flat)
+    cfg_b = runner.stack_configs(flat)
     init_b = jax.jit(jax.vmap(learner.init))
     run_b = jax.jit(jax.vmap(learner.updates, in_axes=(0, 0, None)), static_argnums=2)
     state_b = init_b(cfg_b, keys)
