@@ -11,7 +11,7 @@ import json
 import os
 import shutil
 
-from experiments.studies import REPORT_TAKEAWAYS
+from experiments.studies import ORDER, REPORT_TAKEAWAYS
 
 BEGIN, END = "<!-- studies -->", "<!-- /studies -->"
 
@@ -39,7 +39,8 @@ def section(study_dir: str, docs: str) -> str:
              f"- **Agreement:** {agreement(study, summary) if study else 'n/a'}", ""]
     md = open(os.path.join(study_dir, "summary.md")).read().split("\n")
     table = [l for l in md if l.startswith("|")]
-    return "\n".join(lines + table + [""])
+    execution = [l for l in md if l.startswith(("Trained inside", "Execution"))]
+    return "\n".join(lines + table + [""] + execution + [""])
 
 
 def main(argv=None) -> None:
@@ -53,7 +54,9 @@ def main(argv=None) -> None:
         if os.path.exists(os.path.join(d, "summary.json")):
             study_dirs.append(d)
         else:
-            study_dirs += sorted(os.path.join(d, s) for s in os.listdir(d) if os.path.exists(os.path.join(d, s, "summary.json")))
+            # "all" is experiments.studies' merged program; its studies are reported one by one
+            found = [s for s in os.listdir(d) if s != "all" and os.path.exists(os.path.join(d, s, "summary.json"))]
+            study_dirs += [os.path.join(d, s) for s in sorted(found, key=lambda s: (ORDER.index(s) if s in ORDER else len(ORDER), s))]
     body = "\n".join([BEGIN, "## Hyperparameter studies (report 1)", ""] + [section(d, docs) for d in study_dirs] + [END])
     text = open(args.out).read() if os.path.exists(args.out) else "# Results\n\n"
     text = text[: text.index(BEGIN)] + body + text[text.index(END) + len(END):] if BEGIN in text else text + "\n" + body + "\n"

@@ -1,9 +1,12 @@
 """`python -m experiments.studies reach|lift`: rerun report 1's five studies on a Franka task.
 
-Each study is one `experiments.sweep` (one vmapped program for its whole grid x seeds):
-scheduler_preprocessor (KL-adaptive LR on/off x observation scaler on/off), gamma,
-gae_lambda, learning_rate and clip_ratio, with the skrl preset of the task and 5 seeds.
-Outputs go to --out/<study>/; `python -m experiments.report` collects them into
+The studies are scheduler_preprocessor (KL-adaptive LR on/off x observation scaler on/off),
+gamma, gae_lambda, learning_rate and clip_ratio, at the report's budget (skrl hyperparameters,
+50 envs x 20,000 / 70,000 steps) with 5 seeds. Every field they vary is traced, so all
+five grids are merged into one grid of distinct configs (the base config, shared by all
+five, is trained once) and trained as ONE vmapped program in --out/all/; each study's
+summary, curves and best.json are then cut from it into --out/<study>/. `--separate` runs
+one program per study instead. `python -m experiments.report` collects the summaries into
 docs/results.md.
 """
 from __future__ import annotations
@@ -13,9 +16,10 @@ import os
 
 from experiments import sweep
 from ppo_mjx import cli, presets
+from ppo_mjx.config import SCHEDULES, PPOConfig
 
 ORDER = ["scheduler_preprocessor", "gamma", "gae_lambda", "learning_rate", "clip_ratio"]
-TASKS = {"reach": "reach_skrl", "lift": "lift_skrl"}
+TASKS = {"reach": "reach_budget", "lift": "lift_budget"}
 # Report 1's takeaways: the direction that "helped us".
 REPORT_TAKEAWAYS = {
     "scheduler_preprocessor": ("best", "the KL-adaptive η-scheduler and the standardising preprocessor might have helped",
@@ -37,6 +41,7 @@ def main(argv=None) -> None:
     p.add_argument("--total-steps", type=int, default=None)
     p.add_argument("--set", action="append", default=[])
     p.add_argument("--max-parallel", type=int, default=None)
+    p.add_argument("--separate", action="store_true", help="one compiled program per study instead of one for all")
     args = p.parse_args(argv)
     preset = presets.get(TASKS[args.task])
     over, env_options = cli.split_overrides(args.set, preset.env)
@@ -46,12 +51,51 @@ def main(argv=None) -> None:
         over["total_steps"] = args.total_steps
     base = preset.build_config(**over).validate()
     out = args.out or os.path.join("runs", "studies", args.task)
-    for study in args.only.split(","):
-        grid = sweep.grid_for(study, None)
-        sweep.sweep(preset.env, base, grid, list(range(args.seeds)), os.path.join(out, study), env_options,
-                    name=f"{study} on {preset.env}", max_parallel=args.max_parallel)
+    studies = args.only.split(",")
+    grids = {study: sweep.grid_for(study, None) for study in studies}
+    seeds = list(range(args.seeds))
+    if args.separate:
+        for study in studies:
+            sweep.sweep(preset.env, base, grids[study], seeds, os.path.join(out, study), env_options,
+                        name=f"{study} on {preset.env}", max_parallel=args.max_parallel)
+    else:
+        union, members = merge_grids(base, grids)
+        run_dir = os.path.join(out, "all")
+        print(f"[studies] {len(studies)} studies = {len(union[next(iter(union))])} distinct configs x {len(seeds)} seeds "
+              f"in one program -> {run_dir}")
+        name = f"all studies on {preset.env}"
+        metrics, splits, _ = sweep.train_grid(preset.env, base, union, seeds, run_dir, env_options, name,
+                                              max_parallel=args.max_parallel)
+        sweep.write_outputs(run_dir, preset.env, union, seeds, metrics, splits, name)
+        for study in studies:
+            sweep.write_outputs(os.path.join(out, study), preset.env, grids[study], seeds,
+                                {k: v[members[study]] for k, v in metrics.items()}, splits, f"{study} on {preset.env}",
+                                trained_in=(run_dir, members[study]))
+    for study in studies:
         print(open(os.path.join(out, study, "summary.md")).read())
 
+
+def merge_grids(base: PPOConfig, grids: dict[str, dict[str, list]]) -> tuple[dict[str, list], dict[str, list[int]]]:
+    """Several traced grids -> (one grid over the union of their fields holding each distinct
+    config once, {study: the union point of each of its points}). Fields a study does not
+    vary take the base config's value, so the base config shared by all studies is one point."""
+    fields = list(dict.fromkeys(f for g in grids.values() for f in g))
+    names = {v: k for k, v in SCHEDULES.items()}
+    base_values = {f: names[getattr(base, f)] if f == "lr_schedule" else getattr(base, f) for f in fields}
+    union: dict[str, list] = {f: [] for f in fields}
+    index: dict[tuple, int] = {}
+    members: dict[str, list[int]] = {}
+    for study, grid in grids.items():
+        members[study] = []
+        for i in range(len(next(iter(grid.values())))):
+            point = {**base_values, **{f: grid[f][i] for f in grid}}
+            key = tuple(getattr(base.with_overrides({f: point[f]}), f) for f in fields)  # canonical values
+            if key not in index:
+                index[key] = len(index)
+                for f in fields:
+                    union[f].append(point[f])
+            members[study].append(index[key])
+    return union, members
 
 if __name__ == "__main__":
     main()

@@ -92,41 +92,67 @@ def sweep(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], ou
           name: str = "", threshold: float | None = None, max_parallel: int | None = None, progress: bool = True,
           devices=None) -> dict:
     """Train the grid and write all outputs; returns the summary dict."""
+    metrics, splits, static = train_grid(env, base, grid, seeds, out, env_options, name, max_parallel, progress, devices)
+    return write_outputs(out, env, grid, seeds, metrics, splits, name, threshold, static=static)
+
+
+def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], out: str, env_options=None,
+               name: str = "", max_parallel: int | None = None, progress: bool = True, devices=None):
+    """Train the grid into `out` -> (metrics {name: [P, S, U]}, execution splits, static?)."""
     configs = [base.with_overrides({f: grid[f][i] for f in grid}) for i in range(len(next(iter(grid.values()))))]
     static = [f for f in grid if f in PPOConfig.static_fields()]
     if static:
         print(f"[sweep] {static} static: {len(configs)} separate compiled programs, run one after another")
-        parts = []
+        results = []
         for i, cfg in enumerate(configs):
             sub = {f: [grid[f][i]] for f in grid}
             exp = runner.Experiment(env=env, configs=[cfg], seeds=seeds, env_options=env_options or {}, grid=sub, name=name)
-            parts.append(runner.run(exp, os.path.join(out, exp.labels[0]), max_parallel=max_parallel, progress=progress,
-                                    devices=devices))
-        results = parts
+            results.append(runner.run(exp, os.path.join(out, exp.labels[0]), max_parallel=max_parallel,
+                                      progress=progress, devices=devices))
     else:
         exp = runner.Experiment(env=env, configs=configs, seeds=seeds, env_options=env_options or {}, grid=grid, name=name)
         print(f"[sweep] {len(configs)} points x {len(seeds)} seeds = {len(configs) * len(seeds)} runs in one program")
         results = [runner.run(exp, out, max_parallel=max_parallel, progress=progress, devices=devices)]
     metrics = {k: np.concatenate([r.metrics[k] for r in results], 0) for k in results[0].metrics}
+    return metrics, [r.split for r in results], bool(static)
+
+
+def write_outputs(out: str, env: str, grid: dict[str, list], seeds: list[int], metrics: dict[str, np.ndarray],
+                  splits: list[dict], name: str = "", threshold: float | None = None, static: bool = False,
+                  trained_in: tuple[str, list[int]] | None = None) -> dict:
+    """summary.md/json and best.json for a trained grid (metrics [P, S, U]); returns the summary.
+    A static grid's per-value runs (out/<label>/) and a grid trained inside a larger program
+    (`trained_in` = (its run dir, its point index for each of ours)) also get a combined
+    metrics.csv and learning_curve.png here."""
     summary = summarize(grid, metrics, threshold)
-    summary["split"] = [r.split for r in results]
-    summary["static"] = bool(static)
+    summary["split"] = splits
+    summary["static"] = static
+    summary["trained_in"] = trained_in[0] if trained_in else None
     os.makedirs(out, exist_ok=True)
-    if static:  # one combined plot/CSV across the separate programs
+    P, best = len(next(iter(grid.values()))), summary["best_point"]
+    if static or trained_in:
         rows = []
-        for i, r in enumerate(results):
-            for row in logs.read_rows(os.path.join(out, _label(grid, i), "metrics.csv")):
-                rows.append({**row, "point": i})
+        if static:
+            for i in range(P):
+                rows += [{**row, "point": i} for row in logs.read_rows(os.path.join(out, _label(grid, i), "metrics.csv"))]
+        else:
+            ours = {u: i for i, u in enumerate(trained_in[1])}
+            for row in logs.read_rows(os.path.join(trained_in[0], "metrics.csv")):
+                if row["point"] in ours:
+                    rows.append({**{k: v for k, v in row.items() if k not in ("point",)}, "point": ours[row["point"]]})
         logs.write_rows(os.path.join(out, "metrics.csv"), rows, append=False)
-        labels = [_label(grid, i) for i in range(len(configs))]
+        labels = [_label(grid, i) for i in range(P)]
         curve_metrics = ("episode_return",) + tuple(envs.get_class(env).CURVE_METRICS)
         logs.plot_curves(rows, os.path.join(out, "learning_curve.png"), labels, len(seeds), curve_metrics, title=name or env)
+    if static:
+        run_dir, index = os.path.join(out, _label(grid, best)), 0
+    elif trained_in:
+        run_dir, index = trained_in[0], trained_in[1][best] * len(seeds)
+    else:
+        run_dir, index = out, best * len(seeds)
     with open(os.path.join(out, "best.json"), "w") as f:
-        json.dump({"point": summary["best_point"], "index": summary["best_point"] * len(seeds),
-                   "values": {k: v[summary["best_point"]] for k, v in grid.items()},
-                   "load": (f"ppo_mjx.load_policy({out!r}, index={summary['best_point'] * len(seeds)})" if not static
-                            else f"ppo_mjx.load_policy({os.path.join(out, _label(grid, summary['best_point']))!r})")},
-                  f, indent=2)
+        json.dump({"point": best, "values": {k: v[best] for k, v in grid.items()}, "run_dir": run_dir, "index": index,
+                   "load": f"ppo_mjx.load_policy({run_dir!r}, index={index})"}, f, indent=2)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write(summary_markdown(name or env, grid, summary, len(seeds)))
     with open(os.path.join(out, "summary.json"), "w") as f:
@@ -145,7 +171,8 @@ def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: 
     P, S, U = ret.shape
     tail = max(1, U // 10)
     final = logs.nanmean(ret[..., -tail:], -1)  # [P, S]
-    diverged = [p for p in range(P) if not np.all(np.isfinite(final[p])) or not np.all(np.isfinite(metrics["value_loss"][p]))]
+    # diverged: a loss went non-finite (a NaN return alone only means no episode has finished yet)
+    diverged = [p for p in range(P) if not all(np.all(np.isfinite(metrics[k][p])) for k in ("value_loss", "policy_loss"))]
     final_mean = np.array([logs.nanmean(final[p]) if p not in diverged else np.nan for p in range(P)])
     success = metrics.get("success")
     final_success = logs.nanmean(success[..., -tail:], -1) if success is not None else None
@@ -225,6 +252,8 @@ def summary_markdown(title: str, grid: dict[str, list], summary: dict, num_seeds
     if summary["diverged"]:
         lines.append(f"Diverged points (excluded from the takeaway): {summary['diverged']}")
     splits = summary.get("split", [])
+    if summary.get("trained_in"):
+        lines.append(f"Trained inside one merged program with other grids ({summary['trained_in']}):")
     if splits:
         s = splits[0]
         lines.append(f"Execution: {s['runs']} runs per program on {s['devices']} device(s), "

@@ -96,6 +96,9 @@ def train_main(argv=None) -> None:
     parser.add_argument("--seeds", type=int, default=1, help="number of seeds trained together (vmapped)")
     parser.add_argument("--resume", default=None, metavar="DIR", help="resume the run in DIR from its latest checkpoint")
     parser.add_argument("--video", default=None, metavar="MP4", help="after training, render an evaluation video")
+    parser.add_argument("--max-minutes", type=float, default=None,
+                        help="stop (with a checkpoint) once the run's wall-clock, compile included, passes this; "
+                             "--resume continues")
     args = parser.parse_args(argv)
 
     if args.resume:
@@ -113,7 +116,8 @@ def train_main(argv=None) -> None:
     print(f"[ppo_mjx] {exp.env}: {cfg.num_envs} envs x {cfg.rollout_length} steps, {cfg.num_updates} updates "
           f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}")
     result = runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=args.keep, resume=bool(args.resume),
-                        max_parallel=args.max_parallel, progress=not args.no_progress)
+                        max_parallel=args.max_parallel, progress=not args.no_progress,
+                        max_seconds=args.max_minutes * 60 if args.max_minutes else None)
     final = {k: float(result.metrics[k][..., -1].mean()) for k in ("episode_return", "success") if k in result.metrics}
     print(f"[ppo_mjx] done in {result.wall_s:.1f} s; final {final}")
     print(f"[ppo_mjx] wrote {out}/config.json, metrics.csv, learning_curve.png, tb/, checkpoints/")

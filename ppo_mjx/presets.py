@@ -83,10 +83,17 @@ PRESETS: dict[str, Preset] = {
                                       total_steps=200_000_000, bootstrap_truncation=True,
                                       policy_hidden=(128, 128, 128), value_hidden=(128, 128, 128)),
                         description="GPU biped, 4096 envs"),
-    "reach_skrl": Preset("franka_reach", dict(SKRL_REACH, num_envs=4096, total_steps=4096 * 24 * 300),
-                         description="Isaac Lab skrl Reach hyperparameters, 4096 envs"),
-    "lift_skrl": Preset("franka_lift", dict(SKRL_LIFT, num_envs=4096, total_steps=4096 * 24 * 1500),
-                        description="Isaac Lab skrl Lift hyperparameters, 4096 envs"),
+    # Isaac Lab's skrl agents: 4096 envs, trainer timesteps 24,000 (reach) / 36,000 (lift).
+    "reach_skrl": Preset("franka_reach", dict(SKRL_REACH, num_envs=4096, total_steps=4096 * 24_000),
+                         description="Isaac Lab skrl Reach hyperparameters and budget, 4096 envs"),
+    "lift_skrl": Preset("franka_lift", dict(SKRL_LIFT, num_envs=4096, total_steps=4096 * 36_000),
+                        description="Isaac Lab skrl Lift hyperparameters and budget, 4096 envs"),
+    # The acceptance runs (experiments.acceptance): skrl hyperparameters, budgets sized so a
+    # wall-clock cap (5 / 20 min), not the step count, ends the run on an H100.
+    "reach_gpu": Preset("franka_reach", dict(SKRL_REACH, num_envs=4096, total_steps=4096 * 24 * 4000),
+                        description="GPU reach: skrl hyperparameters, 4096 envs, 393M steps"),
+    "lift_gpu": Preset("franka_lift", dict(SKRL_LIFT, num_envs=4096, total_steps=4096 * 24 * 12_000),
+                       description="GPU lift: skrl hyperparameters, 4096 envs, 1.18B steps"),
     "reach_budget": Preset("franka_reach", dict(SKRL_REACH, num_envs=50, rollout_length=24, num_minibatches=4,
                                                 total_steps=50 * 20_000),
                            description="Report 1 budget: 50 envs x 20,000 steps, skrl hyperparameters"),

@@ -153,6 +153,7 @@ def run(
     tensorboard: bool = True,
     devices: Sequence[jax.Device] | None = None,
     stop_after_chunks: int | None = None,
+    max_seconds: float | None = None,
 ) -> Result:
     """Train `exp`; with `out_dir`, write config.json, metrics.csv, TensorBoard events,
     learning_curve.png and checkpoints/ (every `checkpoint_every` updates and at the end).
@@ -161,7 +162,11 @@ def run(
     `max_parallel` caps how many (point, seed) runs share one program; more are run as
     sequential memory batches (also chosen automatically after an out-of-memory error).
     `stop_after_chunks` stops early (as a kill would), for tests of resumption.
+    `max_seconds` stops, with a checkpoint, after the chunk that takes the run's wall-clock
+    (the `wall_s` column: seconds since `run` was called, compile included, summed over
+    resumed parts) past it; `resume=True` continues from there.
     """
+    t_entry = time.time()
     exp.validate()
     cfg0 = exp.configs[0]
     env = envs_lib.make(exp.env, **exp.env_options)
@@ -216,12 +221,37 @@ def run(
             chunk = min(chunk_updates or checkpoint_every or max(1, U // 20), U)
             if checkpoint_every:
                 chunk = min(chunk, checkpoint_every)
-            return _loop(exp, chunk_b, batch_cfgs, states, split, done, chunk, outputs, stop_after_chunks)
+            clock = _Clock(t_entry, _wall_at(out_dir, done) if resume else 0.0, max_seconds)
+            return _loop(exp, chunk_b, batch_cfgs, states, split, done, chunk, outputs, stop_after_chunks, clock)
         except Exception as e:  # noqa: BLE001 - only out-of-memory is handled
             if not _is_oom(e) or per_batch <= n_dev:
                 raise
             per_batch = max(n_dev, per_batch // 2)
             print(f"[ppo_mjx] out of device memory: retrying with {per_batch} runs per program")
+
+
+@dataclasses.dataclass
+class _Clock:
+    """The run's wall-clock: `offset` seconds from earlier parts plus time since `t_entry`."""
+
+    t_entry: float
+    offset: float
+    max_seconds: float | None
+
+    def now(self) -> float:
+        return self.offset + time.time() - self.t_entry
+
+    def out_of_time(self) -> bool:
+        return self.max_seconds is not None and self.now() >= self.max_seconds
+
+
+def _wall_at(out_dir: str | None, update: int) -> float:
+    """wall_s logged at `update` (0 when there is no such row), so a resumed run's clock goes on."""
+    path = os.path.join(out_dir, "metrics.csv") if out_dir else None
+    if not path or not os.path.exists(path):
+        return 0.0
+    walls = [r.get("wall_s", 0.0) for r in logs.read_rows(path) if r["update"] == update]
+    return float(max(walls)) if walls else 0.0
 
 
 def _prepare_out_dir(out_dir: str, exp: Experiment, meta: dict, resume: bool) -> None:
@@ -243,7 +273,7 @@ def _prepare_out_dir(out_dir: str, exp: Experiment, meta: dict, resume: bool) ->
 
 
 def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, chunk: int, outputs: _Outputs,
-          stop_after_chunks: int | None) -> Result:
+          stop_after_chunks: int | None, clock: _Clock) -> Result:
     """Step every memory batch through chunks of updates; log and checkpoint in between."""
     from tqdm.auto import tqdm
 
@@ -267,11 +297,14 @@ def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, 
             out.append(m)
         metrics = _gather(out)
         wall = time.time() - t0
+        wall_end = clock.now()
         # [padded B, n] -> [P, S, n]
         flat = {key: np.concatenate([m[key] for m in metrics], 0) for key in metrics[0]}
         grid = {key: v[:B].reshape(P, S, n) for key, v in flat.items()}
         steps_per_s = n * batch_size * B / wall
         grid["steps_per_s"] = np.full((P, S, n), steps_per_s)
+        # seconds since the run started, compile included; spread linearly over the chunk's updates
+        grid["wall_s"] = np.broadcast_to(wall_end - wall * (n - 1 - np.arange(n)) / n, (P, S, n))
         for key, v in grid.items():
             history.setdefault(key, []).append(v)
         if csv_path:
@@ -285,10 +318,15 @@ def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, 
         bar.update(n)
         bar.set_postfix(ret=f"{logs.nanmean(grid['episode_return'][..., -1]):.3g}", sps=f"{steps_per_s:.3g}")
         every = outputs.checkpoint_every
-        if ckpt_dir and ((every and done % every == 0) or done >= U):
+        timed_out = clock.out_of_time() and done < U
+        if ckpt_dir and ((every and done % every == 0) or done >= U or timed_out):
             checkpoint.save(ckpt_dir, done, {"state": states, "policy": policy_tree(states, B)},
                             dict(outputs.meta, split=split, update=done), keep=outputs.keep)
         if stop_after_chunks and chunks_run >= stop_after_chunks and done < U:
+            break
+        if timed_out:
+            print(f"[ppo_mjx] stopped after {clock.now():.0f} s (max_seconds={clock.max_seconds:g}) at update "
+                  f"{done}/{U}; resume to continue")
             break
     bar.close()
     if tb:

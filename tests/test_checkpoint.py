@@ -129,3 +129,42 @@ def test_tensorboard_scalars_read_back(uninterrupted):
     np.testing.assert_allclose(values, result.metrics["entropy"][1].mean(0), rtol=1e-5)
     cfg = json.load(open(os.path.join(out, "config.json")))
     assert cfg["labels"] == ["gamma=0.9", "gamma=0.99"]
+
+
+def test_time_budget_stops_with_a_checkpoint_and_resume_continues_the_clock(uninterrupted, tmp_path):
+    _, full = uninterrupted
+    out = str(tmp_path / "run")
+    part = runner.run(grid_experiment(), out, chunk_updates=1, progress=False, max_seconds=0.0)
+    assert part.metrics["env_steps"].shape[-1] == 1  # stopped after its first chunk
+    assert checkpoint.latest_step(os.path.join(out, "checkpoints")) == 1  # saved although no cadence was set
+    resumed = runner.run(grid_experiment(), out, chunk_updates=1, resume=True, progress=False)
+    leaves_equal(resumed.states[0].params, full.states[0].params)
+    rows = [r for r in logs.read_rows(os.path.join(out, "metrics.csv")) if r["point"] == 0 and r["seed"] == 0]
+    walls = [r["wall_s"] for r in rows]
+    assert [r["update"] for r in rows] == [1, 2, 3, 4]
+    assert walls[0] > 0 and all(b > a for a, b in zip(walls, walls[1:]))  # the resumed part's clock goes on
+
+
+def test_acceptance_evaluates_every_checkpoint_like_evaluate(uninterrupted, tmp_path):
+    import shutil
+
+    from experiments import acceptance
+
+    src, _ = uninterrupted
+    out = str(tmp_path / "run")
+    shutil.copytree(src, out)
+    rows = acceptance.evaluate_checkpoints(out, num_envs=4)
+    assert [r["update"] for r in rows] == [3, 4]
+    policy = evaluate.load_policy(out, index=3, step=3)
+    ref = evaluate.evaluate(policy, steps=policy.env.episode_length, episodes=4, seed=0)
+    assert rows[0]["return_per_run"][3] == pytest.approx(ref["return"], rel=1e-5)
+    assert rows[0]["success_per_run"][3] == pytest.approx(ref["success"])
+    assert rows[1]["env_steps"] == 4 * TINY.batch_size and rows[1]["wall_s"] > rows[0]["wall_s"] > 0
+    # the CLI path (--eval-only) writes the report; 'passed' follows the first checkpoint at the target
+    acceptance.main(["reach", "--out", out, "--eval-only", "--eval-envs", "4"])
+    report = json.load(open(os.path.join(out, "acceptance.json")))
+    met = next((r for r in rows if r["success"] >= 0.95), None)
+    assert report["passed"] == (met is not None and met["wall_s"] <= 300)
+    assert [r["update"] for r in report["checkpoints"]] == [3, 4]
+    assert os.path.getsize(os.path.join(out, "acceptance.png")) > 10_000
+    assert "| 4 | 512 |" in open(os.path.join(out, "acceptance.md")).read()

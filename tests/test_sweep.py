@@ -118,3 +118,49 @@ def test_report_collects_summaries(lr_sweep, tmp_path):
     assert f"**Agreement:** {expected}" in text
     report.main([str(tmp_path / "reach"), "--out", str(doc)])  # regenerating replaces, not appends
     assert doc.read_text().count("### ") == 1
+
+
+def test_five_studies_merge_into_one_grid_of_distinct_configs():
+    from experiments import studies
+    from ppo_mjx import presets
+
+    base = presets.get("reach_budget").build_config()
+    grids = {s: sweep.grid_for(s, None) for s in studies.ORDER}
+    union, members = studies.merge_grids(base, grids)
+    assert len(union["gamma"]) == 4 + 5 + 4 + 5 + 3 - 4  # the base config is in all five studies, trained once
+    base_point = members["gamma"][grids["gamma"]["gamma"].index(0.99)]
+    assert members["clip_ratio"][grids["clip_ratio"]["clip_ratio"].index(0.2)] == base_point
+    assert members["learning_rate"][grids["learning_rate"]["learning_rate"].index(1e-3)] == base_point
+    for study, grid in grids.items():
+        for i, u in enumerate(members[study]):
+            ours = base.with_overrides({f: grid[f][i] for f in grid})
+            assert ours == base.with_overrides({f: union[f][u] for f in union}), (study, i)
+
+
+def test_a_study_cut_from_the_merged_program_keeps_its_rows(tmp_path):
+    from experiments import studies
+
+    base = BASE.replace(total_steps=BASE.batch_size * 2)
+    grids = {"gamma": {"gamma": [0.9, 0.99]}, "clip_ratio": {"clip_ratio": [0.1, 0.2]}}
+    union, members = studies.merge_grids(base, grids)
+    assert members == {"gamma": [0, 1], "clip_ratio": [2, 1]}
+    run_dir = str(tmp_path / "all")
+    metrics, splits, _ = sweep.train_grid("pendulum", base, union, [0], run_dir, progress=False)
+    out = str(tmp_path / "clip_ratio")
+    summary = sweep.write_outputs(out, "pendulum", grids["clip_ratio"], [0], {k: v[[2, 1]] for k, v in metrics.items()},
+                                  splits, trained_in=(run_dir, [2, 1]))
+    rows = logs_rows(out)
+    union_rows = logs_rows(run_dir)
+    for p, u in ((0, 2), (1, 1)):
+        ours = [r["policy_loss"] for r in rows if r["point"] == p]
+        theirs = [r["policy_loss"] for r in union_rows if r["point"] == u]
+        assert len(ours) == 2 and ours == theirs
+    best = json.load(open(os.path.join(out, "best.json")))
+    assert best["run_dir"] == run_dir and best["index"] == [2, 1][summary["best_point"]]
+    assert os.path.exists(os.path.join(out, "learning_curve.png")) and os.path.exists(os.path.join(out, "summary.md"))
+
+
+def logs_rows(run_dir):
+    from ppo_mjx import logs
+
+    return logs.read_rows(os.path.join(run_dir, "metrics.csv"))

@@ -1,0 +1,183 @@
+"""`python -m experiments.acceptance reach|lift|biped`: the issues' learning targets, measured.
+
+Trains the task's GPU preset under a wall-clock budget (compile included), checkpointing
+every K updates, then evaluates every checkpoint with the deterministic (mean) policy on
+`--eval-envs` fresh episodes and reports when the target was first met:
+
+    reach: success >= 0.95 within 5 min   (hand within 2 cm and 0.1 rad at the episode's end)
+    lift:  success >= 0.80 within 20 min  (cube within 5 cm of its target at the episode's end)
+    biped: distance >= 10 m within 15 min (mean distance of 20 s episodes)
+
+Writes to --out: the run itself (config.json, metrics.csv with a wall_s column, checkpoints/,
+learning_curve.png), acceptance.json, acceptance.md and acceptance.png (the target metric
+and the training return against wall-clock). `--resume` continues a stopped run under the
+same budget (its clock goes on); `--eval-only` re-evaluates an existing run.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import os
+
+import jax
+import numpy as np
+
+from ppo_mjx import cli, evaluate, logs, runner
+
+
+@dataclasses.dataclass(frozen=True)
+class Target:
+    preset: str
+    metric: str
+    threshold: float
+    minutes: float
+    text: str
+
+
+TARGETS = {
+    "reach": Target("reach_gpu", "success", 0.95, 5.0, "success >= 95% within 5 min"),
+    "lift": Target("lift_gpu", "success", 0.80, 20.0, "success >= 80% within 20 min"),
+    "biped": Target("biped_gpu", "distance", 10.0, 15.0, "walks >= 10 m in a 20 s episode within 15 min"),
+}
+
+
+def evaluate_checkpoints(run_dir: str, num_envs: int, seed: int = 0) -> list[dict]:
+    """Every checkpoint of `run_dir`, evaluated deterministically on `num_envs` first episodes
+    (the same initial states for each): one row per checkpoint with update, env_steps, wall_s
+    and each task metric's mean over runs and envs (plus `<metric>_per_run`)."""
+    steps = evaluate.checkpoint_steps(run_dir)
+    if not steps:
+        raise FileNotFoundError(f"no checkpoints in {run_dir!r}")
+    logged = {int(r["update"]): r for r in logs.read_rows(os.path.join(run_dir, "metrics.csv")) if r["point"] == 0
+              and r["seed"] == 0}
+    first = evaluate.load_policies(run_dir, step=steps[0])  # its env and config serve every step: one compile
+    key = jax.random.PRNGKey(seed)
+    rows = []
+    for step in steps:
+        batch = first if step == steps[0] else evaluate.load_policies(run_dir, step=step)
+        out = evaluate.evaluate_at_params_jit(first.env, first.config, batch.params, batch.obs_stats, {}, key, num_envs)
+        out = jax.device_get(out)  # each [R, 1, num_envs]
+        row = {"update": step, "env_steps": logged.get(step, {}).get("env_steps"), "wall_s": logged.get(step, {}).get("wall_s")}
+        for name, values in out.items():
+            per_run = logs.nanmean(values.reshape(values.shape[0], -1), 1)
+            row[name] = float(logs.nanmean(per_run))
+            row[f"{name}_per_run"] = [float(v) for v in per_run]
+        rows.append(row)
+    return rows
+
+
+def first_met(rows: list[dict], metric: str, threshold: float) -> dict | None:
+    """The first evaluated checkpoint whose mean `metric` reaches `threshold`."""
+    return next((r for r in rows if r[metric] >= threshold), None)
+
+
+def device_name() -> str:
+    d = jax.devices()[0]
+    return f"{d.device_kind} ({d.platform})"
+
+
+def write_report(out: str, task: str, target: Target, rows: list[dict], budget_min: float, note: str) -> dict:
+    """acceptance.json / .md / .png in `out`; returns the JSON dict."""
+    import mujoco
+
+    met = first_met(rows, target.metric, target.threshold)
+    passed = met is not None and met["wall_s"] is not None and met["wall_s"] <= target.minutes * 60
+    with open(os.path.join(out, "config.json")) as f:
+        cfg = json.load(f)
+    report = {
+        "task": task, "env": cfg["env"], "preset": cfg.get("name"), "target": target.text, "metric": target.metric,
+        "threshold": target.threshold, "minutes": target.minutes, "budget_minutes": budget_min,
+        "passed": passed, "first_met": met, "final": rows[-1], "checkpoints": rows,
+        "device": device_name(), "jax": jax.__version__, "mujoco": mujoco.__version__,
+        "date": datetime.date.today().isoformat(), "note": note,
+        "num_envs": cfg["configs"][0]["num_envs"], "seeds": cfg["seeds"],
+    }
+    with open(os.path.join(out, "acceptance.json"), "w") as f:
+        json.dump(report, f, indent=1)
+    with open(os.path.join(out, "acceptance.md"), "w") as f:
+        f.write(markdown(report))
+    plot(out, report)
+    return report
+
+
+def markdown(report: dict) -> str:
+    m, met = report["metric"], report["first_met"]
+    verdict = ("**met**" if report["passed"] else "**not met**")
+    when = (f"first at {met['wall_s'] / 60:.1f} min ({met['env_steps']:,.0f} env steps, update {met['update']})"
+            if met else "not reached in the run")
+    lines = [
+        f"# Acceptance: {report['task']} ({report['target']})", "",
+        f"{verdict}: {m} ≥ {report['threshold']:g} {when}. Device: {report['device']}; jax {report['jax']}, "
+        f"mujoco {report['mujoco']}; {report['date']}; {report['num_envs']} envs, preset `{report['preset']}`."
+        + (f" {report['note']}" if report["note"] else ""), "",
+        "Wall-clock counts from the start of training, compile included. Each checkpoint is evaluated "
+        "with the deterministic policy on fresh episodes (the same initial states for every checkpoint).", "",
+        f"| update | env steps | wall-clock (min) | {m} | return |", "|---|---|---|---|---|",
+    ]
+    for r in report["checkpoints"]:
+        wall = f"{r['wall_s'] / 60:.2f}" if r["wall_s"] is not None else "–"
+        steps = f"{r['env_steps']:,.0f}" if r["env_steps"] is not None else "–"
+        lines.append(f"| {r['update']} | {steps} | {wall} | {r[m]:.3g} | {r['return']:.4g} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(out: str, report: dict) -> None:
+    from matplotlib.figure import Figure
+
+    m = report["metric"]
+    rows = [r for r in report["checkpoints"] if r["wall_s"] is not None]
+    fig = Figure(figsize=(11, 4))
+    ax1, ax2 = fig.subplots(1, 2)
+    ax1.plot([r["wall_s"] / 60 for r in rows], [r[m] for r in rows], "o-", label="evaluation (deterministic)")
+    ax1.axhline(report["threshold"], color="k", ls="--", lw=1, label=f"target {report['threshold']:g}")
+    ax1.axvline(report["minutes"], color="r", ls=":", lw=1, label=f"{report['minutes']:g} min")
+    ax1.set(xlabel="wall-clock (min, compile included)", ylabel=m, title=f"{report['task']}: {m}")
+    ax1.legend(fontsize=8)
+    train = logs.read_rows(os.path.join(out, "metrics.csv"))
+    train = [r for r in train if r["point"] == 0 and r["seed"] == 0]
+    ax2.plot([r["wall_s"] / 60 for r in train], [r["episode_return"] for r in train], label="training episodes")
+    ax2.plot([r["wall_s"] / 60 for r in rows], [r["return"] for r in rows], "o", label="evaluation")
+    ax2.set(xlabel="wall-clock (min)", ylabel="episode return", title=report["device"])
+    ax2.legend(fontsize=8)
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "acceptance.png"), dpi=110)
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog="python -m experiments.acceptance", description=__doc__.split("\n\n")[0])
+    p.add_argument("task", choices=sorted(TARGETS))
+    cli.add_common(p)
+    p.add_argument("--minutes", type=float, default=None, help="training budget (default: the target's)")
+    p.add_argument("--eval-envs", type=int, default=1024)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--resume", action="store_true", help="continue the stopped run in --out")
+    p.add_argument("--eval-only", action="store_true", help="only evaluate the checkpoints of --out")
+    p.add_argument("--note", default="", help="free text for the report (e.g. what else shared the GPU)")
+    args = p.parse_args(argv)
+    target = TARGETS[args.task]
+    args.preset = args.preset or target.preset
+    args.checkpoint_every = args.checkpoint_every or 100
+    out = args.out or os.path.join("runs", "acceptance", args.task)
+    budget = args.minutes or target.minutes
+    if not args.eval_only:
+        if args.resume:
+            with open(os.path.join(out, "config.json")) as f:
+                exp = runner.Experiment.from_json(json.load(f))
+        else:
+            env_name, config, env_options = cli.build(args)
+            exp = runner.Experiment(env=env_name, configs=[config], seeds=[args.seed], env_options=env_options,
+                                    name=args.preset)
+        runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=None, resume=args.resume,
+                   progress=not args.no_progress, max_seconds=budget * 60)
+    rows = evaluate_checkpoints(out, args.eval_envs, args.seed)
+    report = write_report(out, args.task, target, rows, budget, args.note)
+    print(markdown(report))
+    print(f"[acceptance] wrote {out}/acceptance.json, acceptance.md, acceptance.png")
+
+
+if __name__ == "__main__":
+    main()
