@@ -190,11 +190,11 @@ class MjxTask(Env):
     def physics_step(self, model: mjx.Model, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
         """`n_substeps` MJX steps with a held control."""
         data = data.replace(ctrl=ctrl)
+        return jax.lax.scan(lambda d, _: (self.substep(model, d), None), data, None, length=self.n_substeps)[0]
 
-        def substep(d, _):
-            return mjx.step(model, d), None
-
-        return jax.lax.scan(substep, data, None, length=self.n_substeps)[0]
+    def substep(self, model: mjx.Model, data: mjx.Data) -> mjx.Data:
+        """One physics step; tasks add per-step constraints MuJoCo lacks (joint speed limits)."""
+        return mjx.step(model, data)
 
     def reward(self, terms: Mapping[str, jax.Array], scale: float = 1.0) -> jax.Array:
         """scale * sum(weight * term) over the weight table; unknown terms are an error."""

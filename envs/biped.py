@@ -5,7 +5,7 @@ capsule with a head sphere on top (together `torso_mass`, 10 kg by default), and
 legs of thigh (0.45 m, 4 kg), shin (0.5 m, 3 kg) and foot (0.2 m capsule, 2 kg) on
 hip, knee and ankle hinges driven by torque motors (+-100 N m hips and knees, +-60 N m
 ankles). Root: slide x, slide z (qpos[1] = absolute torso-centre height), hinge y.
-Only the feet, torso and head touch the floor (7 contact points, no self-collision).
+Every body geom touches the floor, nothing else (15 contact points, no self-collision).
 Physics 0.005 s x 5 substeps = 0.025 s control period; Newton solver with 4
 iterations / 4 line-search steps, implicit Euler damping disabled.
 

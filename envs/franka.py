@@ -5,7 +5,8 @@ Robot. World = robot base frame; the table top is the plane z = 0. The end effec
 ("TCP") is site "tcp", 0.1034 m beyond the flange along the hand z axis (the centre
 of the finger pads, Isaac Lab's ee_frame offset); its orientation is the hand's.
 Arm joints are position servos with gravity compensation (kp 300 / kv 30 on joints
-1-4, 100 / 10 on 5-7, force-limited 87 / 12 N m); the implicitfast integrator
+1-4, 100 / 10 on 5-7, force-limited 87 / 12 N m, speed-limited 2.175 / 2.61 rad/s
+after every substep as PhysX limits Isaac Lab's Panda); the implicitfast integrator
 treats the servo damping implicitly, so these gains are stable at 1/60 s. Arm action
 a [7] sets the servo targets q* = q_default + 0.5 a (clamped to the joint limits by
 the actuators' ctrlrange); actions are not clipped, as in Isaac Lab.
@@ -64,6 +65,11 @@ from envs.base import MjxTask
 
 ARM_DOF = 7
 ACTION_SCALE = 0.5
+# The Panda's joint speed limits (rad/s; datasheet, and Isaac Lab's velocity_limit, which
+# PhysX enforces on the articulation). MuJoCo has no joint speed limit, so they are
+# applied after every physics substep. Without them the servos swung joints at up to
+# ~12 rad/s and batted the lift cube into the air, which a lift policy learned to exploit.
+JOINT_SPEED_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 FINGER_OPEN = 0.04
 
 
@@ -116,6 +122,12 @@ class _Franka(MjxTask):
 
     def options(self) -> dict[str, Any]:
         return {**super().options(), "curriculum": self.curriculum}
+
+    def substep(self, model: mjx.Model, data: mjx.Data) -> mjx.Data:
+        """mjx.step, then arm joint speeds clamped to JOINT_SPEED_LIMITS."""
+        data = mjx.step(model, data)
+        limit = jnp.asarray(JOINT_SPEED_LIMITS, data.qvel.dtype)
+        return data.replace(qvel=data.qvel.at[:ARM_DOF].set(jnp.clip(data.qvel[:ARM_DOF], -limit, limit)))
 
     def arm_targets(self, action: jax.Array) -> jax.Array:
         """Servo targets [7] = q_default + 0.5 * action[:7]."""

@@ -21,12 +21,22 @@ FAST_COMPILE = {"xla_backend_optimization_level": 0}
 N_ZERO = 4  # wrapped envs 0..3 get zero actions, the rest random ones
 _MODEL = envs.make("biped").mj_model
 HEAD, TORSO, FOOT = _MODEL.geom("head").id, _MODEL.body("torso").id, _MODEL.geom("foot_r").id
+LEGS = np.array([_MODEL.geom(n).id for n in ("thigh_r", "shin_r", "thigh_l", "shin_l")])
+# Splits: right hip full forward, left hip full back, knees and ankles relaxed.
+SPLITS = np.array([1.0, 0.0, 0.0, -1.0, 0.0, 0.0])
 
 
 def _actions(key, shape, n_zero):
     """Actions [T, B, 6]: zero for the first n_zero envs, uniform in [-1, 1] for the rest."""
     acts = jax.random.uniform(key, shape, minval=-1.0, maxval=1.0)
     return acts.at[:, :n_zero].set(0.0)
+
+
+def _lowest_points(data):
+    """Lowest z of each thigh/shin capsule [..., 4]: centre - |axis_z| * half length - radius."""
+    size = jnp.asarray(_MODEL.geom_size[LEGS])
+    axis_z = data.geom_xmat[..., LEGS, 2, 2]
+    return data.geom_xpos[..., LEGS, 2] - jnp.abs(axis_z) * size[:, 1] - size[:, 0]
 
 
 def _rollout(reset, step):
@@ -42,6 +52,7 @@ def _rollout(reset, step):
                 "obs": s.obs,
                 "head": s.pipeline_state.geom_xpos[:, HEAD, 2],
                 "fell": s.metrics["fell"],
+                "leg_low": _lowest_points(s.pipeline_state),
                 "info": {k: s.info[k] for k in ("params", "episode")} if "episode" in s.info else {},
             }
             return s, out
@@ -64,8 +75,9 @@ def wrapped():
 @pytest.fixture(scope="module")
 def no_fall():
     env = envs.make("biped", fall_detection=False)
-    run = _rollout(lambda k: jax.vmap(env.reset)(jax.random.split(k, 2)), jax.vmap(env.step))
-    _, out = run(jax.random.key(2), _actions(jax.random.key(3), (T, 2, 6), 1))
+    run = _rollout(lambda k: jax.vmap(env.reset)(jax.random.split(k, 3)), jax.vmap(env.step))
+    actions = _actions(jax.random.key(3), (T, 3, 6), 1).at[:, 2].set(SPLITS)  # zero, random, splits
+    _, out = run(jax.random.key(2), actions)
     return env, jax.tree.map(np.asarray, out)
 
 
@@ -133,6 +145,16 @@ def test_observed_mass_matches_model(wrapped):
     assert float(model.body_mass[TORSO]) == pytest.approx(float(params["torso_mass"]))
     ratio = model.body_inertia[TORSO] / env.mjx_model.body_inertia[TORSO]
     np.testing.assert_allclose(ratio, float(params["torso_mass"]) / env.PARAMS["torso_mass"].default, rtol=1e-5)
+
+
+def test_legs_do_not_pass_through_the_floor(no_fall):
+    """Thighs and shins collide with the floor: collapsing, flailing or forcing the splits,
+    no leg segment sinks more than 2 cm into it (without leg contacts, a policy learned to
+    'walk' 11 m/s in the splits with its legs under the floor)."""
+    _, out = no_fall
+    lowest = out["leg_low"].min(axis=(0, 2))  # per env, over time and segments
+    assert (lowest > -0.02).all(), lowest
+    assert out["leg_low"][:, 2].min() < 0.1  # the splits really bring a leg down to the floor
 
 
 def test_leg_length_scales_standing_height():

@@ -67,6 +67,7 @@ def make_rollout(wrapped):
         def body(s, a):
             s = wrapped.step(s, a)
             out = {"obs": s.obs, "reward": s.reward, "done": s.done, "qpos": s.pipeline_state.qpos,
+                   "qvel": s.pipeline_state.qvel,
                    "target_pos": s.info["target_pos"], "steps": s.info["steps"], "metrics": s.metrics}
             return s, out
 
@@ -305,12 +306,17 @@ def test_reach_servos_track_ik_pose(reach):
 def test_random_actions_stay_finite(task, request):
     env, wrapped, reset, rollout = request.getfixturevalue(task)
     state = reset(jax.random.key(1))
-    actions = jax.random.uniform(jax.random.key(2), (N_STEPS, N_ENVS, env.action_size), minval=-1.0, maxval=1.0)
+    # Unclipped policies emit large actions: targets jump by up to 1.5 rad per step.
+    actions = jax.random.uniform(jax.random.key(2), (N_STEPS, N_ENVS, env.action_size), minval=-3.0, maxval=3.0)
     final, out = rollout(state, actions)
     obs, reward = np.asarray(out["obs"]), np.asarray(out["reward"])
     assert obs.shape == (N_STEPS, N_ENVS, env.observation_size)
     assert np.isfinite(obs).all() and np.isfinite(reward).all()
     assert np.abs(np.asarray(out["qpos"])[..., :9]).max() < 4.0
+    # Joint speeds stay within the Panda's limits (and the servos really push against them).
+    speed = np.abs(np.asarray(out["qvel"])[..., :franka.ARM_DOF]).max(axis=(0, 1))
+    assert (speed <= np.asarray(franka.JOINT_SPEED_LIMITS) + 1e-5).all(), speed
+    assert (speed > 0.9 * np.asarray(franka.JOINT_SPEED_LIMITS)).any()
     steps = np.asarray(out["steps"])
     if task == "reach":
         # Time limit resets at 360 steps; the target is resampled every 120 steps.

@@ -10,10 +10,11 @@
      body_pos of shin/foot, geom_pos/geom_size of the thigh/shin capsules and
      body_ipos/body_inertia of thigh/shin; the XML values are the scale-1 leg.
 
-     Contacts: only floor <-> {feet, torso, head} (floor contype=1 conaffinity=0,
-     colliders contype=0 conaffinity=1, everything else 0/0), so there is no
-     self-collision and thighs/shins pass through the floor. 2 + 2 (foot capsules)
-     + 2 (torso capsule) + 1 (head sphere) = 7 contact points.
+     Contacts: only floor <-> body geoms (floor contype=1 conaffinity=0, colliders
+     contype=0 conaffinity=1), so there is no self-collision. Every geom collides with
+     the floor: 2 per capsule (torso, thighs, shins, feet) + 1 (head sphere) = 15
+     contact points. (With only feet, torso and head colliding, a policy learned to
+     slide at 11 m/s in the splits with its thighs and shins under the floor.)
 
      Cameras: "track" is a side view that follows the centre of mass; the free camera
      (camera -1, set by <statistic> and <visual>) frames the biped standing at x = 0. -->
@@ -52,10 +53,10 @@
       <geom name="head" class="collider" type="sphere" pos="0 0 0.32" size="0.1" mass="2" rgba=".9 .7 .5 1"/>
       <body name="thigh_r" pos="0 -0.08 -0.2">
         <joint name="hip_r" range="-50 100"/>
-        <geom name="thigh_r" type="capsule" pos="0 0 -0.225" size="0.05 0.225" mass="4"/>
+        <geom name="thigh_r" class="collider" type="capsule" pos="0 0 -0.225" size="0.05 0.225" mass="4"/>
         <body name="shin_r" pos="0 0 -0.45">
           <joint name="knee_r" range="-150 0"/>
-          <geom name="shin_r" type="capsule" pos="0 0 -0.25" size="0.04 0.25" mass="3"/>
+          <geom name="shin_r" class="collider" type="capsule" pos="0 0 -0.25" size="0.04 0.25" mass="3"/>
           <body name="foot_r" pos="0 0 -0.5">
             <joint name="ankle_r" range="-45 45"/>
             <geom name="foot_r" class="collider" type="capsule" fromto="-0.05 0 0 0.15 0 0" size="0.06" mass="2"/>
@@ -64,10 +65,10 @@
       </body>
       <body name="thigh_l" pos="0 0.08 -0.2">
         <joint name="hip_l" range="-50 100"/>
-        <geom name="thigh_l" type="capsule" pos="0 0 -0.225" size="0.05 0.225" mass="4" rgba=".6 .45 .3 1"/>
+        <geom name="thigh_l" class="collider" type="capsule" pos="0 0 -0.225" size="0.05 0.225" mass="4" rgba=".6 .45 .3 1"/>
         <body name="shin_l" pos="0 0 -0.45">
           <joint name="knee_l" range="-150 0"/>
-          <geom name="shin_l" type="capsule" pos="0 0 -0.25" size="0.04 0.25" mass="3" rgba=".6 .45 .3 1"/>
+          <geom name="shin_l" class="collider" type="capsule" pos="0 0 -0.25" size="0.04 0.25" mass="3" rgba=".6 .45 .3 1"/>
           <body name="foot_l" pos="0 0 -0.5">
             <joint name="ankle_l" range="-45 45"/>
             <geom name="foot_l" class="collider" type="capsule" fromto="-0.05 0 0 0.15 0 0" size="0.06" mass="2" rgba=".6 .45 .3 1"/>
