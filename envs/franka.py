@@ -124,10 +124,15 @@ class _Franka(MjxTask):
         return {**super().options(), "curriculum": self.curriculum}
 
     def substep(self, model: mjx.Model, data: mjx.Data) -> mjx.Data:
-        """mjx.step, then arm joint speeds clamped to JOINT_SPEED_LIMITS."""
+        """mjx.step with the arm's joint speeds clamped to JOINT_SPEED_LIMITS. The step's
+        integration q' = q + v' dt is redone for the arm's hinges (qpos index = dof index)
+        with the clamped v', so the joints really move no faster than the limits."""
+        q_before = data.qpos[:ARM_DOF]
         data = mjx.step(model, data)
         limit = jnp.asarray(JOINT_SPEED_LIMITS, data.qvel.dtype)
-        return data.replace(qvel=data.qvel.at[:ARM_DOF].set(jnp.clip(data.qvel[:ARM_DOF], -limit, limit)))
+        v = jnp.clip(data.qvel[:ARM_DOF], -limit, limit)
+        return data.replace(qvel=data.qvel.at[:ARM_DOF].set(v),
+                            qpos=data.qpos.at[:ARM_DOF].set(q_before + v * model.opt.timestep))
 
     def arm_targets(self, action: jax.Array) -> jax.Array:
         """Servo targets [7] = q_default + 0.5 * action[:7]."""

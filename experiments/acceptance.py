@@ -11,7 +11,8 @@ every K updates, then evaluates every checkpoint with the deterministic (mean) p
 Writes to --out: the run itself (config.json, metrics.csv with a wall_s column, checkpoints/,
 learning_curve.png), acceptance.json, acceptance.md and acceptance.png (the target metric
 and the training return against wall-clock). `--resume` continues a stopped run under the
-same budget (its clock goes on); `--eval-only` re-evaluates an existing run.
+same or a larger `--minutes` (its clock goes on); `--eval-only` re-evaluates an existing
+run. Every checkpoint is kept (`--keep` does not apply).
 """
 from __future__ import annotations
 
@@ -69,8 +70,14 @@ def evaluate_checkpoints(run_dir: str, num_envs: int, seed: int = 0) -> list[dic
 
 
 def first_met(rows: list[dict], metric: str, threshold: float) -> dict | None:
-    """The first evaluated checkpoint whose mean `metric` reaches `threshold`."""
+    """The first evaluated checkpoint whose mean `metric` reaches `threshold` (NaN never does)."""
     return next((r for r in rows if r[metric] >= threshold), None)
+
+
+def verdict(rows: list[dict], target: Target) -> tuple[dict | None, bool]:
+    """(first checkpoint at the target, whether it came within the target's minutes)."""
+    met = first_met(rows, target.metric, target.threshold)
+    return met, met is not None and _known(met["wall_s"]) and met["wall_s"] <= target.minutes * 60
 
 
 def device_name() -> str:
@@ -78,12 +85,11 @@ def device_name() -> str:
     return f"{d.device_kind} ({d.platform})"
 
 
-def write_report(out: str, task: str, target: Target, rows: list[dict], budget_min: float, note: str) -> dict:
+def write_report(out: str, task: str, target: Target, rows: list[dict], budget_min: float | None, note: str) -> dict:
     """acceptance.json / .md / .png in `out`; returns the JSON dict."""
     import mujoco
 
-    met = first_met(rows, target.metric, target.threshold)
-    passed = met is not None and met["wall_s"] is not None and met["wall_s"] <= target.minutes * 60
+    met, passed = verdict(rows, target)
     with open(os.path.join(out, "config.json")) as f:
         cfg = json.load(f)
     report = {
@@ -102,14 +108,26 @@ def write_report(out: str, task: str, target: Target, rows: list[dict], budget_m
     return report
 
 
+def _known(x) -> bool:
+    return x is not None and bool(np.isfinite(x))
+
+
+def _minutes(seconds) -> str:
+    return f"{seconds / 60:.2f}" if _known(seconds) else "–"
+
+
+def _steps(steps) -> str:
+    return f"{steps:,.0f}" if _known(steps) else "–"
+
+
 def markdown(report: dict) -> str:
     m, met = report["metric"], report["first_met"]
-    verdict = ("**met**" if report["passed"] else "**not met**")
-    when = (f"first at {met['wall_s'] / 60:.1f} min ({met['env_steps']:,.0f} env steps, update {met['update']})"
+    outcome = "**met**" if report["passed"] else "**not met**"
+    when = (f"first at {_minutes(met['wall_s'])} min ({_steps(met['env_steps'])} env steps, update {met['update']})"
             if met else "not reached in the run")
     lines = [
         f"# Acceptance: {report['task']} ({report['target']})", "",
-        f"{verdict}: {m} ≥ {report['threshold']:g} {when}. Device: {report['device']}; jax {report['jax']}, "
+        f"{outcome}: {m} ≥ {report['threshold']:g} {when}. Device: {report['device']}; jax {report['jax']}, "
         f"mujoco {report['mujoco']}; {report['date']}; {report['num_envs']} envs, preset `{report['preset']}`."
         + (f" {report['note']}" if report["note"] else ""), "",
         "Wall-clock counts from the start of training, compile included. Each checkpoint is evaluated "
@@ -117,9 +135,7 @@ def markdown(report: dict) -> str:
         f"| update | env steps | wall-clock (min) | {m} | return |", "|---|---|---|---|---|",
     ]
     for r in report["checkpoints"]:
-        wall = f"{r['wall_s'] / 60:.2f}" if r["wall_s"] is not None else "–"
-        steps = f"{r['env_steps']:,.0f}" if r["env_steps"] is not None else "–"
-        lines.append(f"| {r['update']} | {steps} | {wall} | {r[m]:.3g} | {r['return']:.4g} |")
+        lines.append(f"| {r['update']} | {_steps(r['env_steps'])} | {_minutes(r['wall_s'])} | {r[m]:.3g} | {r['return']:.4g} |")
     return "\n".join(lines) + "\n"
 
 
@@ -127,7 +143,7 @@ def plot(out: str, report: dict) -> None:
     from matplotlib.figure import Figure
 
     m = report["metric"]
-    rows = [r for r in report["checkpoints"] if r["wall_s"] is not None]
+    rows = [r for r in report["checkpoints"] if _known(r["wall_s"])]
     fig = Figure(figsize=(11, 4))
     ax1, ax2 = fig.subplots(1, 2)
     ax1.plot([r["wall_s"] / 60 for r in rows], [r[m] for r in rows], "o-", label="evaluation (deterministic)")
@@ -136,7 +152,7 @@ def plot(out: str, report: dict) -> None:
     ax1.set(xlabel="wall-clock (min, compile included)", ylabel=m, title=f"{report['task']}: {m}")
     ax1.legend(fontsize=8)
     train = logs.read_rows(os.path.join(out, "metrics.csv"))
-    train = [r for r in train if r["point"] == 0 and r["seed"] == 0]
+    train = [r for r in train if r["point"] == 0 and r["seed"] == 0 and _known(r.get("wall_s"))]
     ax2.plot([r["wall_s"] / 60 for r in train], [r["episode_return"] for r in train], label="training episodes")
     ax2.plot([r["wall_s"] / 60 for r in rows], [r["return"] for r in rows], "o", label="evaluation")
     ax2.set(xlabel="wall-clock (min)", ylabel="episode return", title=report["device"])
@@ -162,7 +178,9 @@ def main(argv=None) -> None:
     args.preset = args.preset or target.preset
     args.checkpoint_every = args.checkpoint_every or 100
     out = args.out or os.path.join("runs", "acceptance", args.task)
-    budget = args.minutes or target.minutes
+    budget = args.minutes if args.minutes is not None else target.minutes
+    if budget <= 0:
+        p.error(f"--minutes must be > 0, got {budget}")
     if not args.eval_only:
         if args.resume:
             with open(os.path.join(out, "config.json")) as f:
@@ -174,7 +192,7 @@ def main(argv=None) -> None:
         runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=None, resume=args.resume,
                    progress=not args.no_progress, max_seconds=budget * 60)
     rows = evaluate_checkpoints(out, args.eval_envs, args.seed)
-    report = write_report(out, args.task, target, rows, budget, args.note)
+    report = write_report(out, args.task, target, rows, args.minutes if args.eval_only else budget, args.note)
     print(markdown(report))
     print(f"[acceptance] wrote {out}/acceptance.json, acceptance.md, acceptance.png")
 

@@ -100,6 +100,8 @@ def train_main(argv=None) -> None:
                         help="stop (with a checkpoint) once the run's wall-clock, compile included, passes this; "
                              "--resume continues")
     args = parser.parse_args(argv)
+    if args.max_minutes is not None and args.max_minutes <= 0:
+        parser.error(f"--max-minutes must be > 0, got {args.max_minutes}")
 
     if args.resume:
         import json
@@ -117,7 +119,7 @@ def train_main(argv=None) -> None:
           f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}")
     result = runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=args.keep, resume=bool(args.resume),
                         max_parallel=args.max_parallel, progress=not args.no_progress,
-                        max_seconds=args.max_minutes * 60 if args.max_minutes else None)
+                        max_seconds=args.max_minutes * 60 if args.max_minutes is not None else None)
     final = {k: float(result.metrics[k][..., -1].mean()) for k in ("episode_return", "success") if k in result.metrics}
     print(f"[ppo_mjx] done in {result.wall_s:.1f} s; final {final}")
     print(f"[ppo_mjx] wrote {out}/config.json, metrics.csv, learning_curve.png, tb/, checkpoints/")

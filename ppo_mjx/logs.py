@@ -28,12 +28,30 @@ def nanstd(x, axis=None):
 
 
 def write_rows(path: str, rows: Sequence[Mapping], append: bool = True) -> None:
-    """Append rows to a CSV (header from the first row when the file is new)."""
+    """Append rows to a CSV (header from the first row when the file is new). Rows with
+    columns the file lacks (a run resumed by newer code) rewrite it with the union of
+    columns, old rows blank there, instead of misaligning the appended values."""
     if not rows:
         return
-    new = not (append and os.path.exists(path))
+    new = not (append and os.path.exists(path) and os.path.getsize(path) > 0)
+    fields = list(rows[0].keys())
+    if not new:
+        with open(path, newline="") as f:
+            header = next(csv.reader(f), [])
+        if set(fields) - set(header):
+            old = read_rows(path)
+            union = header + [k for k in fields if k not in header]
+            tmp = path + ".tmp"
+            with open(tmp, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=union, restval="")
+                w.writeheader()
+                w.writerows(old)
+                w.writerows(rows)
+            os.replace(tmp, path)
+            return
+        fields = header
     with open(path, "w" if new else "a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w = csv.DictWriter(f, fieldnames=fields, restval="")
         if new:
             w.writeheader()
         w.writerows(rows)
@@ -59,6 +77,8 @@ def truncate_rows(path: str, max_update: int) -> None:
 
 
 def _num(v: str):
+    if v == "":  # a column this row predates
+        return float("nan")
     try:
         f = float(v)
         return int(f) if f.is_integer() and "." not in v and "e" not in v.lower() else f

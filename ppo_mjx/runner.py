@@ -242,7 +242,13 @@ class _Clock:
         return self.offset + time.time() - self.t_entry
 
     def out_of_time(self) -> bool:
-        return self.max_seconds is not None and self.now() >= self.max_seconds
+        """Process 0's verdict on every host, so that all processes stop at the same chunk."""
+        late = self.max_seconds is not None and self.now() >= self.max_seconds
+        if self.max_seconds is not None and jax.process_count() > 1:
+            from jax.experimental import multihost_utils
+
+            late = bool(multihost_utils.broadcast_one_to_all(np.asarray(late)))
+        return late
 
 
 def _wall_at(out_dir: str | None, update: int) -> float:
@@ -251,6 +257,7 @@ def _wall_at(out_dir: str | None, update: int) -> float:
     if not path or not os.path.exists(path):
         return 0.0
     walls = [r.get("wall_s", 0.0) for r in logs.read_rows(path) if r["update"] == update]
+    walls = [w for w in walls if np.isfinite(w)]  # NaN in rows logged before the column existed
     return float(max(walls)) if walls else 0.0
 
 
@@ -288,7 +295,10 @@ def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, 
     bar = tqdm(total=U, initial=done, disable=not outputs.progress, desc=exp.name or exp.env, unit="upd", dynamic_ncols=True)
     t_start = time.time()
     chunks_run = 0
-    while done < U:
+    spent = done < U and clock.offset > 0 and clock.out_of_time()  # resumed under a budget already spent
+    if spent:
+        print(f"[ppo_mjx] no time left ({clock.now():.0f} s >= max_seconds={clock.max_seconds:g}); nothing trained")
+    while done < U and not spent:
         n = min(chunk, U - done)
         t0 = time.time()
         out = []

@@ -149,11 +149,12 @@ def test_observed_mass_matches_model(wrapped):
 
 def test_legs_do_not_pass_through_the_floor(no_fall):
     """Thighs and shins collide with the floor: collapsing, flailing or forcing the splits,
-    no leg segment sinks more than 2 cm into it (without leg contacts, a policy learned to
-    'walk' 11 m/s in the splits with its legs under the floor)."""
+    no leg segment sinks more than 5 cm into it (soft contacts let it dip ~3 cm when it
+    falls hard; without leg contacts the splits took a leg 42 cm under the floor, and a
+    policy learned to 'walk' 11 m/s that way)."""
     _, out = no_fall
     lowest = out["leg_low"].min(axis=(0, 2))  # per env, over time and segments
-    assert (lowest > -0.02).all(), lowest
+    assert (lowest > -0.05).all(), lowest
     assert out["leg_low"][:, 2].min() < 0.1  # the splits really bring a leg down to the floor
 
 

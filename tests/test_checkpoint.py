@@ -137,6 +137,9 @@ def test_time_budget_stops_with_a_checkpoint_and_resume_continues_the_clock(unin
     part = runner.run(grid_experiment(), out, chunk_updates=1, progress=False, max_seconds=0.0)
     assert part.metrics["env_steps"].shape[-1] == 1  # stopped after its first chunk
     assert checkpoint.latest_step(os.path.join(out, "checkpoints")) == 1  # saved although no cadence was set
+    # resumed under a budget that is already spent: nothing is trained or written
+    again = runner.run(grid_experiment(), out, chunk_updates=1, resume=True, progress=False, max_seconds=0.0)
+    assert again.metrics == {} and checkpoint.latest_step(os.path.join(out, "checkpoints")) == 1
     resumed = runner.run(grid_experiment(), out, chunk_updates=1, resume=True, progress=False)
     leaves_equal(resumed.states[0].params, full.states[0].params)
     rows = [r for r in logs.read_rows(os.path.join(out, "metrics.csv")) if r["point"] == 0 and r["seed"] == 0]
@@ -168,3 +171,26 @@ def test_acceptance_evaluates_every_checkpoint_like_evaluate(uninterrupted, tmp_
     assert [r["update"] for r in report["checkpoints"]] == [3, 4]
     assert os.path.getsize(os.path.join(out, "acceptance.png")) > 10_000
     assert "| 4 | 512 |" in open(os.path.join(out, "acceptance.md")).read()
+
+
+def test_acceptance_verdict_from_hand_made_rows():
+    from experiments import acceptance
+
+    target = acceptance.Target("p", "success", 0.95, 5.0, "")
+    row = lambda update, wall, success: {"update": update, "wall_s": wall, "success": success}
+    late = [row(1, 100.0, float("nan")), row(2, 200.0, 0.9), row(3, 310.0, 0.96), row(4, 400.0, 0.99)]
+    assert acceptance.verdict(late, target) == (late[2], False)  # first met after 5 min
+    early = [row(1, 100.0, 0.5), row(2, 299.0, 0.95), row(3, 310.0, 0.2)]
+    assert acceptance.verdict(early, target) == (early[1], True)  # a later dip does not undo it
+    assert acceptance.verdict([row(1, float("nan"), 1.0)], target)[1] is False  # no clock: cannot pass
+    assert acceptance.verdict([row(1, 10.0, 0.94)], target) == (None, False)
+
+
+def test_csv_gains_new_columns_without_misaligning_old_rows(tmp_path):
+    path = str(tmp_path / "m.csv")
+    logs.write_rows(path, [{"point": 0, "seed": 0, "update": 1, "a": 1.5}])
+    logs.write_rows(path, [{"point": 0, "seed": 0, "update": 2, "a": 2.5, "wall_s": 9.0}])  # newer code
+    logs.write_rows(path, [{"point": 0, "seed": 0, "update": 3, "a": 3.5, "wall_s": 12.0}])
+    rows = logs.read_rows(path)
+    assert [r["a"] for r in rows] == [1.5, 2.5, 3.5]
+    assert np.isnan(rows[0]["wall_s"]) and [r["wall_s"] for r in rows[1:]] == [9.0, 12.0]

@@ -253,28 +253,44 @@ def test_scripted_grasp_holds_cube(lift):
     q0 = np.asarray(m.key("home").qpos)
     dt = env.dt
 
-    def segment(qa, qb, seconds, gripper):
-        s = np.linspace(0.0, 1.0, int(round(seconds / dt)))[:, None]
-        s = 3 * s**2 - 2 * s**3
-        q = qa + s * (qb - qa)
-        return np.c_[(q - q0[:7]) / franka.ACTION_SCALE, np.full(len(s), gripper)]
+    limits = np.asarray(franka.JOINT_SPEED_LIMITS)
 
-    plans = []
+    ramp = 0.2  # trapezoidal speed profile: accelerate for 20% of the time, cruise, decelerate
+
+    def smooth(qa, qb, n):
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        peak = 1.0 / (1.0 - ramp)  # cruise speed, in units of the mean speed
+        s = np.where(t < ramp, 0.5 * peak * t**2 / ramp,
+                     np.where(t < 1 - ramp, peak * (t - 0.5 * ramp), 1.0 - 0.5 * peak * (1 - t) ** 2 / ramp))
+        return qa + s * (qb - qa)
+
+    waypoints = []  # per env: default, above, grasp, grasp (closing), up
     for cube in np.asarray(state.pipeline_state.qpos[:, 9:12]):
         q_above = ik(m, q0, cube + [0, 0, 0.12], DOWN)
         q_grasp = ik(m, np.r_[q_above, q0[7:]], cube, DOWN)
         q_up = ik(m, np.r_[q_grasp, q0[7:]], cube + [0, 0, 0.10], DOWN)
-        plan = np.concatenate([
-            segment(q0[:7], q_above, 0.8, 1.0), segment(q_above, q_grasp, 0.6, 1.0),
-            segment(q_grasp, q_grasp, 0.4, -1.0), segment(q_grasp, q_up, 0.7, -1.0),
-            segment(q_up, q_up, N_STEPS * dt - 2.5, -1.0),
-        ])
-        plans.append(plan)
+        waypoints.append([q0[:7], q_above, q_grasp, q_grasp, q_up])
+    waypoints = np.asarray(waypoints)  # [N, 5, 7]
+    # Segment durations (shared by all envs): as given, or longer where the joint speed
+    # limits need it (the profile's cruise speed at the limit, plus 10% margin).
+    gripper = [1.0, 1.0, -1.0, -1.0]
+    steps_of = []
+    for k, seconds in enumerate([0.8, 0.5, 0.3, 0.5]):
+        need = 1.1 / (1.0 - ramp) * (np.abs(waypoints[:, k + 1] - waypoints[:, k]) / limits).max()
+        steps_of.append(int(round(max(seconds, need) / dt)))
+    lifted_at = sum(steps_of)
+    hold = slice(lifted_at + 5, lifted_at + 5 + int(2.0 / dt))  # 2 s after the lift
+    assert hold.stop <= env.episode_length, steps_of
+    plans = []
+    for wp in waypoints:
+        q = np.concatenate([smooth(wp[k], wp[k + 1], n) for k, n in enumerate(steps_of)]
+                           + [np.repeat(wp[-1:], N_STEPS - lifted_at, 0)])
+        g = np.concatenate([np.full(n, gripper[k]) for k, n in enumerate(steps_of)] + [np.full(N_STEPS - lifted_at, -1.0)])
+        plans.append(np.c_[(q - q0[:7]) / franka.ACTION_SCALE, g])
     actions = jnp.asarray(np.stack(plans, axis=1), dtype=jnp.float32)
     assert actions.shape == (N_STEPS, N_ENVS, 8)
     _, out = rollout(state, actions)
     steps = np.asarray(out["steps"])
-    hold = slice(int(2.5 / dt), int(4.5 / dt))  # 2 s after the lift
     assert (steps[hold.stop - 1] == hold.stop).all(), "no reset may interrupt the grasp"
     cube_z = np.asarray(out["qpos"])[hold, :, 11]
     assert (cube_z > 0.025 + 0.09).all(), cube_z.min(axis=0)
@@ -313,10 +329,15 @@ def test_random_actions_stay_finite(task, request):
     assert obs.shape == (N_STEPS, N_ENVS, env.observation_size)
     assert np.isfinite(obs).all() and np.isfinite(reward).all()
     assert np.abs(np.asarray(out["qpos"])[..., :9]).max() < 4.0
-    # Joint speeds stay within the Panda's limits (and the servos really push against them).
-    speed = np.abs(np.asarray(out["qvel"])[..., :franka.ARM_DOF]).max(axis=(0, 1))
-    assert (speed <= np.asarray(franka.JOINT_SPEED_LIMITS) + 1e-5).all(), speed
-    assert (speed > 0.9 * np.asarray(franka.JOINT_SPEED_LIMITS)).any()
+    # The joints move no faster than the Panda's limits: measured from the positions, over
+    # control steps that did not end in a reset (and the servos really push against them).
+    q = np.asarray(out["qpos"])[..., :franka.ARM_DOF]
+    moving = np.asarray(out["done"])[1:] == 0
+    speed = (np.abs(np.diff(q, axis=0)) / env.dt)[moving].max(axis=0)
+    limits = np.asarray(franka.JOINT_SPEED_LIMITS)
+    assert (speed <= limits * (1 + 1e-4)).all(), speed
+    assert (speed > 0.9 * limits).any()
+    assert (np.abs(np.asarray(out["qvel"])[..., :franka.ARM_DOF]) <= limits + 1e-5).all()
     steps = np.asarray(out["steps"])
     if task == "reach":
         # Time limit resets at 360 steps; the target is resampled every 120 steps.
