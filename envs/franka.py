@@ -98,6 +98,32 @@ def quat_angle(q1: jax.Array, q2: jax.Array) -> jax.Array:
     return 2.0 * jnp.arctan2(jnp.linalg.norm(err[1:]), jnp.abs(err[0]))
 
 
+def solve_ik(m: mujoco.MjModel, qpos: np.ndarray, pos: np.ndarray, quat: np.ndarray,
+             iterations: int = 300, tol: float = 1e-7) -> tuple[np.ndarray, float, float]:
+    """Arm joints [7] that put the TCP at `pos` [3] with hand orientation `quat` (wxyz [4]),
+    by damped least squares from `qpos` [nq] within the joint limits (MuJoCo C, host side).
+    Returns (q [7], position error m, orientation error rad) of the best iterate."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos
+    tcp, hand = m.site("tcp").id, m.body("hand").id
+    jacp, jacr, rot = np.zeros((3, m.nv)), np.zeros((3, m.nv)), np.zeros(3)
+    for _ in range(iterations):
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mju_subQuat(rot, quat, d.xquat[hand])
+        err = np.concatenate([pos - d.site_xpos[tcp], d.xmat[hand].reshape(3, 3) @ rot])
+        if np.linalg.norm(err) < tol:
+            break
+        mujoco.mj_jacSite(m, d, jacp, jacr, tcp)
+        J = np.vstack([jacp, jacr])[:, :ARM_DOF]
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err)
+        dq *= min(1.0, 0.2 / np.abs(dq).max())
+        d.qpos[:ARM_DOF] = np.clip(d.qpos[:ARM_DOF] + dq, m.jnt_range[:ARM_DOF, 0], m.jnt_range[:ARM_DOF, 1])
+    mujoco.mj_kinematics(m, d)
+    mujoco.mju_subQuat(rot, quat, d.xquat[hand])
+    return d.qpos[:ARM_DOF].copy(), float(np.linalg.norm(pos - d.site_xpos[tcp])), float(np.linalg.norm(rot))
+
+
 def _uniform(key: jax.Array, low: tuple[float, ...], high: tuple[float, ...]) -> jax.Array:
     """Uniform sample [len(low)] from the box [low, high]."""
     return jax.random.uniform(key, (len(low),), minval=jnp.array(low), maxval=jnp.array(high))

@@ -38,25 +38,10 @@ def dh_chain(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def ik(m: mujoco.MjModel, q: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
-    """Arm joints [7] putting the TCP at pos [3] with hand orientation quat [4] (damped least squares)."""
-    d = mujoco.MjData(m)
-    d.qpos[:] = q
-    tcp, hand = m.site("tcp").id, m.body("hand").id
-    jacp, jacr, rot = np.zeros((3, m.nv)), np.zeros((3, m.nv)), np.zeros(3)
-    for _ in range(300):
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_jacSite(m, d, jacp, jacr, tcp)
-        mujoco.mju_subQuat(rot, quat, d.xquat[hand])
-        err = np.concatenate([pos - d.site_xpos[tcp], d.xmat[hand].reshape(3, 3) @ rot])
-        if np.linalg.norm(err) < 1e-7:
-            break
-        J = np.vstack([jacp, jacr])[:, :7]
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err)
-        dq *= min(1.0, 0.2 / np.abs(dq).max())
-        d.qpos[:7] = np.clip(d.qpos[:7] + dq, m.jnt_range[:7, 0], m.jnt_range[:7, 1])
-    assert np.linalg.norm(err) < 1e-5
-    return d.qpos[:7].copy()
+    """Arm joints [7] putting the TCP exactly at pos [3] with hand orientation quat [4]."""
+    q_arm, pos_err, orient_err = franka.solve_ik(m, q, pos, quat)
+    assert pos_err < 1e-5 and orient_err < 1e-5
+    return q_arm
 
 
 def make_rollout(wrapped):
@@ -345,3 +330,12 @@ def test_random_actions_stay_finite(task, request):
         changed = np.any(np.diff(np.asarray(out["target_pos"]), axis=0) != 0, axis=-1)
         expected = (steps[1:] % 120 == 0)
         np.testing.assert_array_equal(changed, expected)
+
+
+def test_reach_targets_are_feasible_within_the_joint_limits():
+    """IK reaches the sampled targets within the success tolerance: success is not capped
+    by the task (experiments.reach_feasibility; 299 of 300 with the defaults)."""
+    from experiments import reach_feasibility
+
+    fraction, misses = reach_feasibility.reachable_fraction(20, restarts=3)
+    assert fraction >= 0.95, misses
