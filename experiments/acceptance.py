@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
 import json
 import os
 
 import jax
 import numpy as np
 
+from experiments.bench import device_info
 from ppo_mjx import cli, evaluate, logs, runner
 
 
@@ -80,24 +80,17 @@ def verdict(rows: list[dict], target: Target) -> tuple[dict | None, bool]:
     return met, met is not None and _known(met["wall_s"]) and met["wall_s"] <= target.minutes * 60
 
 
-def device_name() -> str:
-    d = jax.devices()[0]
-    return f"{d.device_kind} ({d.platform})"
-
-
 def write_report(out: str, task: str, target: Target, rows: list[dict], budget_min: float | None, note: str) -> dict:
     """acceptance.json / .md / .png in `out`; returns the JSON dict."""
-    import mujoco
-
     met, passed = verdict(rows, target)
+    info = device_info()
     with open(os.path.join(out, "config.json")) as f:
         cfg = json.load(f)
     report = {
         "task": task, "env": cfg["env"], "preset": cfg.get("name"), "target": target.text, "metric": target.metric,
         "threshold": target.threshold, "minutes": target.minutes, "budget_minutes": budget_min,
         "passed": passed, "first_met": met, "final": rows[-1], "checkpoints": rows,
-        "device": device_name(), "jax": jax.__version__, "mujoco": mujoco.__version__,
-        "date": datetime.date.today().isoformat(), "note": note,
+        **info, "device": f"{info['device']} ({info['platform']})", "note": note,
         "num_envs": cfg["configs"][0]["num_envs"], "seeds": cfg["seeds"],
     }
     with open(os.path.join(out, "acceptance.json"), "w") as f:
@@ -182,13 +175,7 @@ def main(argv=None) -> None:
     if budget <= 0:
         p.error(f"--minutes must be > 0, got {budget}")
     if not args.eval_only:
-        if args.resume:
-            with open(os.path.join(out, "config.json")) as f:
-                exp = runner.Experiment.from_json(json.load(f))
-        else:
-            env_name, config, env_options = cli.build(args)
-            exp = runner.Experiment(env=env_name, configs=[config], seeds=[args.seed], env_options=env_options,
-                                    name=args.preset)
+        exp = runner.Experiment.load(out) if args.resume else cli.new_experiment(args, [args.seed])
         runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=None, resume=args.resume,
                    progress=not args.no_progress, max_seconds=budget * 60)
     rows = evaluate_checkpoints(out, args.eval_envs, args.seed)

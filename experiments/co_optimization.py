@@ -531,11 +531,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     tiny = is_tiny(True if args.tiny else None)
     try:
-        cfg_over, env_opts = cli.split_overrides(args.set, args.env)
-        if args.num_envs is not None:
-            cfg_over["num_envs"] = args.num_envs
-        if args.total_steps is not None:
-            cfg_over["total_steps"] = args.total_steps
+        cfg_over, env_opts = cli.config_overrides(args, args.env)
         config = default_config(args.env, tiny, args.preset, **cfg_over)
         seeds = args.seeds or (TINY_SEEDS if tiny else GPU_SEEDS)
         values = [float(v) for v in args.values.split(",")] if args.values else None

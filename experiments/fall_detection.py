@@ -276,11 +276,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     tiny = is_tiny(True if args.tiny else None)
     try:
-        cfg_over, env_opts = cli.split_overrides(args.set, "biped")
-        if args.num_envs is not None:
-            cfg_over["num_envs"] = args.num_envs
-        if args.total_steps is not None:
-            cfg_over["total_steps"] = args.total_steps
+        cfg_over, env_opts = cli.config_overrides(args, "biped")
         config = default_config(tiny, args.preset, **cfg_over)
         if "fall_detection" in env_opts:
             raise ValueError("'fall_detection' is what the study varies; do not --set it")

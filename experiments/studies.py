@@ -44,11 +44,7 @@ def main(argv=None) -> None:
     p.add_argument("--separate", action="store_true", help="one compiled program per study instead of one for all")
     args = p.parse_args(argv)
     preset = presets.get(TASKS[args.task])
-    over, env_options = cli.split_overrides(args.set, preset.env)
-    if args.num_envs:
-        over["num_envs"] = args.num_envs
-    if args.total_steps:
-        over["total_steps"] = args.total_steps
+    over, env_options = cli.config_overrides(args, preset.env)
     base = preset.build_config(**over).validate()
     out = args.out or os.path.join("runs", "studies", args.task)
     studies = args.only.split(",")

@@ -139,7 +139,7 @@ def write_outputs(out: str, env: str, grid: dict[str, list], seeds: list[int], m
             ours = {u: i for i, u in enumerate(trained_in[1])}
             for row in logs.read_rows(os.path.join(trained_in[0], "metrics.csv")):
                 if row["point"] in ours:
-                    rows.append({**{k: v for k, v in row.items() if k not in ("point",)}, "point": ours[row["point"]]})
+                    rows.append({**row, "point": ours[row["point"]]})
         logs.write_rows(os.path.join(out, "metrics.csv"), rows, append=False)
         labels = [_label(grid, i) for i in range(P)]
         curve_metrics = ("episode_return",) + tuple(envs.get_class(env).CURVE_METRICS)

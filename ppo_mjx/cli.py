@@ -72,19 +72,34 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true")
 
 
-def build(args, default_env: str = "pendulum") -> tuple[str, PPOConfig, dict]:
-    """(env name, config, env options) from --preset, --env, --num-envs, --total-steps, --set."""
-    preset = presets.get(args.preset) if args.preset else None
-    env_name = args.env or (preset.env if preset else default_env)
-    envs_lib.get_class(env_name)  # validates the name
+def config_overrides(args, env_name: str) -> tuple[dict, dict]:
+    """(config overrides, env options) from --set, --num-envs and --total-steps."""
     cfg_over, env_opts = split_overrides(args.set, env_name)
     if args.num_envs is not None:
         cfg_over["num_envs"] = args.num_envs
     if args.total_steps is not None:
         cfg_over["total_steps"] = args.total_steps
+    return cfg_over, env_opts
+
+
+def build(args, default_env: str = "pendulum") -> tuple[str, PPOConfig, dict]:
+    """(env name, config, env options) from --preset, --env, --num-envs, --total-steps, --set."""
+    preset = presets.get(args.preset) if args.preset else None
+    env_name = args.env or (preset.env if preset else default_env)
+    envs_lib.get_class(env_name)  # validates the name
+    cfg_over, env_opts = config_overrides(args, env_name)
     config = preset.build_config(**cfg_over) if preset else PPOConfig().with_overrides(cfg_over)
     env_options = {**(preset.env_options if preset and preset.env == env_name else {}), **env_opts}
     return env_name, config.validate(), env_options
+
+
+def new_experiment(args, seeds: list[int]):
+    """A one-config Experiment from --preset/--env/--set/... (see `build`), named after the preset."""
+    from ppo_mjx import runner
+
+    env_name, config, env_options = build(args)
+    return runner.Experiment(env=env_name, configs=[config], seeds=seeds, env_options=env_options,
+                             name=args.preset or env_name)
 
 
 def train_main(argv=None) -> None:
@@ -104,16 +119,10 @@ def train_main(argv=None) -> None:
         parser.error(f"--max-minutes must be > 0, got {args.max_minutes}")
 
     if args.resume:
-        import json
-
-        with open(os.path.join(args.resume, "config.json")) as f:
-            exp = runner.Experiment.from_json(json.load(f))
-        out = args.resume
+        exp, out = runner.Experiment.load(args.resume), args.resume
     else:
-        env_name, config, env_options = build(args)
-        exp = runner.Experiment(env=env_name, configs=[config], seeds=[args.seed + i for i in range(args.seeds)],
-                                env_options=env_options, name=args.preset or env_name)
-        out = args.out or os.path.join("runs", f"{env_name}-{args.seed}")
+        exp = new_experiment(args, [args.seed + i for i in range(args.seeds)])
+        out = args.out or os.path.join("runs", f"{exp.env}-{args.seed}")
     cfg = exp.configs[0]
     print(f"[ppo_mjx] {exp.env}: {cfg.num_envs} envs x {cfg.rollout_length} steps, {cfg.num_updates} updates "
           f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}")

@@ -56,6 +56,12 @@ class Experiment:
         return cls(env=d["env"], configs=[PPOConfig.from_dict(c) for c in d["configs"]], seeds=d["seeds"],
                    env_options=d.get("env_options", {}), grid=d.get("grid", {}), name=d.get("name", ""))
 
+    @classmethod
+    def load(cls, run_dir: str) -> "Experiment":
+        """The experiment of a run directory (its config.json), e.g. to resume it."""
+        with open(os.path.join(run_dir, "config.json")) as f:
+            return cls.from_json(json.load(f))
+
     def validate(self) -> None:
         if not self.configs:
             raise ValueError("an experiment needs at least one config")

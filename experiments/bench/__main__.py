@@ -15,7 +15,6 @@ Writes docs/benchmarks.json and docs/benchmarks.md (GPU name, JAX/MJX versions, 
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import os
 import statistics
@@ -26,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
+from experiments.bench import device_info
 from ppo_mjx import presets, rollout, runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
@@ -217,24 +217,6 @@ def scaling_curve(env_name: str, start: int, max_envs: int, updates: int, repeat
         rows.append(r)
         n *= 2
     return rows
-
-
-def device_info() -> dict:
-    import mujoco
-
-    d = jax.devices()[0]
-    return {"device": getattr(d, "device_kind", d.platform), "platform": d.platform, "num_devices": len(jax.devices()),
-            "jax": jax.__version__, "mujoco": mujoco.__version__, "mujoco_mjx": _version("mujoco-mjx"),
-            "brax": _version("brax"), "date": datetime.date.today().isoformat()}
-
-
-def _version(pkg: str) -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version(pkg)
-    except PackageNotFoundError:
-        return "not installed"
 
 
 def main(argv=None) -> None:
