@@ -4,21 +4,30 @@ Sections (all timings after compile, medians over repeats, one process, one devi
   raw      env steps/s of the batched env alone (random actions, jitted lax.scan)
   fused    env steps/s of our whole training program, its compile time, ratio fused/raw,
            and a time breakdown by ablation: physics | + policy forward (rollout) | + update
-  brax     Brax's ppo.train on the same env with matched hyperparameters: steps/s, and
-           wall-clock to a return threshold for ours and Brax's
-  sweep    one vmapped 8-value x 4-seed grid vs the same 32 configs run one after another
   scaling  training steps/s and program memory as num_envs doubles
+  brax     Brax's ppo.train on each env against our program, both under the Brax-matched
+           config: env steps/s after compile
+  race     ours and Brax's trained on one env: wall-clock (compile included) to a return
+           threshold, and the final return
+  sweep    one vmapped 8-value x 4-seed grid vs the same 32 configs run one after another
 
-Writes docs/benchmarks.json and docs/benchmarks.md (GPU name, JAX/MJX versions, date).
-`--quick` is a tiny CPU smoke run (CI): it checks the script and its files, not speed.
+The programs of a section are lowered one by one, then compiled in parallel threads
+(`--workers`), then run one at a time; their compile times overlap accordingly.
+Writes docs/benchmarks.json and docs/benchmarks.md (GPU name, JAX/MJX versions, date);
+`--merge` keeps the sections of an earlier run that this one skips, each stamped with
+its own device and date. `--quick` is a tiny CPU smoke run (CI): it checks the script and
+its files, not speed.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
 import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
@@ -30,6 +39,7 @@ from ppo_mjx import presets, rollout, runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
 
+SECTIONS = ("raw", "fused", "scaling", "brax", "race", "sweep")
 ENV_PRESETS = {"pendulum": "pendulum_gpu", "biped": "biped_gpu", "franka_reach": "reach_skrl", "franka_lift": "lift_skrl"}
 
 
@@ -42,63 +52,111 @@ def _median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def _config(env_name: str, num_envs: int, quick: bool) -> PPOConfig:
+@dataclasses.dataclass
+class Program:
+    """A lowered XLA program and a builder of its arguments. `compile_all` fills `compiled`
+    and `compile_s`; the arguments are built only when the program runs, so programs
+    waiting their turn hold no device memory."""
+    lowered: Any
+    make_args: Callable[[], tuple]
+    compiled: Any = None
+    compile_s: float = float("nan")
+    compile_error: Exception | None = None
+
+    def executable(self):
+        """The compiled program; re-raises its compile error (e.g. out of memory)."""
+        if self.compiled is None:
+            raise self.compile_error or RuntimeError("not compiled")
+        return self.compiled
+
+
+def compile_all(programs: list[Program], workers: int) -> None:
+    """Compile `programs` in `workers` threads (XLA releases the GIL while it compiles).
+    Each compile_s is then the wall time of that compile while up to `workers` ran at once."""
+    def one(p: Program) -> None:
+        t = time.perf_counter()
+        try:
+            p.compiled = p.lowered.compile()
+        except Exception as e:  # noqa: BLE001 - kept, and raised when the program is run
+            p.compile_error = e
+        p.compile_s = time.perf_counter() - t
+
+    with ThreadPoolExecutor(max(1, workers)) as pool:
+        list(pool.map(one, programs))
+
+
+def _config(env_name: str, num_envs: int, quick: bool, brax_matched: bool = False) -> PPOConfig:
     cfg = presets.get(ENV_PRESETS[env_name]).build_config(num_envs=num_envs)
     if quick:
         cfg = cfg.replace(rollout_length=8, num_minibatches=2, num_epochs=1, policy_hidden=(16,), value_hidden=(16,))
+    if brax_matched:  # Brax's PPO has no value scaler, value clipping or KL-adaptive schedule
+        cfg = cfg.replace(normalize_value=False, value_clip=0.0, lr_schedule=0)
     return cfg
 
 
-def raw_physics(env_name: str, num_envs: int, steps: int, repeats: int) -> dict:
+def raw_program(env_name: str, num_envs: int, steps: int) -> Program:
+    """The batched env alone: `steps` random-action steps in one jitted lax.scan."""
     env = envs.wrap(envs.make(env_name), num_envs)
     act = env.action_size
 
-    @jax.jit
     def run(state, key):
         def body(s, k):
             return env.step(s, jax.random.uniform(k, (num_envs, act), minval=-1, maxval=1)), None
 
         return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
 
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-    t = time.perf_counter()
-    state = jax.block_until_ready(run(state, jax.random.PRNGKey(1)))
-    compile_s = time.perf_counter() - t
+    reset = jax.jit(env.reset)
+    lowered = jax.jit(run).lower(jax.eval_shape(env.reset, jax.random.PRNGKey(0)), jax.random.PRNGKey(1))
+    return Program(lowered, lambda: (reset(jax.random.PRNGKey(0)), jax.random.PRNGKey(1)))
+
+
+def measure_raw(p: Program, env_name: str, num_envs: int, steps: int, repeats: int) -> dict:
+    run = p.executable()
+    state = jax.block_until_ready(run(*p.make_args()))
     sec = _median_time(lambda: run(state, jax.random.PRNGKey(2)), repeats)
-    return {"env": env_name, "num_envs": num_envs, "steps_per_s": num_envs * steps / sec, "compile_s": compile_s}
+    return {"env": env_name, "num_envs": num_envs, "steps_per_s": num_envs * steps / sec, "compile_s": p.compile_s}
 
 
-def fused_training(env_name: str, num_envs: int, updates: int, repeats: int, quick: bool, breakdown: bool,
-                   raw_steps_per_s: float | None = None) -> dict:
-    """Our full training program; optionally time physics / rollout / full update by ablation
-    (physics from `raw_steps_per_s` of the same env and num_envs when given)."""
-    env = envs.make(env_name)
-    cfg = _config(env_name, num_envs, quick)
-    learner = make_learner(env, cfg)
-    state = jax.jit(learner.init)(cfg, jax.random.PRNGKey(0))
-    run = jax.jit(learner.updates, static_argnums=2)
-    t = time.perf_counter()
-    compiled = run.lower(cfg, state, updates).compile()
-    compile_s = time.perf_counter() - t
-    mem = compiled.memory_analysis()
-    state, _ = jax.block_until_ready(compiled(cfg, state))
-    sec = _median_time(lambda: compiled(cfg, state)[1], repeats)
+def fused_programs(env_name: str, cfg: PPOConfig, updates: int, breakdown: bool) -> dict[str, Program]:
+    """Our whole training program (`updates` PPO updates in one call) and, for the time
+    breakdown, the rollout alone (policy forward + physics, no update)."""
+    learner = make_learner(envs.make(env_name), cfg)
+    key = jax.random.PRNGKey(0)
+    init = jax.jit(learner.init)
+    abstract = jax.eval_shape(learner.init, cfg, key)
+    out = {"train": Program(jax.jit(learner.updates, static_argnums=2).lower(cfg, abstract, updates),
+                            lambda: (cfg, init(cfg, key)))}
+    if breakdown:
+        def rollout_only(s, k):
+            return rollout.rollout(learner.env, learner.policy, learner.value, cfg, s.params, s.obs_stats,
+                                   s.value_stats, s.env_state, k)[0]
+
+        out["rollout"] = Program(jax.jit(rollout_only).lower(abstract, key),
+                                 lambda: (init(cfg, key), jax.random.PRNGKey(3)))
+    return out
+
+
+def measure_fused(progs: dict[str, Program], env_name: str, cfg: PPOConfig, updates: int, repeats: int,
+                  raw_steps_per_s: float | None = None) -> dict:
+    """Steps/s after compile; with a "rollout" program and the raw physics speed of the
+    same env and num_envs, also the time per update by ablation."""
+    p = progs["train"]
+    run = p.executable()
+    mem = run.memory_analysis()
+    cfg_arg, state = p.make_args()
+    state, _ = jax.block_until_ready(run(cfg_arg, state))
+    sec = _median_time(lambda: run(cfg_arg, state)[1], repeats)
     out = {
-        "env": env_name, "preset": ENV_PRESETS[env_name], "num_envs": num_envs,
-        "steps_per_s": updates * cfg.batch_size / sec, "compile_s": compile_s,
+        "env": env_name, "num_envs": cfg.num_envs, "steps_per_s": updates * cfg.batch_size / sec,
+        "compile_s": p.compile_s,
         "program_bytes": int(mem.temp_size_in_bytes + mem.argument_size_in_bytes + mem.output_size_in_bytes) if mem else None,
     }
-    if breakdown:
-        @jax.jit
-        def rollout_only(s, key):
-            return rollout.rollout(learner.env, learner.policy, learner.value, cfg, s.params, s.obs_stats,
-                                   s.value_stats, s.env_state, key)[0]
-
-        jax.block_until_ready(rollout_only(state, jax.random.PRNGKey(3)))
-        t_roll = _median_time(lambda: rollout_only(state, jax.random.PRNGKey(3)), repeats)
-        phys = raw_steps_per_s or raw_physics(env_name, num_envs, cfg.rollout_length, repeats)["steps_per_s"]
-        t_phys = cfg.batch_size / phys
-        t_update = sec / updates
+    if "rollout" in progs and raw_steps_per_s:
+        roll = progs["rollout"].executable()
+        args = progs["rollout"].make_args()
+        jax.block_until_ready(roll(*args))
+        t_roll = _median_time(lambda: roll(*args), repeats)
+        t_phys, t_update = cfg.batch_size / raw_steps_per_s, sec / updates
         out["breakdown_s_per_update"] = {
             "physics": t_phys,
             "policy_forward_and_sampling": max(t_roll - t_phys, 0.0),
@@ -108,13 +166,28 @@ def fused_training(env_name: str, num_envs: int, updates: int, repeats: int, qui
     return out
 
 
-def brax_comparison(env_name: str, num_envs: int, total_steps: int, threshold: float | None, quick: bool,
-                    env_options: dict) -> dict:
+def brax_speed(env_name: str, num_envs: int, updates: int, repeats: int, quick: bool, ours: Program) -> dict:
+    """Brax's ppo.train on our env against our program, both under the Brax-matched config:
+    env steps/s after compile. Brax runs 2 epochs of `updates` updates each; its first
+    epoch includes its compile, so its speed is the second epoch's training/sps."""
     from experiments.bench.brax_baseline import brax_train
 
-    cfg = _config(env_name, num_envs, quick).replace(total_steps=total_steps)
-    # Brax's PPO has no value scaler, value clipping or KL-adaptive schedule: match it.
-    cfg = cfg.replace(normalize_value=False, value_clip=0.0, lr_schedule=0)
+    cfg = _config(env_name, num_envs, quick, brax_matched=True)
+    mine = measure_fused({"train": ours}, env_name, cfg, updates, repeats)
+    brax = brax_train(envs.make(env_name), cfg, 2 * updates * cfg.batch_size, num_evals=3,
+                      eval_envs=8 if quick else 128)
+    brax_sps = brax["train_sps"][-1] if len(brax["train_sps"]) > 1 else float("nan")
+    return {"env": env_name, "num_envs": num_envs, "ours_steps_per_s": mine["steps_per_s"], "brax_steps_per_s": brax_sps,
+            "speedup": mine["steps_per_s"] / brax_sps, "brax_wall_s": brax["wall_s"], "ours_compile_s": mine["compile_s"]}
+
+
+def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float | None, quick: bool,
+              env_options: dict) -> dict:
+    """Ours and Brax's PPO trained to `total_steps` on the same env under the Brax-matched
+    config: wall-clock (compile included) to a return threshold, and the final return."""
+    from experiments.bench.brax_baseline import brax_train
+
+    cfg = _config(env_name, num_envs, quick, brax_matched=True).replace(total_steps=total_steps)
     env = envs.make(env_name, **env_options)
     evals = 3 if quick else 10
     brax = brax_train(env, cfg, total_steps, num_evals=evals, eval_envs=8 if quick else 128)
@@ -136,11 +209,6 @@ def brax_comparison(env_name: str, num_envs: int, total_steps: int, threshold: f
         rets.append(float(m["episode_return"][-1]))
         steps.append(done * cfg.batch_size)
     ours_wall = time.time() - t0
-    sec = _median_time(lambda: run(cfg, state, chunk)[1], 2)
-    ours_sps = chunk * cfg.batch_size / sec
-    # Brax's own training/sps per epoch; its first epoch includes compilation.
-    sps = brax["train_sps"][1:] or brax["train_sps"]
-    brax_sps = statistics.median(sps) if sps else float("nan")
 
     def first_time(ts, rs):
         if threshold is None:
@@ -151,12 +219,11 @@ def brax_comparison(env_name: str, num_envs: int, total_steps: int, threshold: f
     return {
         "env": env_name, "env_options": env_options, "num_envs": num_envs, "total_steps": total_steps,
         "threshold": threshold,
-        "ours": {"steps_per_s": ours_sps, "wall_s": ours_wall, "final_return": rets[-1],
-                 "time_to_threshold_s": first_time(times, rets), "curve": list(zip(steps, times, rets))},
-        "brax": {"steps_per_s": brax_sps, "wall_s": brax["wall_s"], "final_return": brax["returns"][-1],
+        "ours": {"wall_s": ours_wall, "final_return": rets[-1], "time_to_threshold_s": first_time(times, rets),
+                 "curve": list(zip(steps, times, rets))},
+        "brax": {"wall_s": brax["wall_s"], "final_return": brax["returns"][-1],
                  "time_to_threshold_s": first_time(brax["times"], brax["returns"]),
                  "curve": list(zip(brax["steps"], brax["times"], brax["returns"]))},
-        "speedup": ours_sps / brax_sps if brax_sps else None,
         "note": "ours: mean return of training episodes; Brax: its eval/episode_reward (stochastic eval)",
     }
 
@@ -202,106 +269,148 @@ def sweep_scaling(env_name: str, points: int, seeds: int, num_envs: int, updates
     }
 
 
-def scaling_curve(env_name: str, start: int, max_envs: int, updates: int, repeats: int, quick: bool) -> list[dict]:
-    rows, n = [], start
-    while n <= max_envs:
-        try:
-            r = fused_training(env_name, n, updates, repeats, quick, breakdown=False)
-        except Exception as e:  # noqa: BLE001 - the largest size that fits is the answer
-            if "RESOURCE_EXHAUSTED" in str(e) or "out of memory" in str(e).lower():
-                rows.append({"num_envs": n, "error": "out of memory"})
-                break
-            raise
-        if jax.devices()[0].platform == "gpu":
-            r["peak_bytes_in_use"] = jax.devices()[0].memory_stats().get("peak_bytes_in_use")
-        rows.append(r)
-        n *= 2
-    return rows
+def _is_oom(e: Exception) -> bool:
+    return "RESOURCE_EXHAUSTED" in str(e) or "out of memory" in str(e).lower()
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m experiments.bench", description=__doc__.split("\n\n")[0])
-    p.add_argument("--sections", default="raw,fused,brax,sweep,scaling")
+    p.add_argument("--sections", default=",".join(SECTIONS))
     p.add_argument("--envs", default="pendulum,biped,franka_reach,franka_lift")
-    p.add_argument("--num-envs", default="1024,4096,16384")
-    p.add_argument("--fused-num-envs", default="4096", help="env counts for the fused-training section")
+    p.add_argument("--num-envs", default="1024,4096,16384", help="env counts for the raw and fused sections")
     p.add_argument("--steps", type=int, default=100, help="raw-physics scan length")
     p.add_argument("--updates", type=int, default=5, help="updates per timed fused call")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--brax-env", default="pendulum")
-    p.add_argument("--brax-set", action="append", default=["mass=0.5"], help="env option for the Brax comparison")
-    p.add_argument("--brax-steps", type=int, default=20_000_000)
-    p.add_argument("--brax-num-envs", type=int, default=2048)
-    p.add_argument("--brax-threshold", type=float, default=25.0)
+    p.add_argument("--workers", type=int, default=8, help="programs compiled in parallel")
+    p.add_argument("--brax-num-envs", type=int, default=4096, help="env count of the Brax speed comparison")
+    p.add_argument("--brax-updates", type=int, default=20, help="updates per timed epoch in the Brax speed comparison")
+    p.add_argument("--race-env", default="pendulum", help="env of the race to a return threshold against Brax")
+    p.add_argument("--race-set", action="append", default=["mass=0.5"], help="env option for the race")
+    p.add_argument("--race-steps", type=int, default=20_000_000)
+    p.add_argument("--race-num-envs", type=int, default=2048)
+    p.add_argument("--race-threshold", type=float, default=25.0)
     p.add_argument("--sweep-env", default="pendulum")
     p.add_argument("--sweep-updates", type=int, default=10)
     p.add_argument("--scaling-env", default="franka_reach")
     p.add_argument("--scaling-max", type=int, default=65536)
+    p.add_argument("--merge", action="store_true",
+                   help="keep the sections of an existing --out/benchmarks.json that this run does not measure")
     p.add_argument("--quick", action="store_true", help="tiny CPU smoke run")
     p.add_argument("--out", default="docs")
     args = p.parse_args(argv)
     from ppo_mjx.cli import parse_value
 
     sections = args.sections.split(",")
+    unknown = sorted(set(sections) - set(SECTIONS))
+    if unknown:
+        p.error(f"--sections: unknown {unknown}; allowed: {','.join(SECTIONS)}")
     env_names = args.envs.split(",")
     counts = [int(n) for n in args.num_envs.split(",")]
-    fused_counts = [int(n) for n in args.fused_num_envs.split(",")]
     if args.quick:
-        counts, fused_counts = [16], [16]
-        args.steps, args.updates, args.repeats = 8, 1, 1
-        args.brax_steps, args.brax_num_envs, args.sweep_updates, args.scaling_max = 16 * 8 * 4, 16, 1, 32
-    results = {"info": device_info(), "args": vars(args)}
+        counts = [16]
+        args.steps, args.updates, args.repeats, args.brax_num_envs, args.brax_updates = 8, 1, 1, 16, 2
+        args.race_steps, args.race_num_envs, args.sweep_updates, args.scaling_max = 16 * 8 * 4, 16, 1, 32
+    name = "benchmarks_quick" if args.quick else "benchmarks"
+    json_path, md_path = os.path.join(args.out, f"{name}.json"), os.path.join(args.out, f"{name}.md")
+    info = device_info()
+    results = {"info": info, "args": vars(args), "measured": {}}
+    if args.merge and os.path.exists(json_path):
+        previous = json.load(open(json_path))
+        for s in SECTIONS:
+            if s in previous and s not in sections:
+                results[s] = previous[s]
+                results["measured"][s] = previous.get("measured", {}).get(s, previous["info"])
     t_all = time.time()
     os.makedirs(args.out, exist_ok=True)
-    name = "benchmarks_quick" if args.quick else "benchmarks"
 
-    def save():  # after every section, so a run cut short keeps what it measured
+    def save(section=None):  # after every section, so a run cut short keeps what it measured
         from experiments.bench.report import markdown
 
+        if section:
+            results["measured"][section] = info
         results["total_s"] = time.time() - t_all
-        with open(os.path.join(args.out, f"{name}.json"), "w") as f:
+        with open(json_path, "w") as f:
             json.dump(results, f, indent=1)
-        md_path = os.path.join(args.out, f"{name}.md")
         previous = open(md_path).read() if os.path.exists(md_path) else ""
         with open(md_path, "w") as f:
             f.write(markdown(results, previous))
 
+    def log(section, row):
+        print(f"[bench] {section}", json.dumps(row))
+
+    raw_speed = {}
     if "raw" in sections:
+        jobs = [(e, n) for e in env_names for n in counts]
+        progs = [raw_program(e, n, args.steps) for e, n in jobs]
+        compile_all(progs, args.workers)
         results["raw"] = []
-        for e in env_names:
-            for n in counts:
-                results["raw"].append(raw_physics(e, n, args.steps, args.repeats))
-                print("[bench] raw", json.dumps(results["raw"][-1]))
-                save()
+        for (e, n), prog in zip(jobs, progs):
+            results["raw"].append(measure_raw(prog, e, n, args.steps, args.repeats))
+            raw_speed[(e, n)] = results["raw"][-1]["steps_per_s"]
+            prog.compiled = None
+            log("raw", results["raw"][-1])
+        save("raw")
+    fused_rows = {}
+
+    def fused_section(key, jobs):
+        """jobs: (env, num_envs, breakdown) -> rows of measure_fused, OOM rows for what does not fit."""
+        todo = [(e, n, b) for e, n, b in jobs if (e, n) not in fused_rows]
+        progs = dict(zip(todo, (fused_programs(e, _config(e, n, args.quick), args.updates, b) for e, n, b in todo)))
+        compile_all([q for d in progs.values() for q in d.values()], args.workers)
+        rows = []
+        for e, n, b in jobs:
+            if (e, n) in fused_rows:
+                rows.append(fused_rows[(e, n)])
+                continue
+            d = progs[(e, n, b)]
+            try:
+                r = measure_fused(d, e, _config(e, n, args.quick), args.updates, args.repeats, raw_speed.get((e, n)))
+            except Exception as err:  # noqa: BLE001 - the largest size that fits is the answer
+                if not _is_oom(err):
+                    raise
+                r = {"env": e, "num_envs": n, "error": "out of memory"}
+            r["preset"] = ENV_PRESETS[e]
+            if (e, n) in raw_speed and "steps_per_s" in r:
+                r["ratio_to_raw"] = r["steps_per_s"] / raw_speed[(e, n)]
+            d.clear()
+            fused_rows[(e, n)] = r
+            rows.append(r)
+            log(key, r)
+        results[key] = rows
+        save(key)
+
     if "fused" in sections:
-        raw = {(r["env"], r["num_envs"]): r["steps_per_s"] for r in results.get("raw", [])}
-        results["fused"] = []
-        for e in env_names:
-            for n in fused_counts:
-                r = fused_training(e, n, args.updates, args.repeats, args.quick, breakdown=(n == fused_counts[0]),
-                                   raw_steps_per_s=raw.get((e, n)))
-                r["ratio_to_raw"] = r["steps_per_s"] / raw[(e, n)] if (e, n) in raw else None
-                results["fused"].append(r)
-                print("[bench] fused", json.dumps(r))
-                save()
+        ref = 4096 if 4096 in counts else counts[0]
+        fused_section("fused", [(e, n, n == ref) for e in env_names for n in counts])
+    if "scaling" in sections:
+        env = env_names[0] if args.quick else args.scaling_env
+        sizes = [16 if args.quick else 256]
+        while sizes[-1] * 2 <= args.scaling_max:
+            sizes.append(sizes[-1] * 2)
+        fused_section("scaling", [(env, n, False) for n in sizes])
     if "brax" in sections:
-        opts = dict(pair.split("=", 1) for pair in args.brax_set)
-        results["brax"] = brax_comparison(args.brax_env, args.brax_num_envs, args.brax_steps, args.brax_threshold,
-                                          args.quick, {k: parse_value(v) for k, v in opts.items()})
-        print("[bench] brax", json.dumps({k: v for k, v in results["brax"].items() if k not in ("ours", "brax")}))
-        save()
+        progs = [fused_programs(e, _config(e, args.brax_num_envs, args.quick, brax_matched=True), args.brax_updates,
+                                False)["train"] for e in env_names]
+        compile_all(progs, args.workers)
+        results["brax"] = []
+        for e, prog in zip(env_names, progs):
+            results["brax"].append(brax_speed(e, args.brax_num_envs, args.brax_updates, args.repeats, args.quick, prog))
+            prog.compiled = None
+            log("brax", results["brax"][-1])
+            save("brax")
+    if "race" in sections:
+        opts = {k: parse_value(v) for k, v in (pair.split("=", 1) for pair in args.race_set)}
+        results["race"] = brax_race(args.race_env, args.race_num_envs, args.race_steps, args.race_threshold,
+                                    args.quick, opts)
+        log("race", {k: v for k, v in results["race"].items() if k not in ("ours", "brax")})
+        save("race")
     if "sweep" in sections:
         results["sweep"] = sweep_scaling(args.sweep_env, 2 if args.quick else 8, 2 if args.quick else 4,
                                          16 if args.quick else 512, args.sweep_updates, args.repeats, args.quick)
-        print("[bench] sweep", json.dumps(results["sweep"]))
-        save()
-    if "scaling" in sections:
-        results["scaling"] = scaling_curve(env_names[0] if args.quick else args.scaling_env, 16 if args.quick else 256,
-                                           args.scaling_max,
-                                           args.updates, args.repeats, args.quick)
-        print("[bench] scaling", json.dumps(results["scaling"]))
+        log("sweep", results["sweep"])
+        save("sweep")
     save()
-    print(f"[bench] wrote {args.out}/{name}.json and {name}.md in {results['total_s']:.0f} s")
+    print(f"[bench] wrote {json_path} and {md_path} in {results['total_s']:.0f} s")
 
 
 if __name__ == "__main__":

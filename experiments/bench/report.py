@@ -11,7 +11,7 @@ GOALS = {
     "fused": ("fused/raw ≥ 0.8 on franka_reach and franka_lift (skrl presets, 4,096 envs)",
               "fails if learning (policy forward, GAE, SGD over epochs × mini-batches) costs more than 25% "
               "of the physics time of the same rollout"),
-    "brax": ("ours/Brax steps/s ≥ 1.5 at equal or better return",
+    "brax": ("ours/Brax steps/s ≥ 1.5 on every env (return: see the race)",
              "fails if Brax's fused scan is as fast per step, or if our return at the same wall-clock is lower"),
     "sweep": ("vmapped 8 × 4 grid ≥ 8× faster than 32 sequential runs (512 envs per config)",
               "fails if one 512-env config already saturates the GPU, so batching 32 of them gains little"),
@@ -26,29 +26,49 @@ def _f(x, nd=3):
     return f"{x:.{nd}g}"
 
 
+def _stamp(res: dict, section: str) -> str:
+    """' (measured on DEVICE, DATE)' when a merged section came from another run."""
+    m = res.get("measured", {}).get(section)
+    if not m or (m.get("device"), m.get("date")) == (res["info"]["device"], res["info"]["date"]):
+        return ""
+    return f" (measured on {m['device']}, {m['date']})"
+
+
+def _fused_table(rows: list[dict]) -> list[str]:
+    out = ["| env | preset | num_envs | env steps/s | ratio to raw | compile s | program MiB |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "error" in r:
+            out.append(f"| {r['env']} | {r.get('preset', '')} | {r['num_envs']:,} | {r['error']} | | | |")
+            continue
+        mib = r["program_bytes"] / 2**20 if r.get("program_bytes") else None
+        out.append(f"| {r['env']} | {r.get('preset', '')} | {r['num_envs']:,} | {_f(r['steps_per_s'])} | "
+                   f"{_f(r.get('ratio_to_raw'))} | {_f(r['compile_s'])} | {_f(mib)} |")
+    return out
+
+
 def markdown(res: dict, previous: str = "") -> str:
     info = res["info"]
+    workers = res.get("args", {}).get("workers")
     out = [
         "# Benchmarks",
         "",
         f"Device: **{info['device']}** ({info['platform']}, {info['num_devices']} device(s)); JAX {info['jax']}, "
         f"MuJoCo {info['mujoco']}, MJX {info['mujoco_mjx']}, Brax {info['brax']}; {info['date']}. "
-        "All numbers from one `python -m experiments.bench` process on that device; timings after compile, "
-        "medians over repeats. Rerun: `make bench`.",
+        "All numbers of a section come from one `python -m experiments.bench` process on that device; timings "
+        "after compile, medians over repeats. Rerun: `make bench`.",
         "",
     ]
+    if workers:
+        out += [f"Compile times: a section's programs compile in parallel, {workers} at a time, so each compile "
+                "time is an upper bound on compiling that program alone.", ""]
     if "raw" in res:
-        out += ["## Raw physics (env alone, random actions, auto-reset included)", "",
+        out += [f"## Raw physics (env alone, random actions, auto-reset included){_stamp(res, 'raw')}", "",
                 "| env | num_envs | env steps/s | compile s |", "|---|---|---|---|"]
         out += [f"| {r['env']} | {r['num_envs']:,} | {_f(r['steps_per_s'])} | {_f(r['compile_s'])} |" for r in res["raw"]]
         out.append("")
     if "fused" in res:
-        out += ["## Fused training (rollout + GAE + epochs × mini-batches, one program)", "",
-                "| env | preset | num_envs | env steps/s | ratio to raw | compile s | program MiB |", "|---|---|---|---|---|---|---|"]
-        for r in res["fused"]:
-            mib = r["program_bytes"] / 2**20 if r.get("program_bytes") else None
-            out.append(f"| {r['env']} | {r['preset']} | {r['num_envs']:,} | {_f(r['steps_per_s'])} | "
-                       f"{_f(r.get('ratio_to_raw'))} | {_f(r['compile_s'])} | {_f(mib)} |")
+        out += [f"## Fused training (rollout + GAE + epochs × mini-batches, one program){_stamp(res, 'fused')}", ""]
+        out += _fused_table(res["fused"])
         out += ["", "Where the time goes (per update, by ablation: physics alone, then the rollout with the policy, "
                 "then the full update):", "", "| env | num_envs | physics s | policy forward s | GAE + SGD s | total s |",
                 "|---|---|---|---|---|---|"]
@@ -58,41 +78,43 @@ def markdown(res: dict, previous: str = "") -> str:
                 out.append(f"| {r['env']} | {r['num_envs']:,} | {_f(b['physics'])} | {_f(b['policy_forward_and_sampling'])} | "
                            f"{_f(b['gae_and_sgd'])} | {_f(b['total'])} |")
         out.append("")
+    if "scaling" in res:
+        out += [f"## Scaling curve (fused training as num_envs doubles){_stamp(res, 'scaling')}", "",
+                "Program MiB is XLA's memory analysis of the whole program (arguments + outputs + temporaries): "
+                "its peak device memory.", ""]
+        out += _fused_table(res["scaling"]) + [""]
     if "brax" in res:
-        b = res["brax"]
-        out += [f"## Against Brax's PPO ({b['env']} {b['env_options']}, {b['num_envs']:,} envs, {b['total_steps']:,} steps)", "",
-                "| | env steps/s | wall s (incl. compile) | final return | time to return ≥ "
-                f"{b['threshold']} (s) |", "|---|---|---|---|---|"]
+        out += [f"## Against Brax's PPO: speed{_stamp(res, 'brax')}", "",
+                "Both under the same config (the env's preset with Brax's PPO features: no value scaler, no value "
+                "clipping, constant learning rate), env steps/s after compile.", "",
+                "| env | num_envs | ours steps/s | Brax steps/s | ours / Brax |", "|---|---|---|---|---|"]
+        out += [f"| {r['env']} | {r['num_envs']:,} | {_f(r['ours_steps_per_s'])} | {_f(r['brax_steps_per_s'])} | "
+                f"**{_f(r['speedup'])}×** |" for r in res["brax"]]
+        out.append("")
+    if "race" in res:
+        b = res["race"]
+        out += [f"## Against Brax's PPO: race to a return ({b['env']} {b['env_options']}, {b['num_envs']:,} envs, "
+                f"{b['total_steps']:,} steps){_stamp(res, 'race')}", "",
+                "| | wall s (incl. compile) | final return | time to return ≥ "
+                f"{b['threshold']} (s) |", "|---|---|---|---|"]
         for who in ("ours", "brax"):
             r = b[who]
-            out.append(f"| {who} | {_f(r['steps_per_s'])} | {_f(r['wall_s'])} | {_f(r['final_return'])} | "
-                       f"{_f(r['time_to_threshold_s'])} |")
-        out += ["", f"Speed ratio ours/Brax: **{_f(b['speedup'])}×**. {b['note']}.", ""]
+            out.append(f"| {who} | {_f(r['wall_s'])} | {_f(r['final_return'])} | {_f(r['time_to_threshold_s'])} |")
+        out += ["", f"{b['note']}.", ""]
     if "sweep" in res:
         s = res["sweep"]
         out += [f"## Sweep scaling ({s['env']}, {s['grid']}, {s['num_envs_per_config']} envs per config, "
-                f"{s['updates']} updates)", "",
+                f"{s['updates']} updates){_stamp(res, 'sweep')}", "",
                 "| | seconds |", "|---|---|",
                 f"| one vmapped program | {_f(s['grid_s'])} |", f"| 32 runs one after another | {_f(s['sequential_s'])} |",
                 f"| compile: grid / one run | {_f(s['compile_grid_s'])} / {_f(s['compile_one_s'])} |", "",
                 f"Speedup: **{_f(s['speedup'])}×** (execution only; {_f(s['speedup_incl_compile_per_separate_run'])}× "
                 "counting one compile per separate run).", ""]
-    if "scaling" in res:
-        out += ["## Scaling curve (fused training)", "", "| num_envs | env steps/s | program MiB | peak GPU MiB |",
-                "|---|---|---|---|"]
-        for r in res["scaling"]:
-            if "error" in r:
-                out.append(f"| {r['num_envs']:,} | {r['error']} | | |")
-            else:
-                mib = r["program_bytes"] / 2**20 if r.get("program_bytes") else None
-                peak = r["peak_bytes_in_use"] / 2**20 if r.get("peak_bytes_in_use") else None
-                out.append(f"| {r['num_envs']:,} | {_f(r['steps_per_s'])} | {_f(mib)} | {_f(peak)} |")
-        out.append("")
     out += ["## Goals", "", "| goal | measured | met | what would make it fail |", "|---|---|---|---|"]
     fused = {r["env"]: r.get("ratio_to_raw") for r in res.get("fused", []) if r["num_envs"] == 4096}
     checks = {
         "fused": [fused.get("franka_reach"), fused.get("franka_lift")],
-        "brax": [res.get("brax", {}).get("speedup")],
+        "brax": [r["speedup"] for r in res.get("brax", [])],
         "sweep": [res.get("sweep", {}).get("speedup")],
     }
     limits = {"fused": 0.8, "brax": 1.5, "sweep": 8.0}
