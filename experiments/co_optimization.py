@@ -42,8 +42,8 @@ end of training. The report found co-optimization converged ~20% faster (25 vs 3
 Writes to --out: table.md, generalization.png, training_curves.png, results.json.
 --tiny (or PPO_MJX_TINY=1): 2 seeds, 16 envs, 4 updates, 4 masses, 4 evaluation envs.
 GPU defaults (10 seeds): pendulum = preset pendulum_gpu (2048 envs, 20M env steps per seed;
-~7.5M env steps/s per program on one H100, the study ~4 min), biped = preset biped_gpu (4096
-envs) with total_steps cut from 200M to 12M per seed (~1.4M env steps/s, the study ~7 min).
+~7.5M env steps/s per program on one H100, the study ~4 min), biped = preset biped_gpu cut
+to 1024 envs and 4M env steps per seed (measured with 5 seeds: ~5 min on a shared H100).
 """
 from __future__ import annotations
 
@@ -81,11 +81,10 @@ SPECS: dict[str, dict[str, Any]] = {
         metrics=[("distance", "distance (m)", "higher"), ("return", "cumulative reward", "higher")],
         extra_metrics=[("time_upright", "time upright (s)", "higher")],
         curve_metric="distance", preset="biped_gpu",
-        # biped_gpu trains 200M steps per seed; the study uses 12M so that 3 settings x 10
-        # seeds (40960 envs per program: ~1.4M env steps/s on one H100, plus ~30 s of compile,
-        # init and checkpoint and ~20 s of evaluation per setting) finish in ~7 minutes,
-        # inside a 10-minute call.
-        overrides={"total_steps": 12_000_000}, eval_envs=32, report={},
+        # biped_gpu (4096 envs, 200M steps) resized for the study: 1024 envs and 4M steps per
+        # seed. Measured on one H100 with 5 seeds: every setting walks 50-140 m and the
+        # study took ~5 min (GPU shared); 10 seeds (10240 envs per program) should take ~6.
+        overrides={"total_steps": 4_000_000, "num_envs": 1024}, eval_envs=32, report={},
     ),
 }
 SETTINGS = {  # key -> (report number, description, random mass?, mass input?)

@@ -27,9 +27,10 @@ excluded) and, per setting, the runner's total `Result.wall_s`.
 
 Writes to --out: fall_detection.md, fall_detection.png, results.json.
 --tiny (or PPO_MJX_TINY=1): 2 seeds, 8 envs, 2 updates, 1 s episodes, 2 snapshots.
-GPU defaults: preset biped_gpu (4096 envs) with 5 seeds and 20M env steps per seed, 20 snapshots
-(estimated ~6 min on one H100: ~1.1M env steps/s for 5 x 4096 envs, plus compile, 20
-checkpoints of ~180 MB and the snapshot evaluation per setting).
+GPU defaults: preset biped_gpu cut to 1024 envs, 5 seeds, 12M env steps per seed, 20 snapshots.
+Measured on one H100 at 4M steps per seed: 551k env steps/s per setting (5 x 1024 envs),
+71 s of training per setting; with detection every seed passed 60 m by 1.5M steps, without
+it none did by 4M. At 12M steps expect ~4-5 min for the study.
 """
 from __future__ import annotations
 
@@ -54,7 +55,7 @@ SETTINGS = {"with_detection": True, "without_detection": False}
 LABELS = {"with_detection": "with fall detection", "without_detection": "without fall detection"}
 METRICS = {"distance": "distance before falling (m)", "return": "evaluation return (fall-detection env)",
            "time_upright": "time before falling (s)"}
-GPU_DEFAULTS = dict(preset="biped_gpu", seeds=5, total_steps=20_000_000, snapshots=20, eval_envs=16)
+GPU_DEFAULTS = dict(preset="biped_gpu", seeds=5, num_envs=1024, total_steps=12_000_000, snapshots=20, eval_envs=16)
 TINY_CONFIG = dict(num_envs=8, rollout_length=16, num_epochs=2, num_minibatches=2, total_steps=8 * 16 * 2,
                    policy_hidden=(16,), value_hidden=(16,))
 TINY = dict(seeds=2, snapshots=2, eval_envs=2, env_options={"episode_seconds": 1.0})
@@ -64,7 +65,8 @@ def default_config(tiny: bool = False, preset: str | None = None, **overrides) -
     base = presets.get(preset or GPU_DEFAULTS["preset"])
     if base.env != "biped":
         raise ValueError(f"preset {preset!r} is for env {base.env!r}, not the biped")
-    cfg = base.build_config(**({} if preset else {"total_steps": GPU_DEFAULTS["total_steps"]}))
+    sizing = {k: GPU_DEFAULTS[k] for k in ("num_envs", "total_steps")}
+    cfg = base.build_config(**({} if preset else sizing))
     if tiny:
         cfg = cfg.with_overrides(TINY_CONFIG)
     return cfg.with_overrides(overrides).validate()

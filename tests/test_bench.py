@@ -24,6 +24,15 @@ def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     main(["--quick", "--envs", "pendulum", "--sections", "brax,race", "--merge", "--out", str(tmp_path)])
     res = json.load(open(tmp_path / "benchmarks_quick.json"))
     assert res["raw"][0]["steps_per_s"] > 0  # kept from the first run
+    # a partial rerun of a table section replaces its own rows and keeps the others, stamped
+    first = json.load(open(tmp_path / "benchmarks_quick.json"))
+    first["raw"].append({"env": "biped", "num_envs": 16, "steps_per_s": 1.0, "compile_s": 1.0})
+    json.dump(first, open(tmp_path / "benchmarks_quick.json", "w"))
+    main(["--quick", "--envs", "pendulum", "--sections", "raw", "--merge", "--out", str(tmp_path)])
+    rows = {r["env"]: r for r in json.load(open(tmp_path / "benchmarks_quick.json"))["raw"]}
+    assert rows["biped"]["steps_per_s"] == 1.0 and "measured" in rows["biped"]
+    assert "measured" not in rows["pendulum"] and rows["pendulum"]["steps_per_s"] != first["raw"][0]["steps_per_s"]
+    res = json.load(open(tmp_path / "benchmarks_quick.json"))
     assert set(res["measured"]) == {"raw", "brax", "race"}
     (brax,) = res["brax"]
     assert brax["ours_steps_per_s"] > 0 and brax["brax_steps_per_s"] > 0

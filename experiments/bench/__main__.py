@@ -14,8 +14,9 @@ Sections (all timings after compile, medians over repeats, one process, one devi
 The programs of a section are lowered one by one, then compiled in parallel threads
 (`--workers`), then run one at a time; their compile times overlap accordingly.
 Writes docs/benchmarks.json and docs/benchmarks.md (GPU name, JAX/MJX versions, date);
-`--merge` keeps the sections of an earlier run that this one skips, each stamped with
-its own device and date. `--quick` is a tiny CPU smoke run (CI): it checks the script and
+`--merge` keeps what an earlier run in --out measured and this one does not: whole
+sections, and the rows (env, num_envs) of the table sections; kept rows and sections are
+stamped with their own device and date. `--quick` is a tiny CPU smoke run (CI): it checks the script and
 its files, not speed.
 """
 from __future__ import annotations
@@ -294,7 +295,7 @@ def main(argv=None) -> None:
     p.add_argument("--scaling-env", default="franka_reach")
     p.add_argument("--scaling-max", type=int, default=65536)
     p.add_argument("--merge", action="store_true",
-                   help="keep the sections of an existing --out/benchmarks.json that this run does not measure")
+                   help="keep the sections and table rows of an existing --out/benchmarks.json that this run does not measure")
     p.add_argument("--quick", action="store_true", help="tiny CPU smoke run")
     p.add_argument("--out", default="docs")
     args = p.parse_args(argv)
@@ -314,12 +315,19 @@ def main(argv=None) -> None:
     json_path, md_path = os.path.join(args.out, f"{name}.json"), os.path.join(args.out, f"{name}.md")
     info = device_info()
     results = {"info": info, "args": vars(args), "measured": {}}
+    earlier = {}  # section -> rows (or dict) of the earlier run, each stamped with where it was measured
     if args.merge and os.path.exists(json_path):
         previous = json.load(open(json_path))
         for s in SECTIONS:
-            if s in previous and s not in sections:
-                results[s] = previous[s]
-                results["measured"][s] = previous.get("measured", {}).get(s, previous["info"])
+            if s in previous:
+                stamp = previous.get("measured", {}).get(s, previous["info"])
+                if isinstance(previous[s], list):
+                    earlier[s] = [{"measured": stamp, **r} for r in previous[s]]
+                else:
+                    earlier[s] = previous[s]
+                if s not in sections:  # kept whole: the section's stamp says where it was measured
+                    results[s] = previous[s]
+                    results["measured"][s] = stamp
     t_all = time.time()
     os.makedirs(args.out, exist_ok=True)
 
@@ -328,6 +336,9 @@ def main(argv=None) -> None:
 
         if section:
             results["measured"][section] = info
+            if isinstance(results[section], list) and section in earlier:
+                new = {(r["env"], r["num_envs"]) for r in results[section]}
+                results[section] = [r for r in earlier[section] if (r["env"], r["num_envs"]) not in new] + results[section]
         results["total_s"] = time.time() - t_all
         with open(json_path, "w") as f:
             json.dump(results, f, indent=1)

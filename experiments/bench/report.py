@@ -6,6 +6,7 @@ hand-written reading of the numbers) is kept when the tables are regenerated.
 from __future__ import annotations
 
 MARK, END = "<!-- analysis -->", "<!-- /analysis -->"
+ENVS = ("pendulum", "biped", "franka_reach", "franka_lift")
 
 GOALS = {
     "fused": ("fused/raw ≥ 0.8 on franka_reach and franka_lift (skrl presets, 4,096 envs)",
@@ -13,6 +14,8 @@ GOALS = {
               "of the physics time of the same rollout"),
     "brax": ("ours/Brax steps/s ≥ 1.5 on every env (return: see the race)",
              "fails if Brax's fused scan is as fast per step, or if our return at the same wall-clock is lower"),
+    "race": ("ours reaches the race's return threshold at least as fast as Brax (wall-clock incl. compile: Brax / ours ≥ 1)",
+             "fails if our return is lower at the same wall-clock; never reaching the threshold counts as infinite time"),
     "sweep": ("vmapped 8 × 4 grid ≥ 8× faster than 32 sequential runs (512 envs per config)",
               "fails if one 512-env config already saturates the GPU, so batching 32 of them gains little"),
 }
@@ -27,21 +30,36 @@ def _f(x, nd=3):
 
 
 def _stamp(res: dict, section: str) -> str:
-    """' (measured on DEVICE, DATE)' when a merged section came from another run."""
+    """' (earlier run: DEVICE, DATE[, note])' when a merged section came from another run."""
     m = res.get("measured", {}).get(section)
-    if not m or (m.get("device"), m.get("date")) == (res["info"]["device"], res["info"]["date"]):
+    if not m or m == res["info"]:
         return ""
-    return f" (measured on {m['device']}, {m['date']})"
+    note = f", {m['note']}" if m.get("note") else ""
+    return f" (earlier run: {m['device']}, {m['date']}{note})"
+
+
+def _race_ratio(race: dict) -> float:
+    """Brax's time to the threshold over ours (inf: only we reached it; 0: only Brax did)."""
+    ours, brax = race["ours"]["time_to_threshold_s"], race["brax"]["time_to_threshold_s"]
+    if ours is None:
+        return 0.0
+    return float("inf") if brax is None else brax / ours
+
+
+def _env(r: dict) -> str:
+    """The row's env, marked with where it was measured when an earlier run (--merge) did."""
+    m = r.get("measured")
+    return f"{r['env']} (earlier run: {m['device']}, {m['date']})" if m else r["env"]
 
 
 def _fused_table(rows: list[dict]) -> list[str]:
     out = ["| env | preset | num_envs | env steps/s | ratio to raw | compile s | program MiB |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
-            out.append(f"| {r['env']} | {r.get('preset', '')} | {r['num_envs']:,} | {r['error']} | | | |")
+            out.append(f"| {_env(r)} | {r.get('preset', '')} | {r['num_envs']:,} | {r['error']} | | | |")
             continue
         mib = r["program_bytes"] / 2**20 if r.get("program_bytes") else None
-        out.append(f"| {r['env']} | {r.get('preset', '')} | {r['num_envs']:,} | {_f(r['steps_per_s'])} | "
+        out.append(f"| {_env(r)} | {r.get('preset', '')} | {r['num_envs']:,} | {_f(r['steps_per_s'])} | "
                    f"{_f(r.get('ratio_to_raw'))} | {_f(r['compile_s'])} | {_f(mib)} |")
     return out
 
@@ -64,7 +82,7 @@ def markdown(res: dict, previous: str = "") -> str:
     if "raw" in res:
         out += [f"## Raw physics (env alone, random actions, auto-reset included){_stamp(res, 'raw')}", "",
                 "| env | num_envs | env steps/s | compile s |", "|---|---|---|---|"]
-        out += [f"| {r['env']} | {r['num_envs']:,} | {_f(r['steps_per_s'])} | {_f(r['compile_s'])} |" for r in res["raw"]]
+        out += [f"| {_env(r)} | {r['num_envs']:,} | {_f(r['steps_per_s'])} | {_f(r['compile_s'])} |" for r in res["raw"]]
         out.append("")
     if "fused" in res:
         out += [f"## Fused training (rollout + GAE + epochs × mini-batches, one program){_stamp(res, 'fused')}", ""]
@@ -88,7 +106,7 @@ def markdown(res: dict, previous: str = "") -> str:
                 "Both under the same config (the env's preset with Brax's PPO features: no value scaler, no value "
                 "clipping, constant learning rate), env steps/s after compile.", "",
                 "| env | num_envs | ours steps/s | Brax steps/s | ours / Brax |", "|---|---|---|---|---|"]
-        out += [f"| {r['env']} | {r['num_envs']:,} | {_f(r['ours_steps_per_s'])} | {_f(r['brax_steps_per_s'])} | "
+        out += [f"| {_env(r)} | {r['num_envs']:,} | {_f(r['ours_steps_per_s'])} | {_f(r['brax_steps_per_s'])} | "
                 f"**{_f(r['speedup'])}×** |" for r in res["brax"]]
         out.append("")
     if "race" in res:
@@ -112,16 +130,24 @@ def markdown(res: dict, previous: str = "") -> str:
                 "counting one compile per separate run).", ""]
     out += ["## Goals", "", "| goal | measured | met | what would make it fail |", "|---|---|---|---|"]
     fused = {r["env"]: r.get("ratio_to_raw") for r in res.get("fused", []) if r["num_envs"] == 4096}
-    checks = {
-        "fused": [fused.get("franka_reach"), fused.get("franka_lift")],
-        "brax": [r["speedup"] for r in res.get("brax", [])],
-        "sweep": [res.get("sweep", {}).get("speedup")],
+    checks = {  # goal -> {label: value or None when not measured}
+        "fused": {e: fused.get(e) for e in ("franka_reach", "franka_lift")},
+        "brax": {e: next((r["speedup"] for r in res.get("brax", []) if r["env"] == e), None) for e in ENVS},
+        "race": {"": _race_ratio(res["race"]) if "race" in res else None},
+        "sweep": {"": res.get("sweep", {}).get("speedup")},
     }
-    limits = {"fused": 0.8, "brax": 1.5, "sweep": 8.0}
+    limits = {"fused": 0.8, "brax": 1.5, "race": 1.0, "sweep": 8.0}
     for key, (goal, fail) in GOALS.items():
-        vals = [v for v in checks[key] if v is not None]
-        met = "not measured" if not vals else ("yes" if all(v >= limits[key] for v in vals) else "**no**")
-        out.append(f"| {goal} | {', '.join(_f(v) for v in vals) or '–'} | {met} | {fail} |")
+        vals = {k: v for k, v in checks[key].items() if v is not None}
+        missing = [k for k, v in checks[key].items() if v is None]
+        shown = ", ".join(f"{k} {_f(v)}".strip() for k, v in vals.items()) or "–"
+        if not vals:
+            met = "not measured"
+        else:
+            met = "yes" if all(v >= limits[key] for v in vals.values()) else "**no**"
+            if missing:
+                met += f" where measured; not measured: {', '.join(missing)}"
+        out.append(f"| {goal} | {shown} | {met} | {fail} |")
     out.append("")
     if MARK in previous and END in previous:
         out.append(previous[previous.index(MARK):previous.index(END) + len(END)])
