@@ -6,13 +6,16 @@ gamma, gae_lambda, learning_rate and clip_ratio, at the report's budget (skrl hy
 five grids are merged into one grid of distinct configs (the base config, shared by all
 five, is trained once) and trained as ONE vmapped program in --out/all/; each study's
 summary, curves and best.json are then cut from it into --out/<study>/. `--separate` runs
-one program per study instead. `python -m experiments.report` collects the summaries into
+one program per study instead. `--max-minutes M` stops the merged program with a checkpoint
+once its wall-clock passes M, and `--resume` (same arguments) continues it, so a long study
+fits into time-limited jobs. `python -m experiments.report` collects the summaries into
 docs/results.md.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 
 from experiments import sweep
 from ppo_mjx import cli, presets
@@ -42,10 +45,17 @@ def main(argv=None) -> None:
     p.add_argument("--set", action="append", default=[])
     p.add_argument("--max-parallel", type=int, default=None)
     p.add_argument("--separate", action="store_true", help="one compiled program per study instead of one for all")
+    cli.add_time_budget(p)
     args = p.parse_args(argv)
     preset = presets.get(TASKS[args.task])
-    over, env_options = cli.config_overrides(args, preset.env)
-    base = preset.build_config(**over).validate()
+    try:
+        over, env_options = cli.config_overrides(args, preset.env)
+        base = preset.build_config(**over).validate()
+        budget = cli.time_budget(args)
+        if args.separate and (budget is not None or args.resume):
+            raise ValueError("--max-minutes / --resume train the merged program in parts; not with --separate")
+    except ValueError as e:
+        sys.exit(f"error: {e}")
     out = args.out or os.path.join("runs", "studies", args.task)
     studies = args.only.split(",")
     grids = {study: sweep.grid_for(study, None) for study in studies}
@@ -60,8 +70,14 @@ def main(argv=None) -> None:
         print(f"[studies] {len(studies)} studies = {len(union[next(iter(union))])} distinct configs x {len(seeds)} seeds "
               f"in one program -> {run_dir}")
         name = f"all studies on {preset.env}"
-        metrics, splits, _ = sweep.train_grid(preset.env, base, union, seeds, run_dir, env_options, name,
-                                              max_parallel=args.max_parallel)
+        try:
+            trained = sweep.train_grid(preset.env, base, union, seeds, run_dir, env_options, name,
+                                       max_parallel=args.max_parallel, max_seconds=budget, resume=args.resume)
+        except sweep.PartsError as e:
+            sys.exit(f"error: {e}")
+        if trained is None:
+            return
+        metrics, splits, _ = trained
         sweep.write_outputs(run_dir, preset.env, union, seeds, metrics, splits, name)
         for study in studies:
             sweep.write_outputs(os.path.join(out, study), preset.env, grids[study], seeds,

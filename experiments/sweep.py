@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 import envs
-from ppo_mjx import cli, logs, runner
+from ppo_mjx import checkpoint, cli, logs, runner
 from ppo_mjx.config import SCHEDULES, PPOConfig
 
 # Default grids spanning the reports' ranges (Unity report's "typical range" appendix).
@@ -88,19 +88,35 @@ def list_text() -> str:
     return "\n".join(lines)
 
 
+class PartsError(ValueError):
+    """A grid that cannot be trained in parts as asked (raised before anything compiles)."""
+
+
 def sweep(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], out: str, env_options=None,
           name: str = "", threshold: float | None = None, max_parallel: int | None = None, progress: bool = True,
-          devices=None) -> dict:
-    """Train the grid and write all outputs; returns the summary dict."""
-    metrics, splits, static = train_grid(env, base, grid, seeds, out, env_options, name, max_parallel, progress, devices)
+          devices=None, max_seconds: float | None = None, resume: bool = False) -> dict | None:
+    """Train the grid and write all outputs; returns the summary dict, or None when
+    `max_seconds` stopped the training first (`resume=True` continues it)."""
+    trained = train_grid(env, base, grid, seeds, out, env_options, name, max_parallel, progress, devices,
+                         max_seconds=max_seconds, resume=resume)
+    if trained is None:
+        return None
+    metrics, splits, static = trained
     return write_outputs(out, env, grid, seeds, metrics, splits, name, threshold, static=static)
 
 
 def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], out: str, env_options=None,
-               name: str = "", max_parallel: int | None = None, progress: bool = True, devices=None):
-    """Train the grid into `out` -> (metrics {name: [P, S, U]}, execution splits, static?)."""
+               name: str = "", max_parallel: int | None = None, progress: bool = True, devices=None,
+               max_seconds: float | None = None, resume: bool = False):
+    """Train the grid into `out` -> (metrics {name: [P, S, U]}, execution splits, static?).
+
+    A grid of traced fields can be trained in parts: `max_seconds` stops it with a checkpoint
+    (returning None), and `resume=True` continues the run in `out`, which must hold the same
+    experiment; the metrics then come from its metrics.csv, all updates included."""
     configs = [base.with_overrides({f: grid[f][i] for f in grid}) for i in range(len(next(iter(grid.values()))))]
     static = [f for f in grid if f in PPOConfig.static_fields()]
+    if static and (max_seconds is not None or resume):
+        raise PartsError(f"a time budget and --resume need a grid of traced fields; {static} are static")
     if static:
         print(f"[sweep] {static} static: {len(configs)} separate compiled programs, run one after another")
         results = []
@@ -111,8 +127,21 @@ def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int
                                       progress=progress, devices=devices))
     else:
         exp = runner.Experiment(env=env, configs=configs, seeds=seeds, env_options=env_options or {}, grid=grid, name=name)
+        if resume and runner.Experiment.load(out).to_json() != json.loads(json.dumps(exp.to_json())):
+            raise PartsError(f"--resume: {out} holds a different experiment (grid, seeds, config or env); "
+                             "resume with the same arguments, or start a new --out")
         print(f"[sweep] {len(configs)} points x {len(seeds)} seeds = {len(configs) * len(seeds)} runs in one program")
-        results = [runner.run(exp, out, max_parallel=max_parallel, progress=progress, devices=devices)]
+        result = runner.run(exp, out, max_parallel=max_parallel, progress=progress, devices=devices,
+                            max_seconds=max_seconds, resume=resume)
+        done, total = checkpoint.latest_step(os.path.join(out, "checkpoints")), configs[0].num_updates
+        if done < total:
+            print(f"[sweep] stopped at update {done}/{total} (time budget); --resume continues it")
+            return None
+        if resume:  # this part's history only: the whole run is in metrics.csv
+            rows = logs.read_rows(os.path.join(out, "metrics.csv"))
+            keys = [k for k in rows[0] if k not in ("point", "seed", "update")]
+            return {k: logs.curves(rows, k, len(configs), len(seeds))[1] for k in keys}, [result.split], False
+        results = [result]
     metrics = {k: np.concatenate([r.metrics[k] for r in results], 0) for k in results[0].metrics}
     return metrics, [r.split for r in results], bool(static)
 
@@ -271,6 +300,7 @@ def main(argv=None) -> None:
     parser.add_argument("--threshold", type=float, default=None, help="return threshold for 'steps to threshold'")
     parser.add_argument("--list", action="store_true", help="print every sweepable parameter with its default grid")
     cli.add_common(parser)
+    cli.add_time_budget(parser)
     args = parser.parse_args(argv)
     if args.list or not args.param:
         print(list_text())
@@ -285,10 +315,17 @@ def main(argv=None) -> None:
         seeds = [args.seed + i for i in range(args.seeds)]
         for i in range(len(next(iter(grid.values())))):  # validate every point before compiling
             base.with_overrides({f: grid[f][i] for f in grid}).validate()
+        budget = cli.time_budget(args)
     except ValueError as e:
         sys.exit(f"error: {e}")
-    summary = sweep(env, base, grid, seeds, out, env_options, name=f"{args.param} on {env}", threshold=args.threshold,
-                    max_parallel=args.max_parallel, progress=not args.no_progress)
+    try:
+        summary = sweep(env, base, grid, seeds, out, env_options, name=f"{args.param} on {env}", threshold=args.threshold,
+                        max_parallel=args.max_parallel, progress=not args.no_progress, max_seconds=budget,
+                        resume=args.resume)
+    except PartsError as e:
+        sys.exit(f"error: {e}")
+    if summary is None:
+        return
     print(open(os.path.join(out, "summary.md")).read())
     print(f"[sweep] wrote {out}: config.json, metrics.csv, learning_curve.png, summary.md, best.json, tb/, checkpoints/")
 

@@ -72,6 +72,22 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true")
 
 
+def add_time_budget(parser: argparse.ArgumentParser) -> None:
+    """--max-minutes and --resume (flag: continue the run in --out) for grid commands."""
+    parser.add_argument("--max-minutes", type=float, default=None,
+                        help="stop (with a checkpoint) once training, compile included, passes this; --resume continues")
+    parser.add_argument("--resume", action="store_true", help="continue the stopped run in --out (same arguments)")
+
+
+def time_budget(args) -> float | None:
+    """Seconds of --max-minutes (None: no budget); a budget must be positive."""
+    if args.max_minutes is None:
+        return None
+    if args.max_minutes <= 0:
+        raise ValueError(f"--max-minutes must be > 0, got {args.max_minutes}")
+    return args.max_minutes * 60
+
+
 def config_overrides(args, env_name: str) -> tuple[dict, dict]:
     """(config overrides, env options) from --set, --num-envs and --total-steps."""
     cfg_over, env_opts = split_overrides(args.set, env_name)
@@ -115,8 +131,10 @@ def train_main(argv=None) -> None:
                         help="stop (with a checkpoint) once the run's wall-clock, compile included, passes this; "
                              "--resume continues")
     args = parser.parse_args(argv)
-    if args.max_minutes is not None and args.max_minutes <= 0:
-        parser.error(f"--max-minutes must be > 0, got {args.max_minutes}")
+    try:
+        budget = time_budget(args)
+    except ValueError as e:
+        parser.error(str(e))
 
     if args.resume:
         exp, out = runner.Experiment.load(args.resume), args.resume
@@ -128,7 +146,7 @@ def train_main(argv=None) -> None:
           f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}")
     result = runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=args.keep, resume=bool(args.resume),
                         max_parallel=args.max_parallel, progress=not args.no_progress,
-                        max_seconds=args.max_minutes * 60 if args.max_minutes is not None else None)
+                        max_seconds=budget)
     final = {k: float(result.metrics[k][..., -1].mean()) for k in ("episode_return", "success") if k in result.metrics}
     print(f"[ppo_mjx] done in {result.wall_s:.1f} s; final {final}")
     print(f"[ppo_mjx] wrote {out}/config.json, metrics.csv, learning_curve.png, tb/, checkpoints/")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from experiments import sweep
-from ppo_mjx import evaluate, runner
+from ppo_mjx import evaluate, logs, runner
 
 from tests.common import TINY as BASE
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -164,3 +164,37 @@ def logs_rows(run_dir):
     from ppo_mjx import logs
 
     return logs.read_rows(os.path.join(run_dir, "metrics.csv"))
+
+
+def test_sweep_in_parts_equals_the_uninterrupted_sweep(lr_sweep, tmp_path):
+    full_out, full = lr_sweep
+    out = str(tmp_path / "parts")
+    grid = {"learning_rate": [1e-3, 1e30]}
+    assert sweep.sweep("pendulum", BASE, grid, [0, 1], out, progress=False, max_seconds=1e-9) is None  # stopped
+    assert not os.path.exists(os.path.join(out, "summary.md"))
+    parts = sweep.sweep("pendulum", BASE, grid, [0, 1], out, progress=False, resume=True)
+    assert [p["final_return_mean"] for p in parts["points"]] == pytest.approx(
+        [p["final_return_mean"] for p in full["points"]], nan_ok=True)
+    assert parts["best_point"] == full["best_point"] and parts["diverged"] == full["diverged"]
+    rows_full = [r for r in logs.read_rows(os.path.join(full_out, "metrics.csv"))]
+    rows_parts = [r for r in logs.read_rows(os.path.join(out, "metrics.csv"))]
+    strip = lambda rows: [{k: v for k, v in r.items() if k not in ("steps_per_s", "wall_s")} for r in rows]
+    assert json.dumps(strip(rows_parts)) == json.dumps(strip(rows_full))
+
+
+def test_resume_or_budget_errors_before_compiling(tmp_path, lr_sweep):
+    full_out, _ = lr_sweep
+    with pytest.raises(sweep.PartsError, match="different experiment"):
+        sweep.train_grid("pendulum", BASE, {"learning_rate": [1e-3, 3e-3]}, [0, 1], full_out, progress=False,
+                         resume=True)
+    with pytest.raises(sweep.PartsError, match=r"traced fields; \['num_envs'\] are static"):
+        sweep.train_grid("pendulum", BASE, {"num_envs": [8, 16]}, [0], str(tmp_path), max_seconds=60)
+    with pytest.raises(SystemExit, match="--max-minutes must be > 0"):
+        sweep.main(["gamma", "--env", "pendulum", "--max-minutes", "0", "--out", str(tmp_path)])
+
+
+def test_studies_time_budget_needs_the_merged_program(tmp_path):
+    from experiments import studies
+
+    with pytest.raises(SystemExit, match="not with --separate"):
+        studies.main(["reach", "--separate", "--max-minutes", "5", "--out", str(tmp_path)])
