@@ -27,12 +27,16 @@ def rollout(env, policy, value, config, params, obs_stats, value_stats, env_stat
     """
 
     def bootstrap_value(final_obs):
-        return policy_value(policy, value, params, obs_stats, value_stats, config, final_obs)[3]
+        with jax.named_scope("policy"):
+            return policy_value(policy, value, params, obs_stats, value_stats, config, final_obs)[3]
 
     def step(state, key):
-        obs_n, mean, log_std, v = policy_value(policy, value, params, obs_stats, value_stats, config, state.obs)
-        action = networks.sample(key, mean, log_std)
-        next_state = env.step(state, action)
+        # Named scopes let a profile attribute device time to physics / policy / update.
+        with jax.named_scope("policy"):
+            obs_n, mean, log_std, v = policy_value(policy, value, params, obs_stats, value_stats, config, state.obs)
+            action = networks.sample(key, mean, log_std)
+        with jax.named_scope("physics"):
+            next_state = env.step(state, action)
         reward = next_state.reward * config.reward_scale
         truncation = next_state.info["truncation"]
         # Time-limit bootstrap: a truncated episode is not terminal, so r += gamma V(s_final).

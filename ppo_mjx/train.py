@@ -142,24 +142,25 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
         env_state, tr = rollout.rollout(
             batched_env, policy, value, cfg, state.params, state.obs_stats, state.value_stats, state.env_state, k_roll
         )
-        last_value = rollout.policy_value(
-            policy, value, state.params, state.obs_stats, state.value_stats, cfg, env_state.obs
-        )[3]
-        returns, advantages = gae_lib.gae(tr["rewards"], tr["dones"], tr["values"], last_value, cfg.gamma, cfg.gae_lambda)
-        # Value targets and old values in the (updated) value scaler's units, as skrl does.
-        value_stats = normalize.update(state.value_stats, returns[..., None])
-        to_value_units = lambda x: normalize.normalize(value_stats, x[..., None], cfg.normalize_value)[..., 0]
-        batch = {
-            "obs": tr["obs"],
-            "actions": tr["actions"],
-            "log_probs": tr["log_probs"],
-            "values": to_value_units(tr["values"]),
-            "returns": to_value_units(returns),
-            "advantages": advantages,
-        }
-        batch = jax.tree.map(lambda x: x.reshape((static.batch_size,) + x.shape[2:]), batch)
-        lr_used = lr
-        params, opt_state, lr, sgd_metrics = sgd_epochs(cfg, state.params, state.opt_state, lr, batch, k_sgd)
+        with jax.named_scope("update"):  # GAE, scalers and SGD (a profile's "update")
+            last_value = rollout.policy_value(
+                policy, value, state.params, state.obs_stats, state.value_stats, cfg, env_state.obs
+            )[3]
+            returns, advantages = gae_lib.gae(tr["rewards"], tr["dones"], tr["values"], last_value, cfg.gamma, cfg.gae_lambda)
+            # Value targets and old values in the (updated) value scaler's units, as skrl does.
+            value_stats = normalize.update(state.value_stats, returns[..., None])
+            to_value_units = lambda x: normalize.normalize(value_stats, x[..., None], cfg.normalize_value)[..., 0]
+            batch = {
+                "obs": tr["obs"],
+                "actions": tr["actions"],
+                "log_probs": tr["log_probs"],
+                "values": to_value_units(tr["values"]),
+                "returns": to_value_units(returns),
+                "advantages": advantages,
+            }
+            batch = jax.tree.map(lambda x: x.reshape((static.batch_size,) + x.shape[2:]), batch)
+            lr_used = lr
+            params, opt_state, lr, sgd_metrics = sgd_epochs(cfg, state.params, state.opt_state, lr, batch, k_sgd)
         episode_stats, episodes = rollout.episode_summary(tr, state.episode_stats)
         new_state = TrainState(
             params=params,

@@ -7,15 +7,18 @@ from experiments.bench.__main__ import main
 
 
 def test_bench_quick_writes_json_and_markdown(tmp_path):
-    main(["--quick", "--envs", "pendulum", "--sections", "raw,fused,sweep,scaling", "--workers", "2", "--out", str(tmp_path)])
+    main(["--quick", "--envs", "pendulum", "--sections", "raw,fused,sweep,scaling,profile", "--workers", "2", "--out", str(tmp_path)])
     res = json.load(open(tmp_path / "benchmarks_quick.json"))
     assert res["info"]["platform"] == "cpu"
     assert res["raw"][0]["steps_per_s"] > 0 and res["fused"][0]["ratio_to_raw"] > 0
     assert set(res["fused"][0]["breakdown_s_per_update"]) == {"physics", "policy_forward_and_sampling", "gae_and_sgd", "total"}
     assert res["sweep"]["sequential_s"] > 0 and [r["num_envs"] for r in res["scaling"]] == [16, 32]
     assert res["scaling"][0] == res["fused"][0]  # the same program is measured once
+    prof = res["profile"]
+    assert prof["kernels"] > 0 and sum(prof["fraction"].values()) == pytest.approx(1.0)
+    assert {k for k, v in prof["s_per_update"].items() if v > 0} >= {"physics", "policy", "update"}, prof
     md = (tmp_path / "benchmarks_quick.md").read_text()
-    for heading in ("## Raw physics", "## Fused training", "## Sweep scaling", "## Scaling curve", "## Goals"):
+    for heading in ("## Raw physics", "## Fused training", "## Sweep scaling", "## Scaling curve", "## Profile", "## Goals"):
         assert heading in md
 
 
@@ -44,4 +47,4 @@ def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
 def test_bench_rejects_an_unknown_section(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--quick", "--sections", "raw,warp", "--out", str(tmp_path)])
-    assert "allowed: raw,fused,scaling,brax,race,sweep" in capsys.readouterr().err
+    assert "allowed: raw,fused,scaling,profile,brax,race,sweep" in capsys.readouterr().err

@@ -5,6 +5,8 @@ Sections (all timings after compile, medians over repeats, one process, one devi
   fused    env steps/s of our whole training program, its compile time, ratio fused/raw,
            and a time breakdown by ablation: physics | + policy forward (rollout) | + update
   scaling  training steps/s and program memory as num_envs doubles
+  profile  a jax.profiler trace of one fused call: device time by named scope
+           (physics / policy / update / other; experiments/bench/profile.py)
   brax     Brax's ppo.train on each env against our program, both under the Brax-matched
            config: env steps/s after compile
   race     ours and Brax's trained on one env: wall-clock (compile included) to a return
@@ -40,7 +42,7 @@ from ppo_mjx import presets, rollout, runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
 
-SECTIONS = ("raw", "fused", "scaling", "brax", "race", "sweep")
+SECTIONS = ("raw", "fused", "scaling", "profile", "brax", "race", "sweep")
 ENV_PRESETS = {"pendulum": "pendulum_gpu", "biped": "biped_gpu", "franka_reach": "reach_skrl", "franka_lift": "lift_skrl"}
 
 
@@ -294,6 +296,8 @@ def main(argv=None) -> None:
     p.add_argument("--sweep-updates", type=int, default=10)
     p.add_argument("--scaling-env", default="franka_reach")
     p.add_argument("--scaling-max", type=int, default=65536)
+    p.add_argument("--profile-env", default="franka_reach")
+    p.add_argument("--profile-num-envs", type=int, default=4096)
     p.add_argument("--merge", action="store_true",
                    help="keep the sections and table rows of an existing --out/benchmarks.json that this run does not measure")
     p.add_argument("--quick", action="store_true", help="tiny CPU smoke run")
@@ -311,6 +315,7 @@ def main(argv=None) -> None:
         counts = [16]
         args.steps, args.updates, args.repeats, args.brax_num_envs, args.brax_updates = 8, 1, 1, 16, 2
         args.race_steps, args.race_num_envs, args.sweep_updates, args.scaling_max = 16 * 8 * 4, 16, 1, 32
+        args.profile_num_envs = 16
     name = "benchmarks_quick" if args.quick else "benchmarks"
     json_path, md_path = os.path.join(args.out, f"{name}.json"), os.path.join(args.out, f"{name}.md")
     info = device_info()
@@ -399,6 +404,27 @@ def main(argv=None) -> None:
         while sizes[-1] * 2 <= args.scaling_max:
             sizes.append(sizes[-1] * 2)
         fused_section("scaling", [(env, n, False) for n in sizes])
+    if "profile" in sections:
+        from experiments.bench.profile import profile_program
+
+        env = env_names[0] if args.quick else args.profile_env
+        cfg = _config(env, args.profile_num_envs, args.quick)
+        prog = fused_programs(env, cfg, args.updates, False)["train"]
+        # An executable from the persistent compilation cache may have lost the HLO metadata
+        # (op_name) that the attribution reads, so this one program is compiled afresh.
+        cache_on = jax.config.jax_enable_compilation_cache
+        jax.config.update("jax_enable_compilation_cache", False)
+        try:
+            compile_all([prog], 1)
+        finally:
+            jax.config.update("jax_enable_compilation_cache", cache_on)
+        run = prog.executable()
+        cfg_arg, state = prog.make_args()
+        state, _ = jax.block_until_ready(run(cfg_arg, state))
+        results["profile"] = {"env": env, "preset": ENV_PRESETS[env], "num_envs": cfg.num_envs, "updates": args.updates,
+                              **profile_program(run, (cfg_arg, state), args.updates)}
+        log("profile", results["profile"])
+        save("profile")
     if "brax" in sections:
         progs = [fused_programs(e, _config(e, args.brax_num_envs, args.quick, brax_matched=True), args.brax_updates,
                                 False)["train"] for e in env_names]

@@ -101,6 +101,17 @@ def markdown(res: dict, previous: str = "") -> str:
                 "Program MiB is XLA's memory analysis of the whole program (arguments + outputs + temporaries): "
                 "its peak device memory.", ""]
         out += _fused_table(res["scaling"]) + [""]
+    if "profile" in res:
+        pr = res["profile"]
+        out += [f"## Profile ({pr['env']}, {pr['preset']}, {pr['num_envs']:,} envs): device time by named scope"
+                f"{_stamp(res, 'profile')}", "",
+                "From a `jax.profiler` trace of one fused call of "
+                f"{pr['updates']} updates ({pr['kernels']:,} kernel events); each kernel is charged to the "
+                "`jax.named_scope` of its HLO instruction.", "",
+                "| scope | s per update | share |", "|---|---|---|"]
+        out += [f"| {k} | {_f(pr['s_per_update'][k])} | {pr['fraction'][k]:.1%} |" for k in pr["s_per_update"]]
+        out += ["", "Unattributed time by kind of op (s per update): " + ", ".join(
+            f"`{k}` {_f(s)}" for k, s in pr.get("other_by_kind", {}).items()) + ".", ""]
     if "brax" in res:
         out += [f"## Against Brax's PPO: speed{_stamp(res, 'brax')}", "",
                 "Both under the same config (the env's preset with Brax's PPO features: no value scaler, no value "
