@@ -436,7 +436,7 @@ def table_markdown(summary: dict, spec: dict) -> str:
                       f"({(1 - r) * 100:+.0f}% {'faster' if r < 1 else 'slower'}; wall-clock ratio "
                       f"{sp['wall_ratio_co_opt_over_fixed']:.2f}). The Unity report found (1) ~20% faster "
                       "(25 vs 34 min)."]
-    lines += ["", "Files: `generalization.png` (metrics over " + param + f", training range shaded), "
+    lines += ["", "Files: `generalization.png` (metrics over " + param + ", training range shaded), "
               "`training_curves.png`, `results.json` (all numbers, per seed); run directories "
               + ", ".join(f"`{k}/`" for k in summary["settings"])
               + " (reload with `ppo_mjx.load_policy(dir, index=seed)`)."]

@@ -194,7 +194,7 @@ def markdown(summary: dict) -> str:
         "means the same for both; the training returns do not (without detection they include time on the floor).", "",
         f"Threshold: {summary['metric']} ≥ {thr:.4g}" + (" (auto: half of the better setting's final mean)."
                                                           if summary["threshold_auto"] else "."),
-        f"Cells: mean ± 95% CI over the seeds that reached it (t-distribution). Wall-clock: the setting's program "
+        "Cells: mean ± 95% CI over the seeds that reached it (t-distribution). Wall-clock: the setting's program "
         "time up to that snapshot (first chunk includes compilation).", "",
         f"| setting | env steps to threshold | wall-clock to threshold (s) | reached | final {summary['metric']} | "
         "final time before falling (s) | training wall-clock (s) | throughput (steps/s) |",

@@ -2,7 +2,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from mujoco import mjx
 
 import envs
 from envs.pendulum import GRAVITY, LENGTH, TORQUE_LIMIT
