@@ -48,3 +48,29 @@ def test_bench_rejects_an_unknown_section(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--quick", "--sections", "raw,warp", "--out", str(tmp_path)])
     assert "allowed: raw,fused,scaling,profile,brax,race,sweep" in capsys.readouterr().err
+
+
+def test_profile_attribution_of_a_hand_written_hlo_and_trace():
+    from experiments.bench import profile
+
+    hlo = "\n".join([
+        "%fused_computation.1 (p: f32[4]) -> f32[4] {",
+        '  %a = f32[4] add(f32[4] %p, f32[4] %p), metadata={op_name="jit(updates)/while/body/physics/add"}',
+        '  ROOT %m = f32[4] multiply(f32[4] %a, f32[4] %a), metadata={op_name="jit(updates)/while/body/physics/mul"}',
+        "}",
+        "ENTRY %main.9 (x: f32[4]) -> f32[4] {",
+        "  %fusion.1 = f32[4] fusion(f32[4] %x), kind=kLoop, calls=%fused_computation.1",
+        '  %dot.2 = f32[4] dot(f32[4] %fusion.1, f32[4] %x), metadata={op_name="jit(updates)/update/policy/dot"}',
+        "  ROOT %copy.3 = f32[4] copy(f32[4] %dot.2)",
+        "}",
+    ])
+    scopes, names = profile.scopes_of_instructions(hlo)
+    # a fusion without metadata takes its computation's scope; the innermost marked scope wins
+    assert scopes["fusion.1"] == "physics" and scopes["dot.2"] == "policy" and scopes["copy.3"] == "other"
+    assert names["dot.2"] == "jit(updates)/update/policy/dot"
+    gpu = {"ph": "M", "name": "process_name", "pid": 7, "args": {"name": "/device:GPU:0"}}
+    host = {"ph": "X", "pid": 1, "dur": 5.0, "name": "launch", "args": {"hlo_op": "fusion.1"}}
+    kernel = {"ph": "X", "pid": 7, "dur": 2.0, "name": "k", "args": {"hlo_op": "fusion.1"}}
+    assert profile._device_events({"traceEvents": [gpu, host, kernel]}) == [kernel]  # device time only
+    with pytest.raises(RuntimeError, match="no kernel events"):
+        profile._device_events({"traceEvents": [gpu, host]})

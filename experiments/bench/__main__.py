@@ -421,8 +421,11 @@ def main(argv=None) -> None:
         run = prog.executable()
         cfg_arg, state = prog.make_args()
         state, _ = jax.block_until_ready(run(cfg_arg, state))
-        results["profile"] = {"env": env, "preset": ENV_PRESETS[env], "num_envs": cfg.num_envs, "updates": args.updates,
-                              **profile_program(run, (cfg_arg, state), args.updates)}
+        results["profile"] = {"env": env, "preset": ENV_PRESETS[env], "num_envs": cfg.num_envs, "updates": args.updates}
+        try:
+            results["profile"].update(profile_program(run, (cfg_arg, state), args.updates))
+        except RuntimeError as e:  # a trace we cannot attribute is reported, not fatal to the benchmark
+            results["profile"]["error"] = str(e)
         log("profile", results["profile"])
         save("profile")
     if "brax" in sections:

@@ -76,8 +76,12 @@ def _device_events(trace: dict) -> list[dict]:
     events = trace["traceEvents"] if isinstance(trace, dict) else trace
     gpu_pids = {e["pid"] for e in events if e.get("ph") == "M" and e.get("name") == "process_name"
                 and "gpu" in str(e.get("args", {}).get("name", "")).lower()}
-    return [e for e in events if e.get("ph") == "X" and "hlo_op" in e.get("args", {})
-            and (not gpu_pids or e["pid"] in gpu_pids)]
+    out = [e for e in events if e.get("ph") == "X" and "hlo_op" in e.get("args", {})
+           and (not gpu_pids or e["pid"] in gpu_pids)]
+    if not out:
+        raise RuntimeError("no kernel events in the trace name their HLO op (args.hlo_op); "
+                           f"GPU processes: {sorted(gpu_pids) or 'none'}")
+    return out
 
 
 def profile_program(compiled, args: tuple, updates: int, trace_dir: str | None = None) -> dict:

@@ -101,8 +101,11 @@ def markdown(res: dict, previous: str = "") -> str:
                 "Program MiB is XLA's memory analysis of the whole program (arguments + outputs + temporaries): "
                 "its peak device memory.", ""]
         out += _fused_table(res["scaling"]) + [""]
-    if "profile" in res:
-        pr = res["profile"]
+    pr = res.get("profile")
+    if pr and "error" in pr:
+        out += [f"## Profile ({pr['env']}, {pr['num_envs']:,} envs){_stamp(res, 'profile')}", "",
+                f"Not attributed: {pr['error']}", ""]
+    elif pr:
         out += [f"## Profile ({pr['env']}, {pr['preset']}, {pr['num_envs']:,} envs): device time by named scope"
                 f"{_stamp(res, 'profile')}", "",
                 "From a `jax.profiler` trace of one fused call of "
