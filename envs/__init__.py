@@ -26,11 +26,15 @@ def _cpu_only() -> bool:
     return os.environ.get("JAX_PLATFORMS", "") == "cpu" or not any(find_spec(p) for p in plugins)
 
 
-# On jax 0.10's CPU backend, MJX kinematics of deep chains (the 10-body Panda) is ~1000x
-# slower with XLA's fusion emitters; this CPU-only flag fixes it if set before JAX starts.
-_CPU_FLAG = "--xla_cpu_use_fusion_emitters=false"
-if _cpu_only() and _CPU_FLAG not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _CPU_FLAG).strip()
+# CPU-only XLA flags, set before JAX starts (jax 0.10's CPU backend):
+# - the fusion emitters make MJX kinematics of deep chains (the 10-body Panda) ~1000x slower;
+# - the concurrency-optimized scheduler deadlocks some vmapped programs: initialising 4 or
+#   more vmapped Franka runs (network init next to the env reset) waited forever on 2 cores.
+_CPU_FLAGS = ("--xla_cpu_use_fusion_emitters=false", "--xla_cpu_enable_concurrency_optimized_scheduler=false")
+if _cpu_only():
+    for _flag in _CPU_FLAGS:
+        if _flag.split("=")[0] not in os.environ.get("XLA_FLAGS", ""):
+            os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _flag).strip()
 from typing import Any
 
 from envs.base import MjxTask, Param

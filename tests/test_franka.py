@@ -1,6 +1,9 @@
 """Franka reach / lift: kinematics against DH, sampling ranges, reward terms, a scripted
 grasp in MJX, and random-action stability through the batched wrapper (CPU; conftest.py
 sets the XLA flag that keeps MJX fast on the Panda's deep kinematic chain)."""
+import os
+import textwrap
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -9,6 +12,8 @@ import pytest
 
 import envs
 from envs import franka
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 N_ENVS = 4
 N_STEPS = 1000
@@ -339,3 +344,28 @@ def test_reach_targets_are_feasible_within_the_joint_limits():
 
     fraction, misses = reach_feasibility.reachable_fraction(20, restarts=3)
     assert fraction >= 0.95, misses
+
+
+def test_four_vmapped_runs_initialise_on_cpu():
+    """Regression: with XLA's concurrency-optimized CPU scheduler, initialising 4 vmapped
+    reach runs (network init beside the env reset) waited forever; envs sets the flag off."""
+    import subprocess
+    import sys
+
+    code = textwrap.dedent("""
+        import jax, jax.numpy as jnp, envs
+        from ppo_mjx import presets
+        from ppo_mjx.train import make_learner
+        cfg = presets.get("reach_budget").build_config()
+        learner = make_learner(envs.make("franka_reach"), cfg)
+        cfgs = jax.tree.map(lambda *x: jnp.stack(x), *[cfg] * 4)
+        state = jax.jit(jax.vmap(learner.init))(cfgs, jax.random.split(jax.random.PRNGKey(0), 4))
+        print("initialised", state.env_state.obs.shape)
+    """)
+    env = {**os.environ, "XLA_FLAGS": "", "JAX_PLATFORMS": "cpu"}  # envs must set the CPU flags itself
+    try:
+        out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=150)
+    except subprocess.TimeoutExpired:
+        pytest.fail("initialising 4 vmapped franka_reach runs hung (XLA CPU scheduler deadlock)")
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "initialised (4, 50, 28)" in out.stdout
