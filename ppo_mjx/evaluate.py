@@ -185,9 +185,6 @@ def main(argv=None) -> None:
         print(f"video: {args.video}")
 
 
-if __name__ == "__main__":
-    main()
-
 
 # ------------------------------------------------------ evaluation at pinned parameters
 from brax.envs.base import Wrapper as _Wrapper  # noqa: E402
@@ -311,3 +308,7 @@ def load_policies(run_dir: str, point: int | None = None, step: int | None = Non
     if point is not None:
         tree = jax.tree.map(lambda x: x[point * num_seeds:(point + 1) * num_seeds], tree)
     return PolicyBatch(env, config, tree["params"]["policy"], tree["obs_stats"], step)
+
+
+if __name__ == "__main__":
+    main()

@@ -120,6 +120,20 @@ def test_load_policy_evaluate_and_video(uninterrupted, tmp_path):
     assert not np.array_equal(frames[0], frames[-1])  # the pendulum moved
 
 
+def test_evaluate_command_runs_as_a_module(uninterrupted, capsys, monkeypatch):
+    """`python -m ppo_mjx.evaluate` (run as __main__, as the README does) prints the report
+    of the selected run, equal to evaluate.evaluate on the same policy."""
+    import runpy
+    import sys
+
+    out, _ = uninterrupted
+    monkeypatch.setattr(sys, "argv", ["ppo_mjx.evaluate", out, "--index", "2", "--steps", "40", "--episodes", "3"])
+    runpy.run_module("ppo_mjx.evaluate", run_name="__main__", alter_sys=True)
+    printed = capsys.readouterr().out
+    expected = evaluate.format_table(evaluate.evaluate(evaluate.load_policy(out, index=2), steps=40, episodes=3))
+    assert expected in printed
+
+
 def test_tensorboard_scalars_read_back(uninterrupted):
     out, result = uninterrupted
     scalars = logs.read_scalars(os.path.join(out, "tb", "gamma=0.99"))
