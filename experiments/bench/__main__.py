@@ -139,15 +139,22 @@ def fused_programs(env_name: str, cfg: PPOConfig, updates: int, breakdown: bool)
     return out
 
 
+def warm_train(p: Program) -> tuple[Any, tuple]:
+    """(compiled training program, its (config, state) arguments) after one untimed call,
+    so that first-call transfers and allocations stay out of any timing or trace."""
+    run = p.executable()
+    cfg_arg, state = p.make_args()
+    state, _ = jax.block_until_ready(run(cfg_arg, state))
+    return run, (cfg_arg, state)
+
+
 def measure_fused(progs: dict[str, Program], env_name: str, cfg: PPOConfig, updates: int, repeats: int,
                   raw_steps_per_s: float | None = None) -> dict:
     """Steps/s after compile; with a "rollout" program and the raw physics speed of the
     same env and num_envs, also the time per update by ablation."""
     p = progs["train"]
-    run = p.executable()
+    run, (cfg_arg, state) = warm_train(p)
     mem = run.memory_analysis()
-    cfg_arg, state = p.make_args()
-    state, _ = jax.block_until_ready(run(cfg_arg, state))
     sec = _median_time(lambda: run(cfg_arg, state)[1], repeats)
     out = {
         "env": env_name, "num_envs": cfg.num_envs, "steps_per_s": updates * cfg.batch_size / sec,
@@ -169,18 +176,18 @@ def measure_fused(progs: dict[str, Program], env_name: str, cfg: PPOConfig, upda
     return out
 
 
-def brax_speed(env_name: str, num_envs: int, updates: int, repeats: int, quick: bool, ours: Program) -> dict:
-    """Brax's ppo.train on our env against our program, both under the Brax-matched config:
-    env steps/s after compile. Brax runs 2 epochs of `updates` updates each; its first
-    epoch includes its compile, so its speed is the second epoch's training/sps."""
+def brax_speed(env_name: str, cfg: PPOConfig, updates: int, repeats: int, quick: bool, ours: Program) -> dict:
+    """Brax's ppo.train on our env against our program `ours`, both under `cfg` (the
+    Brax-matched config `ours` was built with): env steps/s after compile. Brax runs 2
+    epochs of `updates` updates each; its first epoch includes its compile, so its speed is
+    the second epoch's training/sps."""
     from experiments.bench.brax_baseline import brax_train
 
-    cfg = _config(env_name, num_envs, quick, brax_matched=True)
     mine = measure_fused({"train": ours}, env_name, cfg, updates, repeats)
     brax = brax_train(envs.make(env_name), cfg, 2 * updates * cfg.batch_size, num_evals=3,
                       eval_envs=8 if quick else 128)
     brax_sps = brax["train_sps"][-1] if len(brax["train_sps"]) > 1 else float("nan")
-    return {"env": env_name, "num_envs": num_envs, "ours_steps_per_s": mine["steps_per_s"], "brax_steps_per_s": brax_sps,
+    return {"env": env_name, "num_envs": cfg.num_envs, "ours_steps_per_s": mine["steps_per_s"], "brax_steps_per_s": brax_sps,
             "speedup": mine["steps_per_s"] / brax_sps, "brax_wall_s": brax["wall_s"], "ours_compile_s": mine["compile_s"]}
 
 
@@ -418,23 +425,21 @@ def main(argv=None) -> None:
             compile_all([prog], 1)
         finally:
             jax.config.update("jax_enable_compilation_cache", cache_on)
-        run = prog.executable()
-        cfg_arg, state = prog.make_args()
-        state, _ = jax.block_until_ready(run(cfg_arg, state))
+        run, run_args = warm_train(prog)
         results["profile"] = {"env": env, "preset": ENV_PRESETS[env], "num_envs": cfg.num_envs, "updates": args.updates}
         try:
-            results["profile"].update(profile_program(run, (cfg_arg, state), args.updates))
+            results["profile"].update(profile_program(run, run_args, args.updates))
         except RuntimeError as e:  # a trace we cannot attribute is reported, not fatal to the benchmark
             results["profile"]["error"] = str(e)
         log("profile", results["profile"])
         save("profile")
     if "brax" in sections:
-        progs = [fused_programs(e, _config(e, args.brax_num_envs, args.quick, brax_matched=True), args.brax_updates,
-                                False)["train"] for e in env_names]
+        cfgs = [_config(e, args.brax_num_envs, args.quick, brax_matched=True) for e in env_names]
+        progs = [fused_programs(e, c, args.brax_updates, False)["train"] for e, c in zip(env_names, cfgs)]
         compile_all(progs, args.workers)
         results["brax"] = []
-        for e, prog in zip(env_names, progs):
-            results["brax"].append(brax_speed(e, args.brax_num_envs, args.brax_updates, args.repeats, args.quick, prog))
+        for e, c, prog in zip(env_names, cfgs, progs):
+            results["brax"].append(brax_speed(e, c, args.brax_updates, args.repeats, args.quick, prog))
             prog.compiled = None
             log("brax", results["brax"][-1])
             save("brax")
