@@ -192,14 +192,15 @@ def brax_speed(env_name: str, cfg: PPOConfig, updates: int, repeats: int, quick:
 
 
 def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float | None, quick: bool,
-              env_options: dict) -> dict:
+              env_options: dict, evals: int) -> dict:
     """Ours and Brax's PPO trained to `total_steps` on the same env under the Brax-matched
-    config: wall-clock (compile included) to a return threshold, and the final return."""
+    config: wall-clock (compile included) to a return threshold, and the final return.
+    Both sides report `evals` times, so the time to the threshold is known to within
+    total_steps / evals env steps."""
     from experiments.bench.brax_baseline import brax_train
 
     cfg = _config(env_name, num_envs, quick, brax_matched=True).replace(total_steps=total_steps)
     env = envs.make(env_name, **env_options)
-    evals = 3 if quick else 10
     brax = brax_train(env, cfg, total_steps, num_evals=evals, eval_envs=8 if quick else 128)
     t0 = time.time()
     times, rets, steps = [], [], []
@@ -296,7 +297,8 @@ def main(argv=None) -> None:
     p.add_argument("--brax-updates", type=int, default=20, help="updates per timed epoch in the Brax speed comparison")
     p.add_argument("--race-env", default="pendulum", help="env of the race to a return threshold against Brax")
     p.add_argument("--race-set", action="append", default=["mass=0.5"], help="env option for the race")
-    p.add_argument("--race-steps", type=int, default=20_000_000)
+    p.add_argument("--race-steps", type=int, default=5_000_000)
+    p.add_argument("--race-evals", type=int, default=25, help="return reports per side in the race")
     p.add_argument("--race-num-envs", type=int, default=2048)
     p.add_argument("--race-threshold", type=float, default=25.0)
     p.add_argument("--sweep-env", default="pendulum")
@@ -446,7 +448,7 @@ def main(argv=None) -> None:
     if "race" in sections:
         opts = {k: parse_value(v) for k, v in (pair.split("=", 1) for pair in args.race_set)}
         results["race"] = brax_race(args.race_env, args.race_num_envs, args.race_steps, args.race_threshold,
-                                    args.quick, opts)
+                                    args.quick, opts, 3 if args.quick else args.race_evals)
         log("race", {k: v for k, v in results["race"].items() if k not in ("ours", "brax")})
         save("race")
     if "sweep" in sections:
