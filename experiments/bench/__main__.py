@@ -323,7 +323,7 @@ def main(argv=None) -> None:
     if args.quick:
         counts = [16]
         args.steps, args.updates, args.repeats, args.brax_num_envs, args.brax_updates = 8, 1, 1, 16, 2
-        args.race_steps, args.race_num_envs, args.sweep_updates, args.scaling_max = 16 * 8 * 4, 16, 1, 32
+        args.race_steps, args.race_num_envs, args.race_evals, args.sweep_updates, args.scaling_max = 16 * 8 * 4, 16, 3, 1, 32
         args.profile_num_envs = 16
     name = "benchmarks_quick" if args.quick else "benchmarks"
     json_path, md_path = os.path.join(args.out, f"{name}.json"), os.path.join(args.out, f"{name}.md")
@@ -448,7 +448,7 @@ def main(argv=None) -> None:
     if "race" in sections:
         opts = {k: parse_value(v) for k, v in (pair.split("=", 1) for pair in args.race_set)}
         results["race"] = brax_race(args.race_env, args.race_num_envs, args.race_steps, args.race_threshold,
-                                    args.quick, opts, 3 if args.quick else args.race_evals)
+                                    args.quick, opts, args.race_evals)
         log("race", {k: v for k, v in results["race"].items() if k not in ("ours", "brax")})
         save("race")
     if "sweep" in sections:
