@@ -9,6 +9,7 @@ Brax's own wrappers and `ppo.train` can also drive the raw task.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
 from typing import Any, Mapping, Sequence
@@ -218,14 +219,31 @@ class MjxTask(Env):
         seen from `camera` (default: the task's RENDER_CAMERA)."""
         camera = self.RENDER_CAMERA if camera is None else camera
         qpos = np.asarray(states.pipeline_state.qpos)
-        mj_model = self.mj_model
+        params = {k: np.asarray(v) for k, v in states.info.get("params", {}).items()}
+        mj_model = copy.deepcopy(self.mj_model)  # each frame's physical params are written into this copy
         mj_data = mujoco.MjData(mj_model)
-        frames = []
+        frames, drawn = [], None
         with mujoco.Renderer(mj_model, height=height, width=width) as renderer:
             for t in range(qpos.shape[0]):
+                frame_params = {k: float(v[t]) for k, v in params.items()}
+                if frame_params != drawn:  # a new episode may bring new params (auto-reset)
+                    self.write_params(mj_model, frame_params)
+                    drawn = frame_params
                 mj_data.qpos[:] = qpos[t]
                 self._prepare_render(mj_data, states, t)
                 mujoco.mj_forward(mj_model, mj_data)
                 renderer.update_scene(mj_data, camera=camera)
                 frames.append(renderer.render().copy())
         return np.stack(frames)
+
+    def write_params(self, mj_model: mujoco.MjModel, params: Mapping[str, float]) -> None:
+        """Write physical `params` into a MuJoCo model in place (for rendering and CPU replays):
+        every model field `_apply_params` changes is copied from the MJX model it returns."""
+        if not params:
+            return
+        base = self.mjx_model
+        applied = self._apply_params(base, {k: jnp.asarray(v, jnp.float32) for k, v in params.items()})
+        for field in dataclasses.fields(applied):
+            value = getattr(applied, field.name)
+            if value is not getattr(base, field.name) and hasattr(mj_model, field.name):
+                getattr(mj_model, field.name)[:] = np.asarray(value)

@@ -178,3 +178,24 @@ def test_leg_length_scales_standing_height():
     # contacts at zero distance.
     np.testing.assert_allclose(foot, 0.06, atol=1e-5)
     assert (np.abs(dist).min(axis=-1) < 1e-5).all()
+
+
+def test_render_draws_each_episode_with_its_own_leg_length():
+    """Frames of a randomised biped are drawn with that episode's legs: the CPU model used
+    for drawing gets the scaled capsules (XML half-lengths x leg_length), and the same
+    pose drawn with other params gives other pixels."""
+    import copy
+
+    env = envs.make("biped", leg_length=(0.8, 1.2))
+    model = copy.deepcopy(env.mj_model)
+    env.write_params(model, {"torso_mass": 10.0, "leg_length": 1.2})
+    legs = env._leg_geoms
+    np.testing.assert_allclose(model.geom_size[legs, 1], 1.2 * env.mj_model.geom_size[legs, 1], rtol=1e-6)
+    np.testing.assert_allclose(model.geom_pos[legs], 1.2 * env.mj_model.geom_pos[legs], rtol=1e-6, atol=1e-7)
+
+    state = env.reset(jax.random.PRNGKey(0))
+    long_legs = state.replace(info={**state.info, "params": {**state.info["params"], "leg_length": jnp.asarray(1.2)}})
+    short_legs = state.replace(info={**state.info, "params": {**state.info["params"], "leg_length": jnp.asarray(0.8)}})
+    traj = jax.tree.map(lambda *x: np.stack(x), long_legs, short_legs)  # one pose, two episodes' params
+    frames = env.render(traj, height=48, width=48).astype(int)
+    assert np.abs(frames[0] - frames[1]).sum() > 0
