@@ -513,20 +513,10 @@ def plot_training_curves(results: dict[str, runner.Result], metrics: Sequence[st
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m experiments.co_optimization", description=__doc__.split("\n\n")[0])
     parser.add_argument("env", choices=sorted(SPECS))
-    parser.add_argument("--out", default=None, help="output directory (default runs/co_optimization-ENV)")
-    parser.add_argument("--seeds", type=int, default=None, help=f"seeds per setting (default {GPU_SEEDS}; tiny {TINY_SEEDS})")
-    parser.add_argument("--seed", type=int, default=0, help="first seed")
-    parser.add_argument("--preset", default=None, help="base preset (default: pendulum_gpu / biped_gpu with the study's sizing)")
-    parser.add_argument("--total-steps", type=int, default=None, help="env steps per seed")
-    parser.add_argument("--num-envs", type=int, default=None)
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="config field or env option (not the studied mass / observe_params)")
-    parser.add_argument("--eval-envs", type=int, default=None, help="evaluation envs per seed and mass")
+    cli.add_study_args(parser, "runs/co_optimization-ENV", f"{GPU_SEEDS}; tiny {TINY_SEEDS}",
+                       "pendulum_gpu / biped_gpu with the study's sizing")
     parser.add_argument("--values", default=None, help="comma-separated masses for the generalization curve")
     parser.add_argument("--no-extra", action="store_true", help="skip the extra setting (5)")
-    parser.add_argument("--tiny", action="store_true", help="CPU-sized smoke run (also PPO_MJX_TINY=1)")
-    parser.add_argument("--max-parallel", type=int, default=None, help="cap runs per compiled program (memory)")
-    parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     tiny = is_tiny(True if args.tiny else None)
     try:

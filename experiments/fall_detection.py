@@ -259,22 +259,12 @@ def plot(summary: dict, results: dict, path: str):
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m experiments.fall_detection", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", default=None, help="output directory (default runs/fall_detection)")
-    parser.add_argument("--seeds", type=int, default=None, help=f"seeds per setting (default {GPU_DEFAULTS['seeds']})")
-    parser.add_argument("--seed", type=int, default=0, help="first seed")
-    parser.add_argument("--preset", default=None, help="base preset (default biped_gpu with the study's sizing)")
-    parser.add_argument("--total-steps", type=int, default=None, help="env steps per seed")
-    parser.add_argument("--num-envs", type=int, default=None)
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config field or env option")
+    cli.add_study_args(parser, "runs/fall_detection", str(GPU_DEFAULTS["seeds"]), "biped_gpu with the study's sizing")
     parser.add_argument("--threshold", type=float, default=None,
                         help="threshold in the metric's units (default: half the better setting's final mean)")
     parser.add_argument("--metric", default="distance", choices=sorted(METRICS))
     parser.add_argument("--snapshots", type=int, default=None, help="evaluated snapshots per run")
-    parser.add_argument("--eval-envs", type=int, default=None)
     parser.add_argument("--keep-checkpoints", action="store_true", help="keep every snapshot's checkpoint")
-    parser.add_argument("--tiny", action="store_true", help="CPU-sized smoke run (also PPO_MJX_TINY=1)")
-    parser.add_argument("--max-parallel", type=int, default=None)
-    parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     tiny = is_tiny(True if args.tiny else None)
     try:

@@ -72,6 +72,22 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true")
 
 
+def add_study_args(parser: argparse.ArgumentParser, default_out: str, default_seeds: str, default_preset: str) -> None:
+    """The arguments every multi-setting study (co-optimization, fall detection) shares."""
+    parser.add_argument("--out", default=None, help=f"output directory (default {default_out})")
+    parser.add_argument("--seeds", type=int, default=None, help=f"seeds per setting (default {default_seeds})")
+    parser.add_argument("--seed", type=int, default=0, help="first seed")
+    parser.add_argument("--preset", default=None, help=f"base preset (default {default_preset})")
+    parser.add_argument("--total-steps", type=int, default=None, help="env steps per seed")
+    parser.add_argument("--num-envs", type=int, default=None)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="config field or env option (not what the study varies)")
+    parser.add_argument("--eval-envs", type=int, default=None, help="evaluation envs per seed and setting")
+    parser.add_argument("--tiny", action="store_true", help="CPU-sized smoke run (also PPO_MJX_TINY=1)")
+    parser.add_argument("--max-parallel", type=int, default=None, help="cap runs per compiled program (memory)")
+    parser.add_argument("--no-progress", action="store_true")
+
+
 def add_time_budget(parser: argparse.ArgumentParser) -> None:
     """--max-minutes and --resume (flag: continue the run in --out) for grid commands."""
     parser.add_argument("--max-minutes", type=float, default=None,
