@@ -90,15 +90,17 @@ PRESETS: dict[str, Preset] = {
                         description="Isaac Lab skrl Lift hyperparameters and budget, 4096 envs"),
     # The acceptance runs (experiments.acceptance): budgets sized so that a wall-clock cap
     # (5 / 20 min), not the step count, ends the run on an H100.
-    # Reach tuned away from skrl's values: gamma 0.99 -> 0.95, entropy 0.01 -> 0.001 and
-    # [64, 64] -> [256, 128, 64]. Evidence (docs/results.md, CPU probes at 128 envs, one
-    # seed each, 7,200 updates): training success at update 2,400 was 0.18 with skrl's
-    # values, 0.53 with the gamma and entropy changes, and 0.71 with the larger networks too.
+    # Reach tuned away from skrl's values: gamma 0.99 -> 0.95, entropy 0.01 -> 0.001,
+    # [64, 64] -> [256, 128, 64], and Isaac Lab's reward curriculum on. Evidence
+    # (docs/results.md, CPU probes at 128 envs, one seed each, deterministic success at
+    # 3.7M / 9.8M env steps): skrl's values 0.22 / 0.50; gamma and entropy 0.49 / 0.64;
+    # with the larger networks 0.45 / 0.77; with the curriculum too 0.71 / 0.77.
     "reach_gpu": Preset("franka_reach", dict(SKRL_REACH, num_envs=4096, total_steps=4096 * 24 * 4000, gamma=0.95,
                                              entropy_coef=0.001, policy_hidden=(256, 128, 64),
                                              value_hidden=(256, 128, 64)),
-                        description="GPU reach: skrl hyperparameters with gamma 0.95, entropy 0.001 and "
-                                    "[256, 128, 64] networks, 4096 envs, 393M steps"),
+                        env_options={"curriculum": True},
+                        description="GPU reach: skrl hyperparameters with gamma 0.95, entropy 0.001, "
+                                    "[256, 128, 64] networks and the reward curriculum, 4096 envs, 393M steps"),
     "lift_gpu": Preset("franka_lift", dict(SKRL_LIFT, num_envs=4096, total_steps=4096 * 24 * 12_000),
                        description="GPU lift: skrl hyperparameters, 4096 envs, 1.18B steps"),
     "reach_budget": Preset("franka_reach", dict(SKRL_REACH, num_envs=50, rollout_length=24, num_minibatches=4,

@@ -126,3 +126,15 @@ def test_time_limit_bootstrap_adds_discounted_value_only_at_truncation():
         expected = TINY.gamma * np.asarray(value_of(env_state.info["final_obs"]))
         mask = truncated[t]
         np.testing.assert_allclose(diff[t][mask], expected[mask], rtol=1e-4, atol=1e-5)
+
+
+def test_every_preset_builds_a_valid_config_and_env():
+    """Each named preset validates, and its env accepts its env options (e.g. reach_gpu's curriculum)."""
+    import envs
+    from ppo_mjx import presets
+
+    for name, preset in presets.PRESETS.items():
+        preset.build_config().validate()
+        env = envs.make(preset.env, **preset.env_options)
+        for key, value in preset.env_options.items():
+            assert env.options()[key] == value, (name, key)
