@@ -80,8 +80,10 @@ def verdict(rows: list[dict], target: Target) -> tuple[dict | None, bool]:
     return met, met is not None and _known(met["wall_s"]) and met["wall_s"] <= target.minutes * 60
 
 
-def write_report(out: str, task: str, target: Target, rows: list[dict], budget_min: float | None, note: str) -> dict:
-    """acceptance.json / .md / .png in `out`; returns the JSON dict."""
+def write_report(out: str, task: str, target: Target, rows: list[dict], budget_min: float | None, note: str,
+                 by_yaw: list[dict] | None = None) -> dict:
+    """acceptance.json / .md / .png in `out`; returns the JSON dict. `by_yaw`: the final
+    reach policy's success by target yaw (`reach_feasibility.success_by_yaw`)."""
     met, passed = verdict(rows, target)
     info = device_info()
     with open(os.path.join(out, "config.json")) as f:
@@ -91,7 +93,7 @@ def write_report(out: str, task: str, target: Target, rows: list[dict], budget_m
         "threshold": target.threshold, "minutes": target.minutes, "budget_minutes": budget_min,
         "passed": passed, "first_met": met, "final": rows[-1], "checkpoints": rows,
         **info, "device": f"{info['device']} ({info['platform']})", "note": note,
-        "num_envs": cfg["configs"][0]["num_envs"], "seeds": cfg["seeds"],
+        "num_envs": cfg["configs"][0]["num_envs"], "seeds": cfg["seeds"], "by_yaw": by_yaw,
     }
     with open(os.path.join(out, "acceptance.json"), "w") as f:
         json.dump(report, f, indent=1)
@@ -129,6 +131,11 @@ def markdown(report: dict) -> str:
     ]
     for r in report["checkpoints"]:
         lines.append(f"| {r['update']} | {_steps(r['env_steps'])} | {_minutes(r['wall_s'])} | {r[m]:.3g} | {r['return']:.4g} |")
+    if report.get("by_yaw"):
+        from experiments.reach_feasibility import yaw_table
+
+        lines += ["", "Where the final policy misses: its errors at the episode's last step, by the yaw of the "
+                  "target then held (deterministic policy, one episode per env).", "", yaw_table(report["by_yaw"])]
     return "\n".join(lines) + "\n"
 
 
@@ -179,7 +186,12 @@ def main(argv=None) -> None:
         runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=None, resume=args.resume,
                    progress=not args.no_progress, max_seconds=budget * 60)
     rows = evaluate_checkpoints(out, args.eval_envs, args.seed)
-    report = write_report(out, args.task, target, rows, args.minutes if args.eval_only else budget, args.note)
+    by_yaw = None
+    if runner.Experiment.load(out).env == "franka_reach":
+        from experiments.reach_feasibility import success_by_yaw
+
+        by_yaw = success_by_yaw(evaluate.load_policy(out), args.eval_envs, seed=args.seed)
+    report = write_report(out, args.task, target, rows, args.minutes if args.eval_only else budget, args.note, by_yaw)
     print(markdown(report))
     print(f"[acceptance] wrote {out}/acceptance.json, acceptance.md, acceptance.png")
 

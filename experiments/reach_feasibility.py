@@ -1,10 +1,14 @@
-"""`python -m experiments.reach_feasibility`: can the Panda reach franka_reach's targets at all?
+"""`python -m experiments.reach_feasibility`: can the Panda reach franka_reach's targets at all,
+and where does a trained policy miss them?
 
 Samples targets exactly as the task does (`FrankaReach.sample_target`) and solves IK for each
 within the joint limits (`envs.franka.solve_ik`, from the default pose and then from random
 restarts). It reports the fraction within the success tolerance (2 cm and 0.1 rad): the
 ceiling on the success any policy can reach, which tells a learning failure from an
-unreachable task.
+unreachable task. `--policy RUN_DIR` instead bins a trained policy's end-of-episode errors by
+the target's yaw (`success_by_yaw`; the acceptance report of reach includes it): a policy
+must switch IK branches somewhere in the yaw range, since joint 7 spans only 5.8 of the
+2 pi rad, and that is where it fails.
 """
 from __future__ import annotations
 
@@ -41,13 +45,69 @@ def reachable_fraction(num_targets: int, restarts: int = 5, seed: int = 0) -> tu
     return 1.0 - len(misses) / num_targets, misses
 
 
+def target_yaw(quat: np.ndarray) -> np.ndarray:
+    """Yaw [...] of wxyz quaternions [..., 4] of the form Rz(yaw) Ry(pi): the x axis they
+    rotate is (-cos yaw, -sin yaw, 0)."""
+    w, x, y, z = np.moveaxis(np.asarray(quat, np.float64), -1, 0)
+    return np.arctan2(-2.0 * (x * y + w * z), -(1.0 - 2.0 * (y * y + z * z)))
+
+
+def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0) -> list[dict]:
+    """A reach policy (`ppo_mjx.load_policy`), deterministic, on `num_envs` episodes: its
+    errors at the last step, binned by the yaw of the target then held. One row per bin:
+    {yaw_low, yaw_high, episodes, success, pos_error_median (m), orient_error_median (rad)}."""
+    if policy.env.__class__.__name__ != "FrankaReach":
+        raise ValueError(f"success_by_yaw needs a franka_reach policy, got {type(policy.env).__name__}")
+    batched = envs.wrap(policy.env, num_envs)
+
+    @jax.jit
+    def last_state(key):  # one full episode minus its final step, so the wrapper does not reset
+        step = lambda s, _: (batched.step(s, policy.act(s.obs)), None)
+        return jax.lax.scan(step, batched.reset(key), None, length=policy.env.episode_length - 1)[0]
+
+    state = jax.device_get(last_state(jax.random.PRNGKey(seed)))
+    yaw = target_yaw(state.info["target_quat"])
+    pos, orient = np.asarray(state.metrics["pos_error"]), np.asarray(state.metrics["orient_error"])
+    ok = np.asarray(state.metrics["success"]) > 0.5  # the task's own 2 cm / 0.1 rad test
+    edges = np.linspace(-np.pi, np.pi, bins + 1)
+    which = np.clip(np.digitize(yaw, edges) - 1, 0, bins - 1)
+    rows = []
+    for b in range(bins):
+        k = which == b
+        rows.append({"yaw_low": float(edges[b]), "yaw_high": float(edges[b + 1]), "episodes": int(k.sum()),
+                     "success": float(ok[k].mean()) if k.any() else float("nan"),
+                     "pos_error_median": float(np.median(pos[k])) if k.any() else float("nan"),
+                     "orient_error_median": float(np.median(orient[k])) if k.any() else float("nan")})
+    return rows
+
+
+def yaw_table(rows: list[dict]) -> str:
+    """Markdown table of `success_by_yaw` rows."""
+    lines = ["| target yaw (rad) | episodes | success | median pos error (cm) | median orient error (rad) |",
+             "|---|---|---|---|---|"]
+    lines += [f"| [{r['yaw_low']:+.2f}, {r['yaw_high']:+.2f}) | {r['episodes']} | {r['success']:.2f} | "
+              f"{100 * r['pos_error_median']:.2f} | {r['orient_error_median']:.3f} |" for r in rows]
+    return "\n".join(lines)
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m experiments.reach_feasibility", description=__doc__.split("\n\n")[0])
     p.add_argument("--targets", type=int, default=300)
     p.add_argument("--restarts", type=int, default=5)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="write the result as JSON here")
+    p.add_argument("--policy", default=None, metavar="RUN_DIR", help="bin this trained policy's success by target yaw")
+    p.add_argument("--episodes", type=int, default=512, help="with --policy: episodes to evaluate")
     args = p.parse_args(argv)
+    if args.policy:
+        from ppo_mjx import evaluate
+
+        rows = success_by_yaw(evaluate.load_policy(args.policy), args.episodes, seed=args.seed)
+        print(yaw_table(rows))
+        if args.out:
+            with open(args.out, "w") as f:
+                json.dump(rows, f, indent=1)
+        return
     fraction, misses = reachable_fraction(args.targets, args.restarts, args.seed)
     print(f"reachable within 2 cm / 0.1 rad: {fraction:.3f} of {args.targets} targets")
     for miss in misses:

@@ -369,3 +369,33 @@ def test_four_vmapped_runs_initialise_on_cpu():
         pytest.fail("initialising 4 vmapped franka_reach runs hung (XLA CPU scheduler deadlock)")
     assert out.returncode == 0, out.stderr[-2000:]
     assert "initialised (4, 50, 28)" in out.stdout
+
+
+def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
+    """reach_feasibility.success_by_yaw on a policy that holds the default pose (action 0):
+    yaw is recovered from the target quaternion, every episode lands in one bin, and each
+    bin's median orientation error is the angle between the default hand and its targets
+    (computed here from the reset targets and CPU forward kinematics)."""
+    from experiments import reach_feasibility
+    from ppo_mjx import evaluate
+
+    yaws = np.linspace(-3.1, 3.1, 13)
+    quats = np.stack([np.asarray(franka.quat_from_euler_xyz(0.0, jnp.pi, y)) for y in yaws])
+    np.testing.assert_allclose(reach_feasibility.target_yaw(quats), yaws, atol=1e-5)
+
+    env = envs.make("franka_reach", episode_seconds=3.0)  # the first target only (resampled at 4 s)
+    policy = evaluate.Policy(env, None, None, None, lambda obs: jnp.zeros(obs.shape[:-1] + (env.action_size,)), 0, "")
+    rows = reach_feasibility.success_by_yaw(policy, num_envs=64, bins=4, seed=3)
+    assert sum(r["episodes"] for r in rows) == 64
+
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.key("home").qpos
+    mujoco.mj_forward(m, d)
+    hand = jnp.asarray(d.xquat[m.body("hand").id], jnp.float32)
+    targets = np.asarray(jax.jit(envs.wrap(env, 64).reset)(jax.random.PRNGKey(3)).info["target_quat"])
+    expected = np.asarray(jax.vmap(lambda q: franka.quat_angle(hand, q))(jnp.asarray(targets)))
+    which = np.clip(np.digitize(reach_feasibility.target_yaw(targets), np.linspace(-np.pi, np.pi, 5)) - 1, 0, 3)
+    for b, row in enumerate(rows):
+        assert row["episodes"] == (which == b).sum()
+        assert row["orient_error_median"] == pytest.approx(np.median(expected[which == b]), abs=0.03)
