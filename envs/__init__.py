@@ -28,8 +28,12 @@ def _cpu_only() -> bool:
 
 # CPU-only XLA flags, set before JAX starts (jax 0.10's CPU backend):
 # - the fusion emitters make MJX kinematics of deep chains (the 10-body Panda) ~1000x slower;
-# - the concurrency-optimized scheduler deadlocks some vmapped programs: initialising 4 or
-#   more vmapped Franka runs (network init next to the env reset) waited forever on 2 cores.
+# - the concurrency-optimized scheduler deadlocks some vmapped programs: initialising 4
+#   vmapped Franka reach runs (network init next to the env reset) hung in 6 of 6 tries on
+#   2 cores. With it off, that program still hangs in about 1 of 8 tries (gdb: one pool
+#   thread blocked in CpuPjRtRawLoadedExecutable::Execute, every other one idle), so a CPU
+#   run that shows no progress for minutes is this XLA CPU bug: interrupt and rerun it.
+#   No other CPU flag we tried (xnnpack, multi-thread Eigen, thunk runtime) removes it.
 _CPU_FLAGS = ("--xla_cpu_use_fusion_emitters=false", "--xla_cpu_enable_concurrency_optimized_scheduler=false")
 if _cpu_only():
     for _flag in _CPU_FLAGS:

@@ -346,29 +346,24 @@ def test_reach_targets_are_feasible_within_the_joint_limits():
     assert fraction >= 0.95, misses
 
 
-def test_four_vmapped_runs_initialise_on_cpu():
-    """Regression: with XLA's concurrency-optimized CPU scheduler, initialising 4 vmapped
-    reach runs (network init beside the env reset) waited forever; envs sets the flag off."""
+def test_envs_sets_the_cpu_xla_flags_in_a_fresh_process():
+    """On a CPU-only install, importing envs (before jax starts) turns off XLA's fusion
+    emitters and its concurrency-optimized scheduler (see envs/__init__: with that scheduler,
+    initialising 4 vmapped reach runs hung in 6 of 6 tries on 2 cores), and a flag the user
+    set is left as set."""
     import subprocess
     import sys
 
-    code = textwrap.dedent("""
-        import jax, jax.numpy as jnp, envs
-        from ppo_mjx import presets
-        from ppo_mjx.train import make_learner
-        cfg = presets.get("reach_budget").build_config()
-        learner = make_learner(envs.make("franka_reach"), cfg)
-        cfgs = jax.tree.map(lambda *x: jnp.stack(x), *[cfg] * 4)
-        state = jax.jit(jax.vmap(learner.init))(cfgs, jax.random.split(jax.random.PRNGKey(0), 4))
-        print("initialised", state.env_state.obs.shape)
-    """)
-    env = {**os.environ, "XLA_FLAGS": "", "JAX_PLATFORMS": "cpu"}  # envs must set the CPU flags itself
-    try:
-        out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=150)
-    except subprocess.TimeoutExpired:
-        pytest.fail("initialising 4 vmapped franka_reach runs hung (XLA CPU scheduler deadlock)")
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert "initialised (4, 50, 28)" in out.stdout
+    code = "import os, envs, jax; jax.numpy.ones(1).block_until_ready(); print('XLA_FLAGS=' + os.environ['XLA_FLAGS'])"
+    for user_flags, expected in [("", ["--xla_cpu_use_fusion_emitters=false",
+                                       "--xla_cpu_enable_concurrency_optimized_scheduler=false"]),
+                                 ("--xla_cpu_use_fusion_emitters=true", ["--xla_cpu_use_fusion_emitters=true",
+                                       "--xla_cpu_enable_concurrency_optimized_scheduler=false"])]:
+        env = {**os.environ, "XLA_FLAGS": user_flags, "JAX_PLATFORMS": "cpu"}
+        out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr[-2000:]
+        line = next(l for l in out.stdout.splitlines() if l.startswith("XLA_FLAGS="))
+        assert sorted(line.removeprefix("XLA_FLAGS=").split()) == sorted(expected)
 
 
 def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
