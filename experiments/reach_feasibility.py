@@ -56,7 +56,7 @@ def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0) ->
     """A reach policy (`ppo_mjx.load_policy`), deterministic, on `num_envs` episodes: its
     errors at the last step, binned by the yaw of the target then held. One row per bin:
     {yaw_low, yaw_high, episodes, success, pos_error_median (m), orient_error_median (rad)}."""
-    if policy.env.__class__.__name__ != "FrankaReach":
+    if not isinstance(policy.env, franka.FrankaReach):
         raise ValueError(f"success_by_yaw needs a franka_reach policy, got {type(policy.env).__name__}")
     batched = envs.wrap(policy.env, num_envs)
 

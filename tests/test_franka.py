@@ -1,8 +1,7 @@
 """Franka reach / lift: kinematics against DH, sampling ranges, reward terms, a scripted
-grasp in MJX, and random-action stability through the batched wrapper (CPU; conftest.py
+grasp in MJX, and random-action stability through the batched wrapper (CPU; importing envs
 sets the XLA flag that keeps MJX fast on the Panda's deep kinematic chain)."""
 import os
-import textwrap
 
 import jax
 import jax.numpy as jnp
