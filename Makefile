@@ -18,7 +18,7 @@ demo: install
 	$(PY) -m ppo_mjx.train --preset demo --out runs/demo --video runs/demo/pendulum.mp4
 
 test: install
-	$(PY) -m pytest
+	$(PY) -m pytest -n 2 --dist loadfile  # two workers, one test file each: CI has 2 cores
 
 bench: install
 	$(PY) -m experiments.bench
