@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -59,6 +58,7 @@ import jax
 import numpy as np
 
 import envs
+from experiments.stats import ci95, welch_p
 from ppo_mjx import cli, evaluate, logs, presets, runner
 from ppo_mjx.config import PPOConfig
 
@@ -130,31 +130,6 @@ def setting_options(env_name: str, setting: str, env_options: dict | None = None
 
 
 # ----------------------------------------------------------------- statistics
-def ci95(samples) -> dict:
-    """Mean and 95% CI half-width over the finite samples: t_{0.975, n-1} * s / sqrt(n)."""
-    x = np.asarray(samples, dtype=float).ravel()
-    x = x[np.isfinite(x)]
-    n = int(x.size)
-    if n == 0:
-        return {"mean": float("nan"), "ci": float("nan"), "n": 0, "std": float("nan")}
-    from scipy import stats
-
-    std = float(x.std(ddof=1)) if n > 1 else float("nan")
-    half = float(stats.t.ppf(0.975, n - 1) * std / math.sqrt(n)) if n > 1 else float("nan")
-    return {"mean": float(x.mean()), "ci": half, "n": n, "std": std}
-
-
-def welch_p(a, b) -> float:
-    """Two-sided Welch t-test p-value between two sets of per-seed values (NaN if undefined)."""
-    from scipy import stats
-
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
-    if a.size < 2 or b.size < 2 or (a.std() == 0 and b.std() == 0):
-        return float("nan")
-    return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
-
-
 def compare(a: dict, b: dict, better: str) -> dict:
     """Is `a` better than `b` (per-seed dicts with mean/ci/per_seed)? Verdict, CI overlap, p."""
     ma, mb = a["mean"], b["mean"]

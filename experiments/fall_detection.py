@@ -47,7 +47,8 @@ import jax
 import numpy as np
 
 import envs
-from experiments.co_optimization import _jsonable, ci95, fmt, is_tiny, wall_per_update
+from experiments.co_optimization import _jsonable, fmt, is_tiny, wall_per_update
+from experiments.stats import ci95
 from ppo_mjx import cli, evaluate, logs, presets, runner
 from ppo_mjx.config import PPOConfig
 

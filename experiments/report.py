@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 
@@ -26,6 +27,17 @@ def agreement(study: str, summary: dict) -> str:
     return "agrees" if summary.get("direction") == direction else "disagrees"
 
 
+def _significance(summary: dict) -> str:
+    """A caveat when the Welch test behind our takeaway (sweep.evidence) is not significant."""
+    test = summary.get("test") or {}
+    if not test.get("kind") or test["p"] < 0.05:
+        return ""
+    if math.isnan(test["p"]):
+        return " (our takeaway is untested: too few finite seeds)"
+    what = "the grid's two ends differ" if test["kind"] == "ends" else "our best beats the runner-up"
+    return f" (but not significantly: that {what} has Welch p = {test['p']:.2g})"
+
+
 def section(study_dir: str, docs: str) -> str:
     summary = json.load(open(os.path.join(study_dir, "summary.json")))
     study = next((s for s in REPORT_TAKEAWAYS if os.path.basename(os.path.normpath(study_dir)) == s), None)
@@ -36,7 +48,7 @@ def section(study_dir: str, docs: str) -> str:
     theirs = REPORT_TAKEAWAYS[study][1] if study else "–"
     lines = [f"### {summary['name']} ({len(summary['seeds'])} seeds)", "", f"![{tag}](figures/{tag}.png)", "",
              f"- **Ours:** {summary['takeaway']}", f"- **Report 1:** {theirs}",
-             f"- **Agreement:** {agreement(study, summary) if study else 'n/a'}", ""]
+             f"- **Agreement:** {agreement(study, summary) if study else 'n/a'}{_significance(summary)}", ""]
     md = open(os.path.join(study_dir, "summary.md")).read().split("\n")
     table = [l for l in md if l.startswith("|")]
     execution = [l for l in md if l.startswith(("Trained inside", "Execution"))]

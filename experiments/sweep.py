@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 import envs
+from experiments.stats import welch_p
 from ppo_mjx import checkpoint, cli, logs, runner
 from ppo_mjx.config import SCHEDULES, PPOConfig
 
@@ -201,7 +202,9 @@ def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: 
     tail = max(1, U // 10)
     final = logs.nanmean(ret[..., -tail:], -1)  # [P, S]
     # diverged: a loss went non-finite (a NaN return alone only means no episode has finished yet)
-    diverged = [p for p in range(P) if not all(np.all(np.isfinite(metrics[k][p])) for k in ("value_loss", "policy_loss"))]
+    finite_loss = np.isfinite(metrics["value_loss"]) & np.isfinite(metrics["policy_loss"])  # [P, S, U]
+    bad_seed = ~finite_loss.all(-1)  # [P, S]
+    diverged = [p for p in range(P) if bad_seed[p].any()]
     final_mean = np.array([logs.nanmean(final[p]) if p not in diverged else np.nan for p in range(P)])
     success = metrics.get("success")
     final_success = logs.nanmean(success[..., -tail:], -1) if success is not None else None
@@ -225,9 +228,37 @@ def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: 
             "steps_to_threshold": to_threshold[p],
             "diverged": p in diverged,
         })
+        if p in diverged:  # which seeds, from when, and what the others reached
+            points[-1].update({
+                "diverged_seeds": [int(i) for i in np.flatnonzero(bad_seed[p])],
+                "diverged_from_env_steps": float(steps[np.flatnonzero(~finite_loss[p].all(0))[0]]),
+                "finite_seeds_return_mean": float(logs.nanmean(final[p][~bad_seed[p]])),
+                "finite_seeds_return_std": float(logs.nanstd(final[p][~bad_seed[p]])),
+            })
     text, direction = takeaway(grid, final_mean, best)
+    test = evidence(grid, final, final_mean, best, direction)
     return {"points": points, "best_point": best, "threshold": threshold, "diverged": diverged,
-            "takeaway": text, "direction": direction}
+            "takeaway": text + test.pop("text"), "direction": direction, "test": test}
+
+
+def evidence(grid: dict[str, list], final: np.ndarray, final_mean: np.ndarray, best: int, direction: str) -> dict:
+    """The Welch test behind a takeaway, seed for seed (final [P, S]): a trend ("higher" /
+    "lower") compares the grid's two ends, anything else the best point with the runner-up.
+    -> {"kind", "points": [a, b], "p", "text"} (p NaN and no text when there is nothing to test)."""
+    ranked = [int(p) for p in np.argsort(-np.where(np.isfinite(final_mean), final_mean, -np.inf)) if np.isfinite(final_mean[p])]
+    if len(ranked) < 2:
+        return {"kind": None, "points": [], "p": float("nan"), "text": ""}
+    if direction in ("higher", "lower"):
+        by_value = sorted(ranked, key=lambda p: _as_number(grid[next(iter(grid))][p]))
+        kind, a, b = "ends", best, by_value[0] if best == by_value[-1] else by_value[-1]
+        label = f"Ends ({_label(grid, a)} vs {_label(grid, b)})"
+    else:
+        kind, a, b = "runner-up", best, ranked[1]
+        label = f"Best vs runner-up ({_label(grid, b)}, {final_mean[b]:.3g})"
+    p = welch_p(final[a], final[b])
+    verdict = (f"Welch p = {p:.2g}, " + ("significant" if p < 0.05 else f"not significant with {final.shape[1]} seeds")
+               if np.isfinite(p) else "no test (needs 2 finite seeds each, with spread)")
+    return {"kind": kind, "points": [a, b], "p": p, "text": f". {label}: {verdict}"}
 
 
 def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> tuple[str, str]:
@@ -275,8 +306,15 @@ def summary_markdown(title: str, grid: dict[str, list], summary: dict, num_seeds
         vals = " | ".join(runner.format_value(pt["values"][f]) for f in fields)
         succ = f"{pt['final_success']:.2f}" if pt["final_success"] is not None and np.isfinite(pt["final_success"]) else "–"
         steps = f"{pt['steps_to_threshold']:,.0f}" if pt["steps_to_threshold"] else "not reached"
-        note = "**diverged (non-finite)**" if pt["diverged"] else ("**best**" if p == summary["best_point"] else "")
-        lines.append(f"| {vals} | {pt['final_return_mean']:.4g} ± {pt['final_return_std']:.2g} | {succ} | {steps} | {note} |")
+        ret = f"{pt['final_return_mean']:.4g} ± {pt['final_return_std']:.2g}"
+        note = "**best**" if p == summary["best_point"] else ""
+        if pt["diverged"]:
+            bad = pt["diverged_seeds"]
+            ok = num_seeds - len(bad)
+            ret = f"– (its {ok} finite seeds: {pt['finite_seeds_return_mean']:.4g} ± {pt['finite_seeds_return_std']:.2g})" if ok else "–"
+            note = (f"**diverged (non-finite loss) in {len(bad)} of {num_seeds} seeds** (seed index {', '.join(map(str, bad))}; "
+                    f"from {pt['diverged_from_env_steps']:,.0f} env steps)")
+        lines.append(f"| {vals} | {ret} | {succ} | {steps} | {note} |")
     lines += ["", f"**Takeaway:** {summary['takeaway']}", ""]
     if summary["diverged"]:
         lines.append(f"Diverged points (excluded from the takeaway): {summary['diverged']}")

@@ -17,9 +17,11 @@ def test_bench_quick_writes_json_and_markdown(tmp_path):
     prof = res["profile"]
     assert prof["kernels"] > 0 and sum(prof["fraction"].values()) == pytest.approx(1.0)
     assert {k for k, v in prof["s_per_update"].items() if v > 0} >= {"physics", "policy", "update"}, prof
+    assert prof["compiler_options"] == {"xla_gpu_enable_command_buffer": ""}  # for the profiled program only
     md = (tmp_path / "benchmarks_quick.md").read_text()
     for heading in ("## Raw physics", "## Fused training", "## Sweep scaling", "## Scaling curve", "## Profile", "## Goals"):
         assert heading in md
+    assert "(command buffers off, so that every kernel keeps its HLO op in the trace)" in md
 
 
 def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):

@@ -98,13 +98,6 @@ def test_vectorised_evaluation_equals_evaluate(study, setting, mass):
     np.testing.assert_allclose(report["reset_time_s"], ev["reset_time_s"]["per_seed"][seed][v], rtol=1e-5)
 
 
-def test_ci95_uses_the_t_distribution():
-    c = co.ci95([1.0, 2.0, 3.0])
-    assert c["mean"] == 2.0 and c["n"] == 3
-    assert c["ci"] == pytest.approx(4.302653 * 1.0 / np.sqrt(3), rel=1e-5)  # t_{0.975, 2} = 4.3027
-    assert np.isnan(co.ci95([5.0])["ci"]) and co.ci95([np.nan, 1.0])["n"] == 1
-
-
 def test_fall_detection_study_writes_its_files(tmp_path):
     """Tiny biped study in a subprocess compiled at XLA optimisation level 0 (the biped's
     compile dominates; its programs are cached in the shared compile cache)."""

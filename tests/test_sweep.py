@@ -57,8 +57,8 @@ def test_sweep_writes_every_output(lr_sweep):
 
 def test_diverging_point_is_flagged_and_isolated(lr_sweep):
     out, summary = lr_sweep
-    assert summary["diverged"] == [1]
-    assert "diverged" in open(os.path.join(out, "summary.md")).read()
+    assert summary["diverged"] == [1] and summary["points"][1]["diverged_seeds"] == [0, 1]
+    assert "diverged (non-finite loss) in 2 of 2 seeds" in open(os.path.join(out, "summary.md")).read()
     # the healthy point equals a separate run with the same config and seed
     single = runner.run(runner.Experiment(env="pendulum", configs=[BASE.replace(learning_rate=1e-3)], seeds=[1]),
                         progress=False)
@@ -66,6 +66,50 @@ def test_diverging_point_is_flagged_and_isolated(lr_sweep):
     for a, b in zip(jax.tree.leaves(policy.params), jax.tree.leaves(single.state_of(0, 0).params["policy"])):
         np.testing.assert_allclose(np.asarray(a), b, rtol=2e-4, atol=2e-5)
     assert np.all(np.isfinite(single.metrics["episode_return"][..., -1]))
+
+
+def test_summary_names_the_diverged_seeds_and_keeps_the_finite_ones():
+    """Point 1's seed 2 goes non-finite at update 6 of 10: the point is excluded from the
+    takeaway, and its summary says which seed, from when, and what the other seeds reached."""
+    P, S, U = 2, 3, 10
+    ret = np.arange(P * S * U, dtype=float).reshape(P, S, U)
+    loss = np.ones((P, S, U))
+    loss[1, 2, 5:] = np.nan
+    steps = np.broadcast_to(100.0 * np.arange(1, U + 1), (P, S, U))
+    metrics = {"episode_return": ret, "value_loss": loss, "policy_loss": np.ones((P, S, U)), "env_steps": steps}
+    summary = sweep.summarize({"gamma": [0.9, 0.99]}, metrics)
+    pt = summary["points"][1]
+    assert summary["diverged"] == [1] and summary["best_point"] == 0 and np.isnan(pt["final_return_mean"])
+    assert pt["diverged_seeds"] == [2] and pt["diverged_from_env_steps"] == 600.0
+    assert pt["finite_seeds_return_mean"] == pytest.approx(np.mean([ret[1, 0, -1], ret[1, 1, -1]]))  # last 10% = 1 update
+    md = sweep.summary_markdown("t", {"gamma": [0.9, 0.99]}, summary, S)
+    assert "its 2 finite seeds: 44 ± 5" in md and "in 1 of 3 seeds** (seed index 2; from 600 env steps)" in md
+
+
+def _constant_curves(final: list[list[float]], updates: int = 10) -> dict:
+    """Metrics [P, S, U] whose return stays at final[p][s] for every update; finite losses."""
+    ret = np.repeat(np.asarray(final, float)[..., None], updates, -1)
+    steps = np.broadcast_to(100.0 * np.arange(1, updates + 1), ret.shape)
+    return {"episode_return": ret, "value_loss": np.ones_like(ret), "policy_loss": np.ones_like(ret), "env_steps": steps}
+
+
+def test_takeaway_states_the_welch_test_behind_it():
+    """A middle best is tested against the runner-up; a trend compares the grid's two ends."""
+    from scipy import stats as scipy_stats
+
+    from experiments import report
+
+    best, weak, close = [10.0, 11.0, 12.0, 13.0], [1.0, 2.0, 3.0, 4.0], [9.5, 11.5, 12.5, 12.0]
+    middle = sweep.summarize({"gamma": [0.95, 0.9, 0.99]}, _constant_curves([best, weak, close]))
+    assert middle["direction"] == "middle" and middle["test"]["kind"] == "runner-up" and middle["test"]["points"] == [0, 2]
+    assert middle["test"]["p"] == pytest.approx(scipy_stats.ttest_ind(best, close, equal_var=False).pvalue)
+    assert middle["takeaway"].endswith("Best vs runner-up (gamma=0.99, 11.4): Welch p = 0.9, not significant with 4 seeds")
+    assert report._significance(middle) == " (but not significantly: that our best beats the runner-up has Welch p = 0.9)"
+    trend = sweep.summarize({"gamma": [0.9, 0.95, 0.99]}, _constant_curves([weak, close, best]))
+    assert trend["direction"] == "higher" and trend["test"]["points"] == [2, 0]
+    assert trend["test"]["p"] == pytest.approx(scipy_stats.ttest_ind(best, weak, equal_var=False).pvalue)
+    assert trend["takeaway"].endswith("Ends (gamma=0.99 vs gamma=0.9): Welch p = " + f"{trend['test']['p']:.2g}, significant")
+    assert report._significance(trend) == ""
 
 
 def test_static_parameter_runs_separate_programs(tmp_path, capsys):

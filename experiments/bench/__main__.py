@@ -65,6 +65,7 @@ class Program:
     compiled: Any = None
     compile_s: float = float("nan")
     compile_error: Exception | None = None
+    compiler_options: dict | None = None  # XLA debug options for this program alone
 
     def executable(self):
         """The compiled program; re-raises its compile error (e.g. out of memory)."""
@@ -79,7 +80,7 @@ def compile_all(programs: list[Program], workers: int) -> None:
     def one(p: Program) -> None:
         t = time.perf_counter()
         try:
-            p.compiled = p.lowered.compile()
+            p.compiled = p.lowered.compile(compiler_options=p.compiler_options)
         except Exception as e:  # noqa: BLE001 - kept, and raised when the program is run
             p.compile_error = e
         p.compile_s = time.perf_counter() - t
@@ -419,6 +420,10 @@ def main(argv=None) -> None:
         env = env_names[0] if args.quick else args.profile_env
         cfg = _config(env, args.profile_num_envs, args.quick)
         prog = fused_programs(env, cfg, args.updates, False)["train"]
+        # XLA's command buffers run runs of kernels as one CUDA graph, whose trace events lose
+        # their HLO op, so with them on most time is unattributed. Off for this program only
+        # (on an H100 its time per update was the same either way: 62.8 vs 62.9 ms).
+        prog.compiler_options = {"xla_gpu_enable_command_buffer": ""}
         # An executable from the persistent compilation cache may have lost the HLO metadata
         # (op_name) that the attribution reads, so this one program is compiled afresh.
         cache_on = jax.config.jax_enable_compilation_cache
@@ -428,7 +433,8 @@ def main(argv=None) -> None:
         finally:
             jax.config.update("jax_enable_compilation_cache", cache_on)
         run, run_args = warm_train(prog)
-        results["profile"] = {"env": env, "preset": ENV_PRESETS[env], "num_envs": cfg.num_envs, "updates": args.updates}
+        results["profile"] = {"env": env, "preset": ENV_PRESETS[env], "num_envs": cfg.num_envs, "updates": args.updates,
+                              "compiler_options": prog.compiler_options}
         try:
             results["profile"].update(profile_program(run, run_args, args.updates))
         except RuntimeError as e:  # a trace we cannot attribute is reported, not fatal to the benchmark

@@ -110,7 +110,10 @@ def markdown(res: dict, previous: str = "") -> str:
                 f"{_stamp(res, 'profile')}", "",
                 "From a `jax.profiler` trace of one fused call of "
                 f"{pr['updates']} updates ({pr['kernels']:,} kernel events); each kernel is charged to the "
-                "`jax.named_scope` of its HLO instruction.", "",
+                "`jax.named_scope` of its HLO instruction."
+                + (" Compiled with the XLA options " + ", ".join(f'`{k}="{v}"`' for k, v in pr["compiler_options"].items())
+                   + " (command buffers off, so that every kernel "
+                   "keeps its HLO op in the trace)." if pr.get("compiler_options") else ""), "",
                 "| scope | s per update | share |", "|---|---|---|"]
         out += [f"| {k} | {_f(pr['s_per_update'][k])} | {pr['fraction'][k]:.1%} |" for k in pr["s_per_update"]]
         out += ["", "Unattributed time by kind of op (s per update): " + ", ".join(
