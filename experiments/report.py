@@ -3,6 +3,8 @@
 For each study directory (written by experiments.sweep / experiments.studies) it shows
 the learning-curve plot, our takeaway computed from the data, report 1's takeaway, and
 whether they agree. Plots are copied next to the markdown so the document is portable.
+A study given again replaces its section; the sections of studies not given are kept, so
+`report runs/studies/lift` adds lift's studies next to reach's.
 """
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ import argparse
 import json
 import math
 import os
+import re
 import shutil
 
 from experiments.studies import ORDER, REPORT_TAKEAWAYS
@@ -55,6 +58,17 @@ def section(study_dir: str, docs: str) -> str:
     return "\n".join(lines + table + [""] + execution + [""])
 
 
+def _key(section_text: str) -> str:
+    """A study section's identity: the tag of its plot (task_study, e.g. "reach_gamma")."""
+    return re.search(r"^!\[([^\]]+)\]", section_text, re.M).group(1)
+
+
+def _sections(block: str) -> dict[str, str]:
+    """The study sections ("### ..." up to the next one) of a generated block, by _key."""
+    parts = block.split("\n### ")[1:]
+    return {_key("### " + part): "### " + part.rstrip("\n") + "\n" for part in parts}
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m experiments.report", description=__doc__.split("\n\n")[0])
     p.add_argument("dirs", nargs="+", help="study directories (each with summary.json) or parents of them")
@@ -69,8 +83,13 @@ def main(argv=None) -> None:
             # "all" is experiments.studies' merged program; its studies are reported one by one
             found = [s for s in os.listdir(d) if s != "all" and os.path.exists(os.path.join(d, s, "summary.json"))]
             study_dirs += [os.path.join(d, s) for s in sorted(found, key=lambda s: (ORDER.index(s) if s in ORDER else len(ORDER), s))]
-    body = "\n".join([BEGIN, "## Hyperparameter studies (report 1)", ""] + [section(d, docs) for d in study_dirs] + [END])
     text = open(args.out).read() if os.path.exists(args.out) else "# Results\n\n"
+    # a study reported before and not given now keeps its section; one given again is replaced in place
+    sections = _sections(text[text.index(BEGIN): text.index(END)]) if BEGIN in text else {}
+    for d in study_dirs:
+        new = section(d, docs)
+        sections[_key(new)] = new
+    body = "\n".join([BEGIN, "## Hyperparameter studies (report 1)", ""] + list(sections.values()) + [END])
     text = text[: text.index(BEGIN)] + body + text[text.index(END) + len(END):] if BEGIN in text else text + "\n" + body + "\n"
     os.makedirs(docs, exist_ok=True)
     with open(args.out, "w") as f:

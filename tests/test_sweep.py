@@ -162,6 +162,12 @@ def test_report_collects_summaries(lr_sweep, tmp_path):
     assert f"**Agreement:** {expected}" in text
     report.main([str(tmp_path / "reach"), "--out", str(doc)])  # regenerating replaces, not appends
     assert doc.read_text().count("### ") == 1
+    # another task's study is added next to it, and the first one's section is kept as it was
+    shutil.copytree(study, tmp_path / "lift" / "gamma")
+    report.main([str(tmp_path / "lift"), "--out", str(doc)])
+    both = doc.read_text()
+    assert both.count("### ") == 2 and text[text.index("### "):text.index("<!-- /studies -->")] in both
+    assert (tmp_path / "docs" / "figures" / "lift_gamma.png").exists()
 
 
 def test_five_studies_merge_into_one_grid_of_distinct_configs():
