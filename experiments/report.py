@@ -36,8 +36,9 @@ def _significance(summary: dict) -> str:
     if not test.get("kind") or test["p"] < 0.05:
         return ""
     if math.isnan(test["p"]):
-        return " (our takeaway is untested: too few finite seeds)"
-    what = "the grid's two ends differ" if test["kind"] == "ends" else "our best beats the runner-up"
+        return " (our takeaway is untested: the test needs 2 finite seeds per point, with spread)"
+    what = {"ends": "the grid's two ends differ", "middle": "our best beats both ends"}.get(
+        test["kind"], "our best beats the runner-up")
     return f" (but not significantly: that {what} has Welch p = {test['p']:.2g})"
 
 
@@ -55,12 +56,14 @@ def section(study_dir: str, docs: str) -> str:
     md = open(os.path.join(study_dir, "summary.md")).read().split("\n")
     table = [l for l in md if l.startswith("|")]
     execution = [l for l in md if l.startswith(("Trained inside", "Execution"))]
-    return "\n".join(lines + table + [""] + execution + [""])
+    return "\n".join(lines + table + [""] + execution).rstrip("\n") + "\n"  # as _sections reads it back
 
 
 def _key(section_text: str) -> str:
-    """A study section's identity: the tag of its plot (task_study, e.g. "reach_gamma")."""
-    return re.search(r"^!\[([^\]]+)\]", section_text, re.M).group(1)
+    """A study section's identity: the tag of its plot (task_study, e.g. "reach_gamma"),
+    else its heading line."""
+    plot = re.search(r"^!\[([^\]]+)\]", section_text, re.M)
+    return plot.group(1) if plot else section_text.split("\n", 1)[0]
 
 
 def _sections(block: str) -> dict[str, str]:
@@ -94,7 +97,7 @@ def main(argv=None) -> None:
     os.makedirs(docs, exist_ok=True)
     with open(args.out, "w") as f:
         f.write(text)
-    print(f"[report] wrote {args.out} with {len(study_dirs)} studies")
+    print(f"[report] wrote {args.out}: {len(study_dirs)} studies given, {len(sections)} in all")
 
 
 if __name__ == "__main__":

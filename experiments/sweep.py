@@ -20,6 +20,7 @@ import sys
 from typing import Any
 
 import numpy as np
+from scipy import stats as scipy_stats
 
 import envs
 from experiments.stats import welch_p
@@ -196,7 +197,9 @@ def _label(grid: dict[str, list], i: int) -> str:
 
 def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: float | None = None) -> dict:
     """Final return/success per point (mean/std over seeds, last 10% of updates), steps to
-    threshold, the best point, diverged points, and a one-line takeaway computed from the data."""
+    threshold, the best point, diverged points (with their diverged seeds, from which env
+    step, and the finite seeds' return), a one-line takeaway computed from the data, and
+    "test": the Welch test behind the takeaway (see `evidence`), whose text ends the takeaway."""
     ret = metrics["episode_return"]  # [P, S, U]
     P, S, U = ret.shape
     tail = max(1, U // 10)
@@ -223,7 +226,7 @@ def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: 
         points.append({
             "values": {k: v[p] for k, v in grid.items()},
             "final_return_mean": float(final_mean[p]),
-            "final_return_std": float(logs.nanstd(final[p])),
+            "final_return_std": float(logs.nanstd(final[p])) if p not in diverged else float("nan"),
             "final_success": float(logs.nanmean(final_success[p])) if final_success is not None and p not in diverged else None,
             "steps_to_threshold": to_threshold[p],
             "diverged": p in diverged,
@@ -242,30 +245,47 @@ def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: 
 
 
 def evidence(grid: dict[str, list], final: np.ndarray, final_mean: np.ndarray, best: int, direction: str) -> dict:
-    """The Welch test behind a takeaway, seed for seed (final [P, S]): a trend ("higher" /
-    "lower") compares the grid's two ends, anything else the best point with the runner-up.
-    -> {"kind", "points": [a, b], "p", "text"} (p NaN and no text when there is nothing to test)."""
+    """The Welch test behind a takeaway, seed for seed (final [P, S]), among the finite points:
+    a trend ("higher" / "lower") compares the two ends, a middle best is compared with each
+    end (the larger p counts), and any other best with the runner-up.
+    -> {"kind", "versus": [points], "p", "text"} (p NaN and no text when there is nothing to test)."""
     ranked = [int(p) for p in np.argsort(-np.where(np.isfinite(final_mean), final_mean, -np.inf)) if np.isfinite(final_mean[p])]
     if len(ranked) < 2:
-        return {"kind": None, "points": [], "p": float("nan"), "text": ""}
+        return {"kind": None, "versus": [], "p": float("nan"), "text": ""}
+    by_value = sorted(ranked, key=lambda p: _as_number(grid[next(iter(grid))][p]))
     if direction in ("higher", "lower"):
-        by_value = sorted(ranked, key=lambda p: _as_number(grid[next(iter(grid))][p]))
-        kind, a, b = "ends", best, by_value[0] if best == by_value[-1] else by_value[-1]
-        label = f"Ends ({_label(grid, a)} vs {_label(grid, b)})"
+        kind, versus = "ends", [by_value[0] if best == by_value[-1] else by_value[-1]]
+    elif direction == "middle":
+        kind, versus = "middle", [by_value[0], by_value[-1]]
+    else:  # "best" (several fields) or "none" (no clear trend)
+        kind, versus = "runner-up", [ranked[1]]
+    ps = [welch_p(final[best], final[v]) for v in versus]
+    p = float("nan") if any(np.isnan(ps)) else max(ps)
+    seeds = sorted({int(np.isfinite(final[i]).sum()) for i in [best] + versus})
+    if kind == "ends":
+        label = f"Ends ({_describe(grid, best)} vs {_describe(grid, versus[0])})"
+    elif kind == "middle":
+        label = "Best vs the ends (" + "; ".join(f"{_describe(grid, v)}: p = {q:.2g}" for v, q in zip(versus, ps)) + ")"
     else:
-        kind, a, b = "runner-up", best, ranked[1]
-        label = f"Best vs runner-up ({_label(grid, b)}, {final_mean[b]:.3g})"
-    p = welch_p(final[a], final[b])
-    verdict = (f"Welch p = {p:.2g}, " + ("significant" if p < 0.05 else f"not significant with {final.shape[1]} seeds")
+        label = f"Best vs runner-up ({_describe(grid, versus[0])}; final return {final_mean[versus[0]]:.3g})"
+    verdict = (f"Welch p = {p:.2g}, " + ("significant" if p < 0.05 else
+                                        f"not significant with {'–'.join(map(str, seeds))} seeds")
                if np.isfinite(p) else "no test (needs 2 finite seeds each, with spread)")
-    return {"kind": kind, "points": [a, b], "p": p, "text": f". {label}: {verdict}"}
+    return {"kind": kind, "versus": versus, "p": p, "text": f". {label}: {verdict}"}
+
+
+def _describe(grid: dict[str, list], i: int) -> str:
+    """Grid point i as "field=value, field=value"."""
+    return ", ".join(f"{f}={runner.format_value(grid[f][i])}" for f in grid)
 
 
 def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> tuple[str, str]:
-    """(one-line takeaway, direction in {"higher", "lower", "middle", "best"}) from final returns."""
+    """(one-line takeaway, direction) from final returns. Direction: "higher" / "lower" (the best
+    point is an end of the grid and |Spearman ρ| ≥ 0.5), "middle" (the best is inside the
+    grid), "none" (the best is an end but there is no trend), "best" (several fields)."""
     fields = list(grid)
     ok = np.isfinite(final_mean)
-    best_desc = ", ".join(f"{f}={runner.format_value(grid[f][best])}" for f in fields)
+    best_desc = _describe(grid, best)
     if len(fields) > 1 or ok.sum() < 2:
         return f"best: {best_desc} (final return {final_mean[best]:.3g})", "best"
     field = fields[0]
@@ -276,10 +296,14 @@ def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> tuple[
     rho = _spearman(v, r)
     lo_txt = f"{r[0]:.3g} at {word}={runner.format_value(v[0])}"
     hi_txt = f"{r[-1]:.3g} at {word}={runner.format_value(v[-1])}"
-    if best in (order[ok[order]][0], order[ok[order]][-1]) and abs(rho) >= 0.5:
+    at_end = best in (order[ok[order]][0], order[ok[order]][-1])
+    if at_end and abs(rho) >= 0.5:
         direction = "higher" if rho > 0 else "lower"
         text = f"{direction} {word} was better: final return {lo_txt} vs {hi_txt} (Spearman ρ = {rho:+.2f}); best {best_desc}"
         return text, direction
+    if at_end:
+        return (f"no clear trend in {word} (Spearman ρ = {rho:+.2f}): best {best_desc} "
+                f"(final return {final_mean[best]:.3g}; {lo_txt}, {hi_txt})"), "none"
     return f"a middle {word} was best: {best_desc} (final return {final_mean[best]:.3g}; {lo_txt}, {hi_txt})", "middle"
 
 
@@ -290,10 +314,10 @@ def _as_number(v: Any) -> float:
 
 
 def _spearman(x: np.ndarray, y: np.ndarray) -> float:
-    rx, ry = np.argsort(np.argsort(x)), np.argsort(np.argsort(y))
-    if rx.std() == 0 or ry.std() == 0:
+    """Spearman's rank correlation, ties averaged; 0 when either side is constant."""
+    if np.ptp(x) == 0 or np.ptp(y) == 0:
         return 0.0
-    return float(np.corrcoef(rx, ry)[0, 1])
+    return float(scipy_stats.spearmanr(x, y).statistic)
 
 
 def summary_markdown(title: str, grid: dict[str, list], summary: dict, num_seeds: int) -> str:

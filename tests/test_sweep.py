@@ -79,7 +79,8 @@ def test_summary_names_the_diverged_seeds_and_keeps_the_finite_ones():
     metrics = {"episode_return": ret, "value_loss": loss, "policy_loss": np.ones((P, S, U)), "env_steps": steps}
     summary = sweep.summarize({"gamma": [0.9, 0.99]}, metrics)
     pt = summary["points"][1]
-    assert summary["diverged"] == [1] and summary["best_point"] == 0 and np.isnan(pt["final_return_mean"])
+    assert summary["diverged"] == [1] and summary["best_point"] == 0
+    assert np.isnan(pt["final_return_mean"]) and np.isnan(pt["final_return_std"])
     assert pt["diverged_seeds"] == [2] and pt["diverged_from_env_steps"] == 600.0
     assert pt["finite_seeds_return_mean"] == pytest.approx(np.mean([ret[1, 0, -1], ret[1, 1, -1]]))  # last 10% = 1 update
     md = sweep.summary_markdown("t", {"gamma": [0.9, 0.99]}, summary, S)
@@ -94,22 +95,37 @@ def _constant_curves(final: list[list[float]], updates: int = 10) -> dict:
 
 
 def test_takeaway_states_the_welch_test_behind_it():
-    """A middle best is tested against the runner-up; a trend compares the grid's two ends."""
+    """A trend compares the grid's two ends; a middle best is compared with both ends (the
+    larger p counts); a best over several fields, with the runner-up."""
     from scipy import stats as scipy_stats
 
     from experiments import report
 
+    def welch(a, b):
+        return scipy_stats.ttest_ind(a, b, equal_var=False).pvalue
+
     best, weak, close = [10.0, 11.0, 12.0, 13.0], [1.0, 2.0, 3.0, 4.0], [9.5, 11.5, 12.5, 12.0]
     middle = sweep.summarize({"gamma": [0.95, 0.9, 0.99]}, _constant_curves([best, weak, close]))
-    assert middle["direction"] == "middle" and middle["test"]["kind"] == "runner-up" and middle["test"]["points"] == [0, 2]
-    assert middle["test"]["p"] == pytest.approx(scipy_stats.ttest_ind(best, close, equal_var=False).pvalue)
-    assert middle["takeaway"].endswith("Best vs runner-up (gamma=0.99, 11.4): Welch p = 0.9, not significant with 4 seeds")
-    assert report._significance(middle) == " (but not significantly: that our best beats the runner-up has Welch p = 0.9)"
+    assert middle["direction"] == "middle" and middle["test"]["kind"] == "middle" and middle["test"]["versus"] == [1, 2]
+    assert middle["test"]["p"] == pytest.approx(welch(best, close))  # the weaker of the two comparisons
+    assert middle["takeaway"].endswith(f"Best vs the ends (gamma=0.9: p = {welch(best, weak):.2g}; gamma=0.99: p = 0.9): "
+                                       "Welch p = 0.9, not significant with 4 seeds")
+    assert report._significance(middle) == " (but not significantly: that our best beats both ends has Welch p = 0.9)"
     trend = sweep.summarize({"gamma": [0.9, 0.95, 0.99]}, _constant_curves([weak, close, best]))
-    assert trend["direction"] == "higher" and trend["test"]["points"] == [2, 0]
-    assert trend["test"]["p"] == pytest.approx(scipy_stats.ttest_ind(best, weak, equal_var=False).pvalue)
+    assert trend["direction"] == "higher" and trend["test"]["versus"] == [0]
+    assert trend["test"]["p"] == pytest.approx(welch(best, weak))
     assert trend["takeaway"].endswith("Ends (gamma=0.99 vs gamma=0.9): Welch p = " + f"{trend['test']['p']:.2g}, significant")
     assert report._significance(trend) == ""
+    grid2 = {"gamma": [0.9, 0.95, 0.99], "gae_lambda": [0.9, 0.95, 0.9]}
+    two = sweep.summarize(grid2, _constant_curves([best, weak, close]))
+    assert two["direction"] == "best" and two["test"]["kind"] == "runner-up" and two["test"]["versus"] == [2]
+    assert "Best vs runner-up (gamma=0.99, gae_lambda=0.9; final return 11.4): Welch p = 0.9" in two["takeaway"]
+
+
+def test_a_flat_grid_has_no_trend():
+    flat = sweep.summarize({"gamma": [0.9, 0.95, 0.99]}, _constant_curves([[1.0, 2.0]] * 3))
+    assert flat["direction"] == "none" and "no clear trend in γ (Spearman ρ = +0.00)" in flat["takeaway"]
+    assert flat["test"]["p"] == pytest.approx(1.0)
 
 
 def test_static_parameter_runs_separate_programs(tmp_path, capsys):
@@ -168,6 +184,8 @@ def test_report_collects_summaries(lr_sweep, tmp_path):
     both = doc.read_text()
     assert both.count("### ") == 2 and text[text.index("### "):text.index("<!-- /studies -->")] in both
     assert (tmp_path / "docs" / "figures" / "lift_gamma.png").exists()
+    report.main([str(tmp_path / "reach"), "--out", str(doc)])  # regenerating one keeps the text as it was
+    assert doc.read_text() == both
 
 
 def test_five_studies_merge_into_one_grid_of_distinct_configs():

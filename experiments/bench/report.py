@@ -64,6 +64,16 @@ def _fused_table(rows: list[dict]) -> list[str]:
     return out
 
 
+def _compiler_options(options: dict) -> str:
+    """The profiled program's XLA options as a sentence ("" when none)."""
+    if not options:
+        return ""
+    text = " Compiled with the XLA options " + ", ".join(f'`{k}="{v}"`' for k, v in options.items())
+    if options.get("xla_gpu_enable_command_buffer") == "":
+        text += " (command buffers off, so that every kernel keeps its HLO op in the trace)"
+    return text + "."
+
+
 def markdown(res: dict, previous: str = "") -> str:
     info = res["info"]
     workers = res.get("args", {}).get("workers")
@@ -111,9 +121,7 @@ def markdown(res: dict, previous: str = "") -> str:
                 "From a `jax.profiler` trace of one fused call of "
                 f"{pr['updates']} updates ({pr['kernels']:,} kernel events); each kernel is charged to the "
                 "`jax.named_scope` of its HLO instruction."
-                + (" Compiled with the XLA options " + ", ".join(f'`{k}="{v}"`' for k, v in pr["compiler_options"].items())
-                   + " (command buffers off, so that every kernel "
-                   "keeps its HLO op in the trace)." if pr.get("compiler_options") else ""), "",
+                + _compiler_options(pr.get("compiler_options") or {}), "",
                 "| scope | s per update | share |", "|---|---|---|"]
         out += [f"| {k} | {_f(pr['s_per_update'][k])} | {pr['fraction'][k]:.1%} |" for k in pr["s_per_update"]]
         out += ["", "Unattributed time by kind of op (s per update): " + ", ".join(
