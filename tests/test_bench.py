@@ -41,7 +41,8 @@ def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     assert set(res["measured"]) == {"raw", "brax", "race"}
     (brax,) = res["brax"]
     assert brax["ours_steps_per_s"] > 0 and brax["brax_steps_per_s"] > 0
-    assert res["race"]["brax"]["curve"] and res["race"]["ours"]["curve"]
+    (race,) = res["race"]  # one row per raced env
+    assert race["env"] == "pendulum" and race["brax"]["curve"] and race["ours"]["curve"]
     md = (tmp_path / "benchmarks_quick.md").read_text()
     assert "## Against Brax's PPO: speed" in md and "## Raw physics" in md
 
@@ -76,3 +77,11 @@ def test_profile_attribution_of_a_hand_written_hlo_and_trace():
     assert profile._device_events({"traceEvents": [gpu, host, kernel]}) == [kernel]  # device time only
     with pytest.raises(RuntimeError, match="no kernel events"):
         profile._device_events({"traceEvents": [gpu, host]})
+
+
+def test_race_options_default_per_env():
+    from experiments.bench.__main__ import race_options
+
+    assert race_options("pendulum", None) == {"mass": 0.5}  # the race's default task
+    assert race_options("biped", None) == {}  # no pendulum option leaks into another env
+    assert race_options("pendulum", ["mass=1.0", "observe_params=true"]) == {"mass": 1.0, "observe_params": True}

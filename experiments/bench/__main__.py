@@ -38,7 +38,7 @@ import numpy as np
 
 import envs
 from experiments.bench import device_info
-from ppo_mjx import presets, rollout, runner
+from ppo_mjx import cli, presets, rollout, runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
 
@@ -87,6 +87,16 @@ def compile_all(programs: list[Program], workers: int) -> None:
 
     with ThreadPoolExecutor(max(1, workers)) as pool:
         list(pool.map(one, programs))
+
+
+# the race's env options when --race-set is not given: the pendulum at 0.5 kg must pump energy
+RACE_OPTIONS = {"pendulum": ["mass=0.5"]}
+
+
+def race_options(env_name: str, pairs: list[str] | None) -> dict:
+    """--race-set KEY=VALUE pairs (or the env's RACE_OPTIONS when none are given) -> env options."""
+    pairs = RACE_OPTIONS.get(env_name, []) if pairs is None else pairs
+    return {k: cli.parse_value(v) for k, v in (pair.split("=", 1) for pair in pairs)}
 
 
 def _config(env_name: str, num_envs: int, quick: bool, brax_matched: bool = False) -> PPOConfig:
@@ -297,7 +307,9 @@ def main(argv=None) -> None:
     p.add_argument("--brax-num-envs", type=int, default=4096, help="env count of the Brax speed comparison")
     p.add_argument("--brax-updates", type=int, default=20, help="updates per timed epoch in the Brax speed comparison")
     p.add_argument("--race-env", default="pendulum", help="env of the race to a return threshold against Brax")
-    p.add_argument("--race-set", action="append", default=["mass=0.5"], help="env option for the race")
+    p.add_argument("--race-set", action="append", default=None,
+                   help="env option for the race (repeatable); default: " +
+                   "; ".join(f"{e}: {','.join(o)}" for e, o in RACE_OPTIONS.items()))
     p.add_argument("--race-steps", type=int, default=5_000_000)
     p.add_argument("--race-evals", type=int, default=25, help="return reports per side in the race")
     p.add_argument("--race-num-envs", type=int, default=2048)
@@ -313,8 +325,6 @@ def main(argv=None) -> None:
     p.add_argument("--quick", action="store_true", help="tiny CPU smoke run")
     p.add_argument("--out", default="docs")
     args = p.parse_args(argv)
-    from ppo_mjx.cli import parse_value
-
     sections = args.sections.split(",")
     unknown = sorted(set(sections) - set(SECTIONS))
     if unknown:
@@ -452,10 +462,10 @@ def main(argv=None) -> None:
             log("brax", results["brax"][-1])
             save("brax")
     if "race" in sections:
-        opts = {k: parse_value(v) for k, v in (pair.split("=", 1) for pair in args.race_set)}
-        results["race"] = brax_race(args.race_env, args.race_num_envs, args.race_steps, args.race_threshold,
-                                    args.quick, opts, args.race_evals)
-        log("race", {k: v for k, v in results["race"].items() if k not in ("ours", "brax")})
+        opts = race_options(args.race_env, args.race_set)
+        results["race"] = [brax_race(args.race_env, args.race_num_envs, args.race_steps, args.race_threshold,
+                                     args.quick, opts, args.race_evals)]  # one row per env; --merge keeps the others
+        log("race", {k: v for k, v in results["race"][0].items() if k not in ("ours", "brax")})
         save("race")
     if "sweep" in sections:
         results["sweep"] = sweep_scaling(args.sweep_env, 2 if args.quick else 8, 2 if args.quick else 4,

@@ -134,10 +134,9 @@ def markdown(res: dict, previous: str = "") -> str:
         out += [f"| {_env(r)} | {r['num_envs']:,} | {_f(r['ours_steps_per_s'])} | {_f(r['brax_steps_per_s'])} | "
                 f"**{_f(r['speedup'])}×** |" for r in res["brax"]]
         out.append("")
-    if "race" in res:
-        b = res["race"]
-        out += [f"## Against Brax's PPO: race to a return ({b['env']} {b['env_options']}, {b['num_envs']:,} envs, "
-                f"{b['total_steps']:,} steps){_stamp(res, 'race')}", "",
+    for b in res.get("race", []):
+        out += [f"## Against Brax's PPO: race to a return ({_env(b)} {b['env_options']}, {b['num_envs']:,} envs, "
+                f"{b['total_steps']:,} steps)", "",
                 "| | wall s (incl. compile) | final return | time to return ≥ "
                 f"{b['threshold']} (s) |", "|---|---|---|---|"]
         for who in ("ours", "brax"):
@@ -158,7 +157,7 @@ def markdown(res: dict, previous: str = "") -> str:
     checks = {  # goal -> {label: value or None when not measured}
         "fused": {e: fused.get(e) for e in ("franka_reach", "franka_lift")},
         "brax": {e: next((r["speedup"] for r in res.get("brax", []) if r["env"] == e), None) for e in ENVS},
-        "race": {"": _race_ratio(res["race"]) if "race" in res else None},
+        "race": {e: next((_race_ratio(b) for b in res.get("race", []) if b["env"] == e), None) for e in ENVS},
         "sweep": {"": res.get("sweep", {}).get("speedup")},
     }
     limits = {"fused": 0.8, "brax": 1.5, "race": 1.0, "sweep": 8.0}
