@@ -191,8 +191,9 @@ def write_outputs(out: str, env: str, grid: dict[str, list], seeds: list[int], m
     return summary
 
 
-def _label(grid: dict[str, list], i: int) -> str:
-    return ",".join(f"{k}={runner.format_value(v[i])}" for k, v in grid.items())
+def _label(grid: dict[str, list], i: int, sep: str = ",") -> str:
+    """Grid point i as "field=value,field=value" (a run directory's name; sep=", " for prose)."""
+    return sep.join(f"{k}={runner.format_value(v[i])}" for k, v in grid.items())
 
 
 def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: float | None = None) -> dict:
@@ -263,20 +264,15 @@ def evidence(grid: dict[str, list], final: np.ndarray, final_mean: np.ndarray, b
     p = float("nan") if any(np.isnan(ps)) else max(ps)
     seeds = sorted({int(np.isfinite(final[i]).sum()) for i in [best] + versus})
     if kind == "ends":
-        label = f"Ends ({_describe(grid, best)} vs {_describe(grid, versus[0])})"
+        label = f"Ends ({_label(grid, best, ', ')} vs {_label(grid, versus[0], ', ')})"
     elif kind == "middle":
-        label = "Best vs the ends (" + "; ".join(f"{_describe(grid, v)}: p = {q:.2g}" for v, q in zip(versus, ps)) + ")"
+        label = "Best vs the ends (" + "; ".join(f"{_label(grid, v, ', ')}: p = {q:.2g}" for v, q in zip(versus, ps)) + ")"
     else:
-        label = f"Best vs runner-up ({_describe(grid, versus[0])}; final return {final_mean[versus[0]]:.3g})"
+        label = f"Best vs runner-up ({_label(grid, versus[0], ', ')}; final return {final_mean[versus[0]]:.3g})"
     verdict = (f"Welch p = {p:.2g}, " + ("significant" if p < 0.05 else
                                         f"not significant with {'–'.join(map(str, seeds))} seeds")
                if np.isfinite(p) else "no test (needs 2 finite seeds each, with spread)")
     return {"kind": kind, "versus": versus, "p": p, "text": f". {label}: {verdict}"}
-
-
-def _describe(grid: dict[str, list], i: int) -> str:
-    """Grid point i as "field=value, field=value"."""
-    return ", ".join(f"{f}={runner.format_value(grid[f][i])}" for f in grid)
 
 
 def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> tuple[str, str]:
@@ -285,7 +281,7 @@ def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> tuple[
     grid), "none" (the best is an end but there is no trend), "best" (several fields)."""
     fields = list(grid)
     ok = np.isfinite(final_mean)
-    best_desc = _describe(grid, best)
+    best_desc = _label(grid, best, ", ")
     if len(fields) > 1 or ok.sum() < 2:
         return f"best: {best_desc} (final return {final_mean[best]:.3g})", "best"
     field = fields[0]
