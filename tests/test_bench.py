@@ -85,3 +85,13 @@ def test_race_options_default_per_env():
     assert race_options("pendulum", None) == {"mass": 0.5}  # the race's default task
     assert race_options("biped", None) == {}  # no pendulum option leaks into another env
     assert race_options("pendulum", ["mass=1.0", "observe_params=true"]) == {"mass": 1.0, "observe_params": True}
+    with pytest.raises(ValueError, match=r"--set 'masss'.*env options: \[.*'mass'"):
+        race_options("pendulum", ["masss=1.0"])
+    with pytest.raises(ValueError, match=r"not config fields: \['gamma'\]"):
+        race_options("pendulum", ["gamma=0.9"])
+
+
+def test_bench_rejects_a_bad_race_option_before_compiling(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["--quick", "--sections", "race", "--race-set", "masss=1", "--out", str(tmp_path)])
+    assert "'masss'" in capsys.readouterr().err and not list(tmp_path.iterdir())

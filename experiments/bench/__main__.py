@@ -94,9 +94,14 @@ RACE_OPTIONS = {"pendulum": ["mass=0.5"]}
 
 
 def race_options(env_name: str, pairs: list[str] | None) -> dict:
-    """--race-set KEY=VALUE pairs (or the env's RACE_OPTIONS when none are given) -> env options."""
+    """--race-set KEY=VALUE pairs (or the env's RACE_OPTIONS when none are given) -> env
+    options, checked like --set (`cli.split_overrides`); config fields are refused, since the
+    race runs the Brax-matched config."""
     pairs = RACE_OPTIONS.get(env_name, []) if pairs is None else pairs
-    return {k: cli.parse_value(v) for k, v in (pair.split("=", 1) for pair in pairs)}
+    config, options = cli.split_overrides(pairs, env_name)
+    if config:
+        raise ValueError(f"--race-set takes env options of {env_name!r}, not config fields: {sorted(config)}")
+    return options
 
 
 def _config(env_name: str, num_envs: int, quick: bool, brax_matched: bool = False) -> PPOConfig:
@@ -329,6 +334,10 @@ def main(argv=None) -> None:
     unknown = sorted(set(sections) - set(SECTIONS))
     if unknown:
         p.error(f"--sections: unknown {unknown}; allowed: {','.join(SECTIONS)}")
+    try:
+        race_opts = race_options(args.race_env, args.race_set)  # checked before anything compiles
+    except ValueError as e:
+        p.error(str(e))
     env_names = args.envs.split(",")
     counts = [int(n) for n in args.num_envs.split(",")]
     if args.quick:
@@ -462,9 +471,8 @@ def main(argv=None) -> None:
             log("brax", results["brax"][-1])
             save("brax")
     if "race" in sections:
-        opts = race_options(args.race_env, args.race_set)
         results["race"] = [brax_race(args.race_env, args.race_num_envs, args.race_steps, args.race_threshold,
-                                     args.quick, opts, args.race_evals)]  # one row per env; --merge keeps the others
+                                     args.quick, race_opts, args.race_evals)]  # one row per env; --merge keeps the others
         log("race", {k: v for k, v in results["race"][0].items() if k not in ("ours", "brax")})
         save("race")
     if "sweep" in sections:
