@@ -95,3 +95,18 @@ def test_bench_rejects_a_bad_race_option_before_compiling(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--quick", "--sections", "race", "--race-set", "masss=1", "--out", str(tmp_path)])
     assert "'masss'" in capsys.readouterr().err and not list(tmp_path.iterdir())
+
+
+def test_race_threshold_defaults_and_the_common_return(capsys):
+    from experiments.bench.__main__ import common_return, race_threshold
+
+    assert race_threshold("pendulum", None) == 25.0 and race_threshold("biped", None) == 40.0
+    assert race_threshold("franka_reach", None) is None  # raced to the common return
+    assert race_threshold("pendulum", "common") is None and race_threshold("biped", "12.5") == 12.5
+    with pytest.raises(ValueError, match="--race-threshold: 'high' is neither a number nor 'common'"):
+        race_threshold("biped", "high")
+    # best returns -1.0 (NaNs skipped) and -0.5: both sides reached -1.0
+    assert common_return([-3.0, float("nan"), -1.0, -2.0], [-4.0, -0.5]) == -1.0
+    with pytest.raises(SystemExit):  # before anything compiles
+        main(["--quick", "--sections", "race", "--race-threshold", "high"])
+    assert "neither a number nor 'common'" in capsys.readouterr().err

@@ -91,6 +91,8 @@ def compile_all(programs: list[Program], workers: int) -> None:
 
 # the race's env options when --race-set is not given: the pendulum at 0.5 kg must pump energy
 RACE_OPTIONS = {"pendulum": ["mass=0.5"]}
+# the race's return threshold when --race-threshold is not given; other envs race to the common return
+RACE_THRESHOLDS = {"pendulum": 25.0, "biped": 40.0}
 
 
 def race_options(env_name: str, pairs: list[str] | None) -> dict:
@@ -102,6 +104,26 @@ def race_options(env_name: str, pairs: list[str] | None) -> dict:
     if config:
         raise ValueError(f"--race-set takes env options of {env_name!r}, not config fields: {sorted(config)}")
     return options
+
+
+def race_threshold(env_name: str, text: str | None) -> float | None:
+    """--race-threshold (a return, or "common") -> the threshold, None meaning the common return
+    (see `common_return`); not given: the env's RACE_THRESHOLDS entry, else the common return."""
+    if text is None:
+        return RACE_THRESHOLDS.get(env_name)
+    if text == "common":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"--race-threshold: {text!r} is neither a number nor 'common'") from None
+
+
+def common_return(*returns: list[float]) -> float:
+    """The highest return every side reached: min over the sides of each side's best finite
+    return. Racing to it needs no threshold chosen in advance, and both sides reach it."""
+    best = [max((r for r in rs if np.isfinite(r)), default=-np.inf) for rs in returns]
+    return float(min(best))
 
 
 def _config(env_name: str, num_envs: int, quick: bool, brax_matched: bool = False) -> PPOConfig:
@@ -210,7 +232,8 @@ def brax_speed(env_name: str, cfg: PPOConfig, updates: int, repeats: int, quick:
 def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float | None, quick: bool,
               env_options: dict, evals: int) -> dict:
     """Ours and Brax's PPO trained to `total_steps` on the same env under the Brax-matched
-    config: wall-clock (compile included) to a return threshold, and the final return.
+    config: wall-clock (compile included) to a return threshold (None: the common return),
+    and the final return.
     Both sides report `evals` times, so the time to the threshold is known to within
     total_steps / evals env steps."""
     from experiments.bench.brax_baseline import brax_train
@@ -237,15 +260,17 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
         steps.append(done * cfg.batch_size)
     ours_wall = time.time() - t0
 
+    rule = "given" if threshold is not None else "common: the highest return both sides reached"
+    if threshold is None:
+        threshold = common_return(rets, brax["returns"])
+
     def first_time(ts, rs):
-        if threshold is None:
-            return None
         hit = [t for t, r in zip(ts, rs) if np.isfinite(r) and r >= threshold]
         return hit[0] if hit else None
 
     return {
         "env": env_name, "env_options": env_options, "num_envs": num_envs, "total_steps": total_steps,
-        "threshold": threshold,
+        "threshold": threshold, "threshold_rule": rule,
         "ours": {"wall_s": ours_wall, "final_return": rets[-1], "time_to_threshold_s": first_time(times, rets),
                  "curve": list(zip(steps, times, rets))},
         "brax": {"wall_s": brax["wall_s"], "final_return": brax["returns"][-1],
@@ -318,7 +343,9 @@ def main(argv=None) -> None:
     p.add_argument("--race-steps", type=int, default=5_000_000)
     p.add_argument("--race-evals", type=int, default=25, help="return reports per side in the race")
     p.add_argument("--race-num-envs", type=int, default=2048)
-    p.add_argument("--race-threshold", type=float, default=25.0)
+    p.add_argument("--race-threshold", default=None,
+                   help="a return, or 'common' (the highest return both sides reach); default: " +
+                   "; ".join(f"{e}: {t}" for e, t in RACE_THRESHOLDS.items()) + "; others: common")
     p.add_argument("--sweep-env", default="pendulum")
     p.add_argument("--sweep-updates", type=int, default=10)
     p.add_argument("--scaling-env", default="franka_reach")
@@ -336,6 +363,7 @@ def main(argv=None) -> None:
         p.error(f"--sections: unknown {unknown}; allowed: {','.join(SECTIONS)}")
     try:
         race_opts = race_options(args.race_env, args.race_set)  # checked before anything compiles
+        race_to = race_threshold(args.race_env, args.race_threshold)
     except ValueError as e:
         p.error(str(e))
     env_names = args.envs.split(",")
@@ -471,7 +499,7 @@ def main(argv=None) -> None:
             log("brax", results["brax"][-1])
             save("brax")
     if "race" in sections:
-        results["race"] = [brax_race(args.race_env, args.race_num_envs, args.race_steps, args.race_threshold,
+        results["race"] = [brax_race(args.race_env, args.race_num_envs, args.race_steps, race_to,
                                      args.quick, race_opts, args.race_evals)]  # one row per env; --merge keeps the others
         log("race", {k: v for k, v in results["race"][0].items() if k not in ("ours", "brax")})
         save("race")

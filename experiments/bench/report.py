@@ -138,7 +138,8 @@ def markdown(res: dict, previous: str = "") -> str:
         out += [f"## Against Brax's PPO: race to a return ({_env(b)} {b['env_options']}, {b['num_envs']:,} envs, "
                 f"{b['total_steps']:,} steps)", "",
                 "| | wall s (incl. compile) | final return | time to return ≥ "
-                f"{b['threshold']} (s) |", "|---|---|---|---|"]
+                f"{_f(b['threshold'])}{' (the common return)' if b.get('threshold_rule', 'given') != 'given' else ''} (s) |",
+                "|---|---|---|---|"]
         for who in ("ours", "brax"):
             r = b[who]
             out.append(f"| {who} | {_f(r['wall_s'])} | {_f(r['final_return'])} | {_f(r['time_to_threshold_s'])} |")
