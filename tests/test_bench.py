@@ -1,6 +1,8 @@
 """CPU smoke run of the benchmark: the script runs and writes its files (no speed is checked)."""
 import json
 
+import jax
+import jax.numpy as jnp
 import pytest
 
 from experiments.bench.__main__ import main
@@ -110,3 +112,33 @@ def test_race_threshold_defaults_and_the_common_return(capsys):
     with pytest.raises(SystemExit):  # before anything compiles
         main(["--quick", "--sections", "race", "--race-threshold", "high"])
     assert "neither a number nor 'common'" in capsys.readouterr().err
+
+
+def test_brax_shim_output_compiles_brax_pmaps_once():
+    """The shim's copies are sharded like pmap's own outputs, so a pmapped step fed its own
+    output (as Brax's training epoch is, epoch after epoch) does not compile again."""
+    from brax.training.agents.ppo.train import _PMAP_AXIS_NAME
+    from jax import monitoring
+
+    from experiments.bench.brax_baseline import BRAX_PMAP_AXIS, _device_put_replicated
+
+    assert BRAX_PMAP_AXIS == _PMAP_AXIS_NAME
+    compiles = []
+
+    def listen(name, _secs, **_):
+        if name == "/jax/core/compile/backend_compile_duration":
+            compiles.append(name)
+
+    step = jax.pmap(lambda t: jax.tree.map(lambda a: a * 2 + 1, t), axis_name=_PMAP_AXIS_NAME)
+    state = _device_put_replicated({"w": jnp.zeros(3), "n": jnp.ones(())}, jax.local_devices()[:1])
+    counts = []
+    monitoring.register_event_duration_secs_listener(listen)
+    try:
+        for _ in range(3):
+            before = len(compiles)
+            state = step(state)
+            counts.append(len(compiles) - before)
+    finally:
+        monitoring.unregister_event_duration_listener(listen)
+    assert counts == [1, 0, 0]  # with the mesh axis named otherwise: [1, 1, 0]
+    assert float(state["n"][0]) == 15.0  # ((1*2+1)*2+1)*2+1

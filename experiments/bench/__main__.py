@@ -216,17 +216,18 @@ def measure_fused(progs: dict[str, Program], env_name: str, cfg: PPOConfig, upda
 
 def brax_speed(env_name: str, cfg: PPOConfig, updates: int, repeats: int, quick: bool, ours: Program) -> dict:
     """Brax's ppo.train on our env against our program `ours`, both under `cfg` (the
-    Brax-matched config `ours` was built with): env steps/s after compile. Brax runs 2
-    epochs of `updates` updates each; its first epoch includes its compile, so its speed is
-    the second epoch's training/sps."""
+    Brax-matched config `ours` was built with): env steps/s after compile. Brax runs
+    1 + `repeats` epochs of `updates` updates each; its first epoch includes its compile, so
+    its speed is the median training/sps of the others."""
     from experiments.bench.brax_baseline import brax_train
 
     mine = measure_fused({"train": ours}, env_name, cfg, updates, repeats)
-    brax = brax_train(envs.make(env_name), cfg, 2 * updates * cfg.batch_size, num_evals=3,
+    brax = brax_train(envs.make(env_name), cfg, (1 + repeats) * updates * cfg.batch_size, num_evals=2 + repeats,
                       eval_envs=8 if quick else 128)
-    brax_sps = brax["train_sps"][-1] if len(brax["train_sps"]) > 1 else float("nan")
+    brax_sps = float(np.median(brax["train_sps"][1:])) if len(brax["train_sps"]) > 1 else float("nan")
     return {"env": env_name, "num_envs": cfg.num_envs, "ours_steps_per_s": mine["steps_per_s"], "brax_steps_per_s": brax_sps,
-            "speedup": mine["steps_per_s"] / brax_sps, "brax_wall_s": brax["wall_s"], "ours_compile_s": mine["compile_s"]}
+            "speedup": mine["steps_per_s"] / brax_sps, "brax_epoch_steps_per_s": brax["train_sps"],
+            "brax_wall_s": brax["wall_s"], "ours_compile_s": mine["compile_s"]}
 
 
 def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float | None, quick: bool,

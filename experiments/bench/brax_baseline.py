@@ -3,7 +3,10 @@
 Compatibility shim (benchmark only, not the library): Brax 0.14 calls
 `jax.device_put_replicated`, which current JAX removed. We supply an equivalent that
 stacks one copy per device along a new leading axis and shards it over those devices,
-which is what `pmap` expects.
+which is what `pmap` expects. The mesh axis must carry Brax's pmap axis name: pmap's
+outputs are sharded over a mesh axis of that name, and an input sharded over any other
+name makes Brax's training epoch compile a second time on its next call (before this was
+found, that second compile was counted in Brax's measured speed).
 """
 from __future__ import annotations
 
@@ -14,10 +17,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+BRAX_PMAP_AXIS = "i"  # brax.training.agents.ppo.train._PMAP_AXIS_NAME
+
 
 def _device_put_replicated(x, devices):
-    mesh = jax.sharding.Mesh(np.array(devices), ("d",))
-    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("d"))
+    mesh = jax.sharding.Mesh(np.array(devices), (BRAX_PMAP_AXIS,))
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(BRAX_PMAP_AXIS))
     return jax.tree.map(lambda a: jax.device_put(jnp.stack([a] * len(devices)), sharding), x)
 
 
