@@ -142,3 +142,19 @@ def test_brax_shim_output_compiles_brax_pmaps_once():
         monitoring.unregister_event_duration_listener(listen)
     assert counts == [1, 0, 0]  # with the mesh axis named otherwise: [1, 1, 0]
     assert float(state["n"][0]) == 15.0  # ((1*2+1)*2+1)*2+1
+
+
+def test_report_shows_invalid_rows_but_keeps_them_out_of_the_goals():
+    from experiments.bench.report import markdown
+
+    info = {"device": "GPU", "platform": "gpu", "num_devices": 1, "jax": "0", "mujoco": "0", "mujoco_mjx": "0",
+            "brax": "0", "date": "today"}
+    brax = [{"env": "pendulum", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0},
+            {"env": "biped", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0,
+             "invalid": "Brax compiled twice"}]
+    md = markdown({"info": info, "brax": brax})
+    assert "| biped | 16 | 4 | 1 | **4×** (invalid: Brax compiled twice) |" in md
+    goal = next(line for line in md.splitlines() if line.startswith("| ours/Brax steps/s"))
+    assert "| pendulum 4 | yes where measured; invalid: biped; not measured: franka_reach, franka_lift |" in goal
+    md = markdown({"info": info, "brax": brax[1:]})
+    assert "| – | not measured; invalid: biped; not measured: pendulum, franka_reach, franka_lift |" in md

@@ -46,6 +46,14 @@ def _race_ratio(race: dict) -> float:
     return float("inf") if brax is None else brax / ours
 
 
+def _invalid(r: dict, sentence: bool = False) -> str:
+    """The row's "invalid" reason (set on rows measured with a since-fixed defect; such rows
+    are shown but count as not measured in the goals), or ""."""
+    if "invalid" not in r:
+        return ""
+    return f" **Invalid:** {r['invalid']}" if sentence else f" (invalid: {r['invalid']})"
+
+
 def _env(r: dict) -> str:
     """The row's env, marked with where it was measured when an earlier run (--merge) did."""
     m = r.get("measured")
@@ -132,7 +140,7 @@ def markdown(res: dict, previous: str = "") -> str:
                 "clipping, constant learning rate), env steps/s after compile.", "",
                 "| env | num_envs | ours steps/s | Brax steps/s | ours / Brax |", "|---|---|---|---|---|"]
         out += [f"| {_env(r)} | {r['num_envs']:,} | {_f(r['ours_steps_per_s'])} | {_f(r['brax_steps_per_s'])} | "
-                f"**{_f(r['speedup'])}×** |" for r in res["brax"]]
+                f"**{_f(r['speedup'])}×**{_invalid(r)} |" for r in res["brax"]]
         out.append("")
     for b in res.get("race", []):
         out += [f"## Against Brax's PPO: race to a return ({_env(b)} {b['env_options']}, {b['num_envs']:,} envs, "
@@ -143,7 +151,7 @@ def markdown(res: dict, previous: str = "") -> str:
         for who in ("ours", "brax"):
             r = b[who]
             out.append(f"| {who} | {_f(r['wall_s'])} | {_f(r['final_return'])} | {_f(r['time_to_threshold_s'])} |")
-        out += ["", f"{b['note']}.", ""]
+        out += ["", f"{b['note']}.{_invalid(b, sentence=True)}", ""]
     if "sweep" in res:
         s = res["sweep"]
         out += [f"## Sweep scaling ({s['env']}, {s['grid']}, {s['num_envs_per_config']} envs per config, "
@@ -155,23 +163,25 @@ def markdown(res: dict, previous: str = "") -> str:
                 "counting one compile per separate run).", ""]
     out += ["## Goals", "", "| goal | measured | met | what would make it fail |", "|---|---|---|---|"]
     fused = {r["env"]: r.get("ratio_to_raw") for r in res.get("fused", []) if r["num_envs"] == 4096}
-    checks = {  # goal -> {label: value or None when not measured}
+    checks = {  # goal -> {label: value, or None when not measured}
         "fused": {e: fused.get(e) for e in ("franka_reach", "franka_lift")},
         "brax": {e: next((r["speedup"] for r in res.get("brax", []) if r["env"] == e), None) for e in ENVS},
         "race": {e: next((_race_ratio(b) for b in res.get("race", []) if b["env"] == e), None) for e in ENVS},
         "sweep": {"": res.get("sweep", {}).get("speedup")},
     }
+    invalid = {"brax": {r["env"] for r in res.get("brax", []) if "invalid" in r},
+               "race": {b["env"] for b in res.get("race", []) if "invalid" in b}}
     limits = {"fused": 0.8, "brax": 1.5, "race": 1.0, "sweep": 8.0}
     for key, (goal, fail) in GOALS.items():
-        vals = {k: v for k, v in checks[key].items() if v is not None}
+        bad = invalid.get(key, set())
+        vals = {k: v for k, v in checks[key].items() if v is not None and k not in bad}
         missing = [k for k, v in checks[key].items() if v is None]
         shown = ", ".join(f"{k} {_f(v)}".strip() for k, v in vals.items()) or "–"
-        if not vals:
-            met = "not measured"
-        else:
-            met = "yes" if all(v >= limits[key] for v in vals.values()) else "**no**"
-            if missing:
-                met += f" where measured; not measured: {', '.join(missing)}"
+        met = ("yes" if all(v >= limits[key] for v in vals.values()) else "**no**") if vals else "not measured"
+        gaps = ([f"invalid: {', '.join(k for k in checks[key] if k in bad)}"] if bad else []) + (
+            [f"not measured: {', '.join(missing)}"] if missing else [])
+        if gaps:
+            met += (" where measured; " if vals else "; ") + "; ".join(gaps)
         out.append(f"| {goal} | {shown} | {met} | {fail} |")
     out.append("")
     if MARK in previous and END in previous:
