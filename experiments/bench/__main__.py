@@ -241,7 +241,12 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
 
     cfg = _config(env_name, num_envs, quick, brax_matched=True).replace(total_steps=total_steps)
     env = envs.make(env_name, **env_options)
-    brax = brax_train(env, cfg, total_steps, num_evals=evals, eval_envs=8 if quick else 128)
+    def report(who):  # a line per evaluation, so a run stopped by a time limit shows how far it got
+        return lambda step, t, ret: print(f"[race] {env_name} {who}: {step:,} steps at {t:.1f} s, return {ret:.4g}",
+                                          flush=True)
+
+    brax = brax_train(env, cfg, total_steps, num_evals=evals, eval_envs=8 if quick else 128, report=report("brax"))
+    ours_report = report("ours")
     t0 = time.time()
     times, rets, steps = [], [], []
     chunk = max(1, cfg.num_updates // evals)
@@ -259,6 +264,7 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
         times.append(time.time() - t0)
         rets.append(float(m["episode_return"][-1]))
         steps.append(done * cfg.batch_size)
+        ours_report(steps[-1], times[-1], rets[-1])
     ours_wall = time.time() - t0
 
     rule = "given" if threshold is not None else "common: the highest return both sides reached"

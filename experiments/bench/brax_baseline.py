@@ -31,7 +31,8 @@ def install_shim() -> None:
         jax.device_put_replicated = _device_put_replicated
 
 
-def brax_train(env, config, num_timesteps: int, num_evals: int = 5, seed: int = 0, eval_envs: int = 128):
+def brax_train(env, config, num_timesteps: int, num_evals: int = 5, seed: int = 0, eval_envs: int = 128,
+               report=None):
     """Train with Brax PPO under hyperparameters matched to our PPOConfig.
 
     Mapping: num_envs = num_envs, unroll_length = rollout_length, num_minibatches =
@@ -40,7 +41,8 @@ def brax_train(env, config, num_timesteps: int, num_evals: int = 5, seed: int = 
     = num_epochs, networks = the same hidden sizes and activation, clipping, GAE lambda,
     discount, lr, entropy, value coefficient, grad-norm clip and observation normalisation.
     Returns {"times": [s since start per eval], "steps": [...], "returns": [...],
-    "train_sps": [Brax's own training/sps per epoch], "wall_s": total}.
+    "train_sps": [Brax's own training/sps per epoch], "wall_s": total}; `report(step, seconds,
+    return)`, if given, is called at each evaluation.
     """
     install_shim()
     import flax.linen as nn
@@ -63,6 +65,8 @@ def brax_train(env, config, num_timesteps: int, num_evals: int = 5, seed: int = 
         log["returns"].append(float(metrics.get("eval/episode_reward", np.nan)))
         if "training/sps" in metrics:
             log["train_sps"].append(float(metrics["training/sps"]))
+        if report:
+            report(log["steps"][-1], log["times"][-1], log["returns"][-1])
 
     ppo.train(
         environment=env,
