@@ -241,6 +241,7 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
 
     cfg = _config(env_name, num_envs, quick, brax_matched=True).replace(total_steps=total_steps)
     env = envs.make(env_name, **env_options)
+
     def report(who):  # a line per evaluation, so a run stopped by a time limit shows how far it got
         return lambda step, t, ret: print(f"[race] {env_name} {who}: {step:,} steps at {t:.1f} s, return {ret:.4g}",
                                           flush=True)
