@@ -283,6 +283,7 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
                  "curve": list(zip(steps, times, rets))},
         "brax": {"wall_s": brax["wall_s"], "final_return": brax["returns"][-1],
                  "time_to_threshold_s": first_time(brax["times"], brax["returns"]),
+                 "epoch_steps_per_s": brax["train_sps"],  # Brax's own training/sps, evaluation excluded
                  "curve": list(zip(brax["steps"], brax["times"], brax["returns"]))},
         "note": "ours: mean return of training episodes; Brax: its eval/episode_reward (stochastic eval)",
     }
