@@ -28,12 +28,13 @@ def _cpu_only() -> bool:
 
 # CPU-only XLA flags, set before JAX starts (jax 0.10's CPU backend):
 # - the fusion emitters make MJX kinematics of deep chains (the 10-body Panda) ~1000x slower;
-# - the concurrency-optimized scheduler deadlocks some vmapped programs: initialising 4
-#   vmapped Franka reach runs (network init next to the env reset) hung in 6 of 6 tries on
-#   2 cores. With it off, that program still hangs in about 1 of 8 tries (gdb: one pool
-#   thread blocked in CpuPjRtRawLoadedExecutable::Execute, every other one idle), so a CPU
-#   run that shows no progress for minutes is this XLA CPU bug: interrupt and rerun it.
-#   No other CPU flag we tried (xnnpack, multi-thread Eigen, thunk runtime) removes it.
+# - the concurrency-optimized scheduler made a deadlock of vmapped inits frequent: 4 vmapped
+#   Franka reach runs hung in 6 of 6 tries on 2 cores (1 in 8 with it off). Its cause was
+#   found later: jaxlib's batched LAPACK QR (the orthogonal init, batched by vmap) waits
+#   on XLA's thread pool while the pool is busy (gdb: a thread in _lapack.so's
+#   BlockingCounter::Wait). `networks.init_params` now inits runs one after another
+#   (`sequential_vmap`), and the hang is gone even with the scheduler on (0 of 10 tries,
+#   against 1 of 3 before); the flag is kept because every CPU timing so far used it.
 _CPU_FLAGS = ("--xla_cpu_use_fusion_emitters=false", "--xla_cpu_enable_concurrency_optimized_scheduler=false")
 if _cpu_only():
     for _flag in _CPU_FLAGS:

@@ -59,9 +59,18 @@ def make_networks(config, action_size: int):
 
 
 def init_params(policy, value, key, obs_size: int) -> dict:
-    k_pi, k_v = jax.random.split(key)
-    dummy = jnp.zeros((1, obs_size))
-    return {"policy": policy.init(k_pi, dummy), "value": value.init(k_v, dummy)}
+    """Both networks' parameters. Under `vmap` (a grid of runs) the runs are initialised one
+    after another (`sequential_vmap`), so each gets exactly a separate run's parameters, and
+    the orthogonal init's QR is never batched: jaxlib's batched CPU LAPACK spreads the batch
+    over XLA's thread pool, which deadlocks on 2 cores for [256, 128, 64] networks at ~8 runs."""
+
+    @jax.custom_batching.sequential_vmap
+    def init(key):
+        k_pi, k_v = jax.random.split(key)
+        dummy = jnp.zeros((1, obs_size))
+        return {"policy": policy.init(k_pi, dummy), "value": value.init(k_v, dummy)}
+
+    return init(key)
 
 
 def log_prob(mean, log_std, action):

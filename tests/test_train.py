@@ -138,3 +138,34 @@ def test_every_preset_builds_a_valid_config_and_env():
         env = envs.make(preset.env, **preset.env_options)
         for key, value in preset.env_options.items():
             assert env.options()[key] == value, (name, key)
+
+
+def test_vmapped_init_is_each_runs_own_init_and_does_not_deadlock():
+    """16 runs of [256, 128, 64] networks and their Adam state: a batched LAPACK QR
+    deadlocked here on 2 cores, every time (in a subprocess, so a regression fails instead
+    of hanging the suite)."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import jax, numpy as np, optax
+        import envs
+        from ppo_mjx import networks
+        from ppo_mjx.config import PPOConfig
+        cfg = PPOConfig(policy_hidden=(256, 128, 64), value_hidden=(256, 128, 64))
+        policy, value = networks.make_networks(cfg, 8)
+        keys = jax.random.split(jax.random.PRNGKey(0), 16)
+
+        def init(k):  # the params and, beside them, the optimiser state (as the learner's init)
+            params = networks.init_params(policy, value, k, 40)
+            return params, optax.scale_by_adam().init(params)
+
+        grid = jax.jit(jax.vmap(init))(keys)
+        for i in (0, 7, 15):
+            one = jax.jit(init)(keys[i])
+            assert jax.tree.all(jax.tree.map(lambda a, b: np.array_equal(a[i], b), grid, one))
+        print("ok")
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
