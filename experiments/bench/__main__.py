@@ -268,9 +268,9 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
         ours_report(steps[-1], times[-1], rets[-1])
     ours_wall = time.time() - t0
 
-    rule = "given" if threshold is not None else "common: the highest return both sides reached"
+    rule = "given"
     if threshold is None:
-        threshold = common_return(rets, brax["returns"])
+        threshold, rule = common_return(rets, brax["returns"]), "common: the highest return both sides reached"
 
     def first_time(ts, rs):
         hit = [t for t, r in zip(ts, rs) if np.isfinite(r) and r >= threshold]
