@@ -3,6 +3,7 @@ import json
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from experiments.bench.__main__ import main
@@ -45,6 +46,7 @@ def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     assert brax["ours_steps_per_s"] > 0 and brax["brax_steps_per_s"] > 0
     (race,) = res["race"]  # one row per raced env
     assert race["env"] == "pendulum" and race["brax"]["curve"] and race["ours"]["curve"]
+    assert race["ours"]["steps_per_s"] > 0 and race["speedup"] == race["ours"]["steps_per_s"] / race["brax"]["steps_per_s"]
     md = (tmp_path / "benchmarks_quick.md").read_text()
     assert "## Against Brax's PPO: speed" in md and "## Raw physics" in md
 
@@ -158,3 +160,31 @@ def test_report_shows_invalid_rows_but_keeps_them_out_of_the_goals():
     assert "| pendulum 4 | yes where measured; invalid: biped; not measured: franka_reach, franka_lift |" in goal
     md = markdown({"info": info, "brax": brax[1:]})
     assert "| – | not measured; invalid: biped; not measured: pendulum, franka_reach, franka_lift |" in md
+
+
+def test_steady_speeds_leave_out_the_compile_of_the_first_chunk_or_epoch():
+    from experiments.bench.__main__ import brax_steps_per_s, chunk_steps_per_s
+
+    # cumulative (steps, s): a 10 s first chunk (compile), then chunks of 100 steps in 1, 2 and 1 s
+    assert chunk_steps_per_s([100, 200, 300, 400], [10.0, 11.0, 13.0, 14.0]) == 100.0  # median(100, 50, 100)
+    assert brax_steps_per_s([5.0, 80.0, 100.0, 90.0]) == 90.0  # the first epoch (compile) left out
+    assert np.isnan(chunk_steps_per_s([100], [10.0])) and np.isnan(brax_steps_per_s([5.0]))
+
+
+def test_speed_goal_takes_the_lowest_valid_measurement_of_speed_table_and_race():
+    from experiments.bench.report import markdown
+
+    info = {"device": "GPU", "platform": "gpu", "num_devices": 1, "jax": "0", "mujoco": "0", "mujoco_mjx": "0",
+            "brax": "0", "date": "today"}
+    side = {"wall_s": 1.0, "final_return": 1.0, "time_to_threshold_s": 1.0, "steps_per_s": 3.0}
+    race = {"env": "pendulum", "env_options": {}, "num_envs": 8, "total_steps": 64, "threshold": 1.0, "speedup": 3.0,
+            "ours": side, "brax": {**side, "steps_per_s": 1.0}, "note": "n"}
+    brax = [{"env": "pendulum", "num_envs": 16, "ours_steps_per_s": 9.0, "brax_steps_per_s": 1.0, "speedup": 9.0,
+             "invalid": "Brax compiled twice"},
+            {"env": "biped", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0},
+            {"env": "franka_reach", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0}]
+    md = markdown({"info": info, "brax": brax, "race": [race, {**race, "env": "franka_reach", "speedup": 1.2}]})
+    assert "After compile: ours 3 env steps/s, Brax 1 (**3×**;" in md
+    goal = next(line for line in md.splitlines() if line.startswith("| ours/Brax steps/s"))
+    # pendulum: the invalid 9× row is left out, its valid race counts; reach: the lower of 4× and 1.2×
+    assert "| pendulum 3, biped 4, franka_reach 1.2 | **no** where measured; not measured: franka_lift |" in goal

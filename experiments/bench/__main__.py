@@ -214,6 +214,19 @@ def measure_fused(progs: dict[str, Program], env_name: str, cfg: PPOConfig, upda
     return out
 
 
+def brax_steps_per_s(train_sps: list[float]) -> float:
+    """Brax's env steps/s after compile: the median of its per-epoch training/sps after the
+    first epoch, whose time includes the compile (nan with one epoch)."""
+    return float(np.median(train_sps[1:])) if len(train_sps) > 1 else float("nan")
+
+
+def chunk_steps_per_s(steps: list[int], times: list[float]) -> float:
+    """Env steps/s after compile from cumulative (steps, seconds) at the end of each chunk of a
+    run: the median rate of the chunks after the first, whose time includes the compile."""
+    rates = np.diff(steps) / np.diff(times)
+    return float(np.median(rates)) if len(rates) else float("nan")
+
+
 def brax_speed(env_name: str, cfg: PPOConfig, updates: int, repeats: int, quick: bool, ours: Program) -> dict:
     """Brax's ppo.train on our env against our program `ours`, both under `cfg` (the
     Brax-matched config `ours` was built with): env steps/s after compile. Brax runs
@@ -224,7 +237,7 @@ def brax_speed(env_name: str, cfg: PPOConfig, updates: int, repeats: int, quick:
     mine = measure_fused({"train": ours}, env_name, cfg, updates, repeats)
     brax = brax_train(envs.make(env_name), cfg, (1 + repeats) * updates * cfg.batch_size, num_evals=2 + repeats,
                       eval_envs=8 if quick else 128)
-    brax_sps = float(np.median(brax["train_sps"][1:])) if len(brax["train_sps"]) > 1 else float("nan")
+    brax_sps = brax_steps_per_s(brax["train_sps"])
     return {"env": env_name, "num_envs": cfg.num_envs, "ours_steps_per_s": mine["steps_per_s"], "brax_steps_per_s": brax_sps,
             "speedup": mine["steps_per_s"] / brax_sps, "brax_epoch_steps_per_s": brax["train_sps"],
             "brax_wall_s": brax["wall_s"], "ours_compile_s": mine["compile_s"]}
@@ -234,7 +247,8 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
               env_options: dict, evals: int) -> dict:
     """Ours and Brax's PPO trained to `total_steps` on the same env under the Brax-matched
     config: wall-clock (compile included) to a return threshold (None: the common return),
-    and the final return.
+    the final return, and each side's env steps/s after compile (`chunk_steps_per_s`,
+    `brax_steps_per_s`), so one run of each side gives both the race and the speed ratio.
     Both sides report `evals` times, so the time to the threshold is known to within
     total_steps / evals env steps."""
     from experiments.bench.brax_baseline import brax_train
@@ -276,13 +290,15 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
         hit = [t for t, r in zip(ts, rs) if np.isfinite(r) and r >= threshold]
         return hit[0] if hit else None
 
+    ours_sps, brax_sps = chunk_steps_per_s(steps, times), brax_steps_per_s(brax["train_sps"])
     return {
         "env": env_name, "env_options": env_options, "num_envs": num_envs, "total_steps": total_steps,
-        "threshold": threshold, "threshold_rule": rule,
+        "threshold": threshold, "threshold_rule": rule, "speedup": ours_sps / brax_sps,
         "ours": {"wall_s": ours_wall, "final_return": rets[-1], "time_to_threshold_s": first_time(times, rets),
-                 "curve": list(zip(steps, times, rets))},
+                 "steps_per_s": ours_sps, "curve": list(zip(steps, times, rets))},
         "brax": {"wall_s": brax["wall_s"], "final_return": brax["returns"][-1],
                  "time_to_threshold_s": first_time(brax["times"], brax["returns"]),
+                 "steps_per_s": brax_sps,
                  "epoch_steps_per_s": brax["train_sps"],  # Brax's own training/sps, evaluation excluded
                  "curve": list(zip(brax["steps"], brax["times"], brax["returns"]))},
         "note": "ours: mean return of training episodes; Brax: its eval/episode_reward (stochastic eval)",

@@ -12,7 +12,7 @@ GOALS = {
     "fused": ("fused/raw ≥ 0.8 on franka_reach and franka_lift (skrl presets, 4,096 envs)",
               "fails if learning (policy forward, GAE, SGD over epochs × mini-batches) costs more than 25% "
               "of the physics time of the same rollout"),
-    "brax": ("ours/Brax steps/s ≥ 1.5 on every env (return: see the race)",
+    "brax": ("ours/Brax steps/s ≥ 1.5 on every env (the lowest of the speed table and the race; return: see the race)",
              "fails if Brax's fused scan is as fast per step, or if our return at the same wall-clock is lower"),
     "race": ("ours reaches the race's return threshold at least as fast as Brax (wall-clock incl. compile: Brax / ours ≥ 1)",
              "fails if our return is lower at the same wall-clock; never reaching the threshold counts as infinite time"),
@@ -151,7 +151,10 @@ def markdown(res: dict, previous: str = "") -> str:
         for who in ("ours", "brax"):
             r = b[who]
             out.append(f"| {who} | {_f(r['wall_s'])} | {_f(r['final_return'])} | {_f(r['time_to_threshold_s'])} |")
-        out += ["", f"{b['note']}.{_invalid(b, sentence=True)}", ""]
+        speed = (f" After compile: ours {_f(b['ours']['steps_per_s'])} env steps/s, Brax {_f(b['brax']['steps_per_s'])} "
+                 f"(**{_f(b['speedup'])}×**; median over the chunks between evaluations after the first)."
+                 if "speedup" in b else "")
+        out += ["", f"{b['note']}.{speed}{_invalid(b, sentence=True)}", ""]
     if "sweep" in res:
         s = res["sweep"]
         out += [f"## Sweep scaling ({s['env']}, {s['grid']}, {s['num_envs_per_config']} envs per config, "
@@ -162,23 +165,28 @@ def markdown(res: dict, previous: str = "") -> str:
                 f"Speedup: **{_f(s['speedup'])}×** (execution only; {_f(s['speedup_incl_compile_per_separate_run'])}× "
                 "counting one compile per separate run).", ""]
     out += ["## Goals", "", "| goal | measured | met | what would make it fail |", "|---|---|---|---|"]
-    fused = {r["env"]: r.get("ratio_to_raw") for r in res.get("fused", []) if r["num_envs"] == 4096}
-    checks = {  # goal -> {label: value, or None when not measured}
-        "fused": {e: fused.get(e) for e in ("franka_reach", "franka_lift")},
-        "brax": {e: next((r["speedup"] for r in res.get("brax", []) if r["env"] == e), None) for e in ENVS},
-        "race": {e: next((_race_ratio(b) for b in res.get("race", []) if b["env"] == e), None) for e in ENVS},
-        "sweep": {"": res.get("sweep", {}).get("speedup")},
+    races = res.get("race", [])
+    measurements = {  # goal -> (label, value, invalid reason or None) per measurement
+        "fused": [(r["env"], r.get("ratio_to_raw"), None) for r in res.get("fused", [])
+                  if r["num_envs"] == 4096 and r["env"] in ("franka_reach", "franka_lift")],
+        "brax": [(r["env"], r["speedup"], r.get("invalid")) for r in res.get("brax", []) + races if "speedup" in r],
+        "race": [(b["env"], _race_ratio(b), b.get("invalid")) for b in races],
+        "sweep": [("", res["sweep"]["speedup"], None)] if "sweep" in res else [],
     }
-    invalid = {"brax": {r["env"] for r in res.get("brax", []) if "invalid" in r},
-               "race": {b["env"] for b in res.get("race", []) if "invalid" in b}}
+    labels = {"fused": ("franka_reach", "franka_lift"), "brax": ENVS, "race": ENVS, "sweep": ("",)}
     limits = {"fused": 0.8, "brax": 1.5, "race": 1.0, "sweep": 8.0}
     for key, (goal, fail) in GOALS.items():
-        bad = invalid.get(key, set())
-        vals = {k: v for k, v in checks[key].items() if v is not None and k not in bad}
-        missing = [k for k, v in checks[key].items() if v is None]
+        valid = {}  # label -> the lowest valid value (every valid measurement must meet the goal)
+        for label, v, why in measurements[key]:
+            if v is not None and why is None:
+                valid[label] = min(v, valid.get(label, v))
+        vals = {k: valid[k] for k in labels[key] if k in valid}
+        seen = {label for label, v, _ in measurements[key] if v is not None}
+        bad = [k for k in labels[key] if k in seen and k not in valid]  # measured, but only by invalid rows
+        missing = [k for k in labels[key] if k not in seen]
         shown = ", ".join(f"{k} {_f(v)}".strip() for k, v in vals.items()) or "–"
         met = ("yes" if all(v >= limits[key] for v in vals.values()) else "**no**") if vals else "not measured"
-        gaps = ([f"invalid: {', '.join(k for k in checks[key] if k in bad)}"] if bad else []) + (
+        gaps = ([f"invalid: {', '.join(bad)}"] if bad else []) + (
             [f"not measured: {', '.join(missing)}"] if missing else [])
         if gaps:
             met += (" where measured; " if vals else "; ") + "; ".join(gaps)
