@@ -46,6 +46,8 @@ def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     assert brax["ours_steps_per_s"] > 0 and brax["brax_steps_per_s"] > 0
     (race,) = res["race"]  # one row per raced env
     assert race["env"] == "pendulum" and race["brax"]["curve"] and race["ours"]["curve"]
+    chunks = np.diff([0] + [step for step, _, _ in race["ours"]["curve"]])
+    assert len(chunks) >= 2 and (chunks == chunks[0]).all()  # equal chunks: none compiles a second program
     assert race["ours"]["steps_per_s"] > 0 and race["speedup"] == race["ours"]["steps_per_s"] / race["brax"]["steps_per_s"]
     md = (tmp_path / "benchmarks_quick.md").read_text()
     assert "## Against Brax's PPO: speed" in md and "## Raw physics" in md

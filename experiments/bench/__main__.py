@@ -249,8 +249,8 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
     config: wall-clock (compile included) to a return threshold (None: the common return),
     the final return, and each side's env steps/s after compile (`chunk_steps_per_s`,
     `brax_steps_per_s`), so one run of each side gives both the race and the speed ratio.
-    Both sides report `evals` times, so the time to the threshold is known to within
-    total_steps / evals env steps."""
+    Both sides report about `evals` times, so the time to the threshold is known to within
+    about total_steps / evals env steps."""
     from experiments.bench.brax_baseline import brax_train
 
     cfg = _config(env_name, num_envs, quick, brax_matched=True).replace(total_steps=total_steps)
@@ -264,18 +264,17 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
     ours_report = report("ours")
     t0 = time.time()
     times, rets, steps = [], [], []
-    chunk = max(1, cfg.num_updates // evals)
+    # Equal chunks, at least num_updates in all: a shorter last chunk would compile again
+    # (the chunk length is static), as Brax too rounds its epochs up.
+    chunk = -(-cfg.num_updates // evals)
 
     # Our run with the host loop in chunks, timing each (includes compile, as Brax's does).
     learner = make_learner(env, cfg)
     state = jax.jit(learner.init)(cfg, jax.random.PRNGKey(0))
     run = jax.jit(learner.updates, static_argnums=2)
-    done = 0
-    while done < cfg.num_updates:
-        n = min(chunk, cfg.num_updates - done)
-        state, m = run(cfg, state, n)
+    for done in range(chunk, cfg.num_updates + chunk, chunk):
+        state, m = run(cfg, state, chunk)
         m = jax.device_get(m)
-        done += n
         times.append(time.time() - t0)
         rets.append(float(m["episode_return"][-1]))
         steps.append(done * cfg.batch_size)
@@ -396,7 +395,7 @@ def main(argv=None) -> None:
     if args.quick:
         counts = [16]
         args.steps, args.updates, args.repeats, args.brax_num_envs, args.brax_updates = 8, 1, 1, 16, 2
-        args.race_steps, args.race_num_envs, args.race_evals, args.sweep_updates, args.scaling_max = 16 * 8 * 4, 16, 3, 1, 32
+        args.race_steps, args.race_num_envs, args.race_evals, args.sweep_updates, args.scaling_max = 16 * 8 * 7, 16, 3, 1, 32
         args.profile_num_envs = 16
     name = "benchmarks_quick" if args.quick else "benchmarks"
     json_path, md_path = os.path.join(args.out, f"{name}.json"), os.path.join(args.out, f"{name}.md")
