@@ -58,6 +58,9 @@ def main(argv=None) -> None:
         sys.exit(f"error: {e}")
     out = args.out or os.path.join("runs", "studies", args.task)
     studies = args.only.split(",")
+    unknown = [s for s in studies if s not in ORDER]
+    if unknown:
+        sys.exit(f"error: --only: unknown studies {unknown}; allowed: {','.join(ORDER)}")
     grids = {study: sweep.grid_for(study, None) for study in studies}
     seeds = list(range(args.seeds))
     if args.separate:

@@ -266,3 +266,11 @@ def test_studies_time_budget_needs_the_merged_program(tmp_path):
 
     with pytest.raises(SystemExit, match="not with --separate"):
         studies.main(["reach", "--separate", "--max-minutes", "5", "--out", str(tmp_path)])
+
+
+def test_studies_only_takes_the_five_studies(tmp_path):
+    from experiments import studies
+
+    with pytest.raises(SystemExit, match=r"--only: unknown studies \['lr'\]; allowed: scheduler_preprocessor,gamma,"):
+        studies.main(["lift", "--only", "gamma,lr", "--out", str(tmp_path)])
+    assert not any(tmp_path.iterdir())  # refused before anything was written
