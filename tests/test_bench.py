@@ -29,7 +29,8 @@ def test_bench_quick_writes_json_and_markdown(tmp_path):
 
 def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     main(["--quick", "--envs", "pendulum", "--sections", "raw", "--out", str(tmp_path)])
-    main(["--quick", "--envs", "pendulum", "--sections", "brax,race", "--merge", "--out", str(tmp_path)])
+    main(["--quick", "--envs", "pendulum", "--sections", "brax,race", "--race-threshold", "common", "--merge",
+          "--out", str(tmp_path)])
     res = json.load(open(tmp_path / "benchmarks_quick.json"))
     assert res["raw"][0]["steps_per_s"] > 0  # kept from the first run
     # a partial rerun of a table section replaces its own rows and keeps the others, stamped
@@ -46,6 +47,7 @@ def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     assert brax["ours_steps_per_s"] > 0 and brax["brax_steps_per_s"] > 0
     (race,) = res["race"]  # one row per raced env
     assert race["env"] == "pendulum" and race["brax"]["curve"] and race["ours"]["curve"]
+    assert race["brax"]["time_to_threshold_without_evals_s"] <= race["brax"]["time_to_threshold_s"]
     chunks = np.diff([0] + [step for step, _, _ in race["ours"]["curve"]])
     assert len(chunks) >= 2 and (chunks == chunks[0]).all()  # equal chunks: none compiles a second program
     assert race["ours"]["steps_per_s"] > 0 and race["speedup"] == race["ours"]["steps_per_s"] / race["brax"]["steps_per_s"]
@@ -173,6 +175,14 @@ def test_steady_speeds_leave_out_the_compile_of_the_first_chunk_or_epoch():
     assert np.isnan(chunk_steps_per_s([100], [10.0])) and np.isnan(brax_steps_per_s([5.0]))
 
 
+def test_brax_times_without_evals_keep_setup_and_training_only():
+    from experiments.bench.__main__ import brax_times_without_evals
+
+    # evaluations at 10, 15, 20 s after 0, 100, 200 steps; epochs of 100 steps at 50 and 100 steps/s
+    # train 2 s and 1 s, so the other 3 + 4 s were evaluation (and host work)
+    assert brax_times_without_evals([10.0, 15.0, 20.0], [0, 100, 200], [50.0, 100.0]) == [10.0, 12.0, 13.0]
+
+
 def test_speed_goal_takes_the_lowest_valid_measurement_of_speed_table_and_race():
     from experiments.bench.report import markdown
 
@@ -185,8 +195,14 @@ def test_speed_goal_takes_the_lowest_valid_measurement_of_speed_table_and_race()
              "invalid": "Brax compiled twice"},
             {"env": "biped", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0},
             {"env": "franka_reach", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0}]
-    md = markdown({"info": info, "brax": brax, "race": [race, {**race, "env": "franka_reach", "speedup": 1.2}]})
+    fast_brax = {**race["brax"], "time_to_threshold_s": 4.0, "time_to_threshold_without_evals_s": 2.0}
+    md = markdown({"info": info, "brax": brax,
+                   "race": [race, {**race, "env": "franka_reach", "speedup": 1.2, "brax": fast_brax}]})
     assert "After compile: ours 3 env steps/s, Brax 1 (**3×**;" in md
     goal = next(line for line in md.splitlines() if line.startswith("| ours/Brax steps/s"))
     # pendulum: the invalid 9× row is left out, its valid race counts; reach: the lower of 4× and 1.2×
     assert "| pendulum 3, biped 4, franka_reach 1.2 | **no** where measured; not measured: franka_lift |" in goal
+    assert "Brax reached the threshold at 2 s: Brax / ours 2×." in md
+    race_goal = next(line for line in md.splitlines() if line.startswith("| ours reaches the race"))
+    # reach: wall-clock 4 s / 1 s, but without Brax's evaluations 2 s / 1 s: the goal takes 2
+    assert "| pendulum 1, franka_reach 2 | yes where measured; not measured: biped, franka_lift |" in race_goal

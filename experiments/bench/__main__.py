@@ -227,6 +227,15 @@ def chunk_steps_per_s(steps: list[int], times: list[float]) -> float:
     return float(np.median(rates)) if len(rates) else float("nan")
 
 
+def brax_times_without_evals(times: list[float], steps: list[int], train_sps: list[float]) -> list[float]:
+    """Brax's seconds at each evaluation with its evaluation passes after the first taken
+    out: the first evaluation's time (setup, and the evaluation before training) plus the
+    training time of each epoch since, (steps[k+1] - steps[k]) / train_sps[k]. Compiles stay
+    in (the training compile is in the first epoch's time)."""
+    epochs = np.diff(steps)[:len(train_sps)] / np.asarray(train_sps[:len(steps) - 1])
+    return [float(t) for t in times[0] + np.concatenate([[0.0], np.cumsum(epochs)])]
+
+
 def brax_speed(env_name: str, cfg: PPOConfig, updates: int, repeats: int, quick: bool, ours: Program) -> dict:
     """Brax's ppo.train on our env against our program `ours`, both under `cfg` (the
     Brax-matched config `ours` was built with): env steps/s after compile. Brax runs
@@ -297,6 +306,8 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
                  "steps_per_s": ours_sps, "curve": list(zip(steps, times, rets))},
         "brax": {"wall_s": brax["wall_s"], "final_return": brax["returns"][-1],
                  "time_to_threshold_s": first_time(brax["times"], brax["returns"]),
+                 "time_to_threshold_without_evals_s": first_time(
+                     brax_times_without_evals(brax["times"], brax["steps"], brax["train_sps"]), brax["returns"]),
                  "steps_per_s": brax_sps,
                  "epoch_steps_per_s": brax["train_sps"],  # Brax's own training/sps, evaluation excluded
                  "curve": list(zip(brax["steps"], brax["times"], brax["returns"]))},

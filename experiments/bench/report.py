@@ -14,7 +14,8 @@ GOALS = {
               "of the physics time of the same rollout"),
     "brax": ("ours/Brax steps/s ≥ 1.5 on every env (the lowest of the speed table and the race; return: see the race)",
              "fails if Brax's fused scan is as fast per step, or if our return at the same wall-clock is lower"),
-    "race": ("ours reaches the race's return threshold at least as fast as Brax (wall-clock incl. compile: Brax / ours ≥ 1)",
+    "race": ("ours reaches the race's return threshold at least as fast as Brax (incl. compile: Brax / ours ≥ 1; "
+             "the lower of wall-clock and Brax without its evaluation passes)",
              "fails if our return is lower at the same wall-clock; never reaching the threshold counts as infinite time"),
     "sweep": ("vmapped 8 × 4 grid ≥ 8× faster than 32 sequential runs (512 envs per config)",
               "fails if one 512-env config already saturates the GPU, so batching 32 of them gains little"),
@@ -38,12 +39,22 @@ def _stamp(res: dict, section: str) -> str:
     return f" (earlier run: {m['device']}, {m['date']}{note})"
 
 
-def _race_ratio(race: dict) -> float:
-    """Brax's time to the threshold over ours (inf: only we reached it; 0: only Brax did)."""
-    ours, brax = race["ours"]["time_to_threshold_s"], race["brax"]["time_to_threshold_s"]
+def _race_ratio(race: dict, brax_key: str = "time_to_threshold_s") -> float:
+    """Brax's time to the threshold (`brax_key`) over ours (inf: only we reached it; 0: only
+    Brax did)."""
+    ours, brax = race["ours"]["time_to_threshold_s"], race["brax"][brax_key]
     if ours is None:
         return 0.0
     return float("inf") if brax is None else brax / ours
+
+
+def _race_goal_ratio(race: dict) -> float:
+    """The race's ratio for the goal: the lower of wall-clock and, where recorded, Brax's time
+    without its evaluation passes (so Brax is not charged for how it reads its return)."""
+    ratios = [_race_ratio(race)]
+    if "time_to_threshold_without_evals_s" in race["brax"]:
+        ratios.append(_race_ratio(race, "time_to_threshold_without_evals_s"))
+    return min(ratios)
 
 
 def _invalid(r: dict, sentence: bool = False) -> str:
@@ -154,6 +165,11 @@ def markdown(res: dict, previous: str = "") -> str:
         speed = (f" After compile: ours {_f(b['ours']['steps_per_s'])} env steps/s, Brax {_f(b['brax']['steps_per_s'])} "
                  f"(**{_f(b['speedup'])}×**; median over the chunks between evaluations after the first)."
                  if "speedup" in b else "")
+        brax_t = b["brax"].get("time_to_threshold_without_evals_s", "absent")
+        if brax_t != "absent":
+            speed += (f" Without Brax's evaluation passes after the first (its setup and training time, compiles "
+                      f"included), Brax reached the threshold at {_f(brax_t)} s: Brax / ours "
+                      f"{_f(_race_ratio(b, 'time_to_threshold_without_evals_s'))}×.")
         out += ["", f"{b['note']}.{speed}{_invalid(b, sentence=True)}", ""]
     if "sweep" in res:
         s = res["sweep"]
@@ -170,7 +186,7 @@ def markdown(res: dict, previous: str = "") -> str:
         "fused": [(r["env"], r.get("ratio_to_raw"), None) for r in res.get("fused", [])
                   if r["num_envs"] == 4096 and r["env"] in ("franka_reach", "franka_lift")],
         "brax": [(r["env"], r["speedup"], r.get("invalid")) for r in res.get("brax", []) + races if "speedup" in r],
-        "race": [(b["env"], _race_ratio(b), b.get("invalid")) for b in races],
+        "race": [(b["env"], _race_goal_ratio(b), b.get("invalid")) for b in races],
         "sweep": [("", res["sweep"]["speedup"], None)] if "sweep" in res else [],
     }
     labels = {"fused": ("franka_reach", "franka_lift"), "brax": ENVS, "race": ENVS, "sweep": ("",)}
