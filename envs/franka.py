@@ -42,13 +42,17 @@ FrankaLift, 0.01 s physics x 2 substeps (50 Hz), 5 s episodes.
   Action [8]: 7 arm offsets as above + gripper (< 0 closes to 0, >= 0 opens to 0.04).
   Reset: robot at the default pose, at rest. Cube: 5 cm, 0.1 kg, spawned at (0.5 + U(-0.1, 0.1), U(-0.25, 0.25)) on the table;
     target x in [0.4, 0.6], y in [-0.25, 0.25], z in [0.25, 0.5], once per episode.
-  Terms (d_o = |TCP - cube|, d_g = |cube - target|, lifted = cube z > rest + 0.04):
+  Terms (d_o = |TCP - cube|, d_g = |cube - target|, lifted = cube z > rest + lift_height):
     reaching_object +1 (1 - tanh(d_o / 0.1)), lifting_object +15 (lifted),
     obj_goal_track +16 (lifted * (1 - tanh(d_g / 0.3))), obj_goal_track_fine +5
     (std 0.05), action_rate -1e-4, joint_vel -1e-4 (all 9 robot joints). Curriculum
     (10,000 steps): both x1000 (-> -0.1).
   Terminates when the cube falls off the table (cube z < -0.05).
   Metrics: lifted, cube_target_dist (m), success (cube within 5 cm of the target).
+  lift_height (m, default 0.04): lifted means the cube is raised more than this above its
+    resting height, as the task's table defines it. Isaac Lab's object_is_lifted compares
+    the cube centre's world z with minimal_height = 0.04 on a table at z = 0, i.e. its
+    4.8 cm cube is raised 1.6 cm; lift_height=0.015 is that for our 5 cm cube.
 """
 from __future__ import annotations
 
@@ -300,15 +304,20 @@ class FrankaLift(_Franka):
     CUBE_HIGH = (0.6, 0.25)
     TARGET_LOW = (0.4, -0.25, 0.25)
     TARGET_HIGH = (0.6, 0.25, 0.5)
-    LIFT_HEIGHT = 0.04  # above the resting height
     FALL_Z = -0.05  # cube z below this (table top minus 5 cm) terminates
 
-    def __init__(self, **kwargs: Any):
+    def __init__(self, lift_height: float = 0.04, **kwargs: Any):
+        if not 0.0 < float(lift_height) < 0.25:
+            raise ValueError(f"lift_height: {lift_height!r} m is outside (0, 0.25), the heights below the lowest target")
         super().__init__(**kwargs)
+        self.lift_height = float(lift_height)
         m = self.mj_model
         self._cube = m.body("cube").id
         self._cube_qpos = int(m.jnt_qposadr[m.joint("cube").id])
         self.cube_rest_z = float(m.geom("cube").size[2])  # half size above the table top
+
+    def options(self) -> dict[str, Any]:
+        return {**super().options(), "lift_height": self.lift_height}
 
     def sample_cube(self, key: jax.Array) -> jax.Array:
         """Cube spawn position [3] resting on the table."""
@@ -338,7 +347,7 @@ class FrankaLift(_Franka):
 
     def reward_terms(self, tcp_pos, cube_pos, target_pos, action, last_action, qvel) -> dict[str, jax.Array]:
         """Unweighted terms from TCP [3], cube [3], target [3], actions [8] and robot qdot [9]."""
-        lifted = (cube_pos[2] > self.cube_rest_z + self.LIFT_HEIGHT).astype(jnp.float32)
+        lifted = (cube_pos[2] > self.cube_rest_z + self.lift_height).astype(jnp.float32)
         goal_dist = jnp.linalg.norm(cube_pos - target_pos)
         return {
             "reaching_object": 1.0 - jnp.tanh(jnp.linalg.norm(tcp_pos - cube_pos) / 0.1),

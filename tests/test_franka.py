@@ -217,6 +217,18 @@ def test_lift_reward_terms():
     assert float(at_goal["action_rate"]) == pytest.approx(8.0) and float(at_goal["joint_vel"]) == pytest.approx(9.0)
 
 
+def test_lift_height_option_moves_the_lifted_threshold():
+    isaac = envs.make("franka_lift", lift_height=0.015)  # Isaac Lab's: cube centre above z = 0.04
+    zeros8, zeros9 = jnp.zeros(8), jnp.zeros(9)
+    target = jnp.array([0.5, 0.0, 0.3])
+    for z, lifted in ((0.039, 0.0), (0.041, 1.0)):
+        cube = jnp.array([0.5, 0.0, z])
+        assert float(isaac.reward_terms(cube, cube, target, zeros8, zeros8, zeros9)["lifting_object"]) == lifted
+    assert envs.make("franka_lift", **isaac.options()).lift_height == 0.015  # rebuilt from a run's config
+    with pytest.raises(ValueError, match=r"lift_height: 0.3 m is outside \(0, 0.25\)"):
+        envs.make("franka_lift", lift_height=0.3)
+
+
 def test_curriculum_scales_penalties():
     terms = {"action_rate": jnp.array(2.0), "joint_vel": jnp.array(3.0), "reaching_object": jnp.array(1.0)}
     lift = envs.make("franka_lift", curriculum=True)
