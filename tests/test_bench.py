@@ -101,8 +101,27 @@ def test_race_options_default_per_env():
 
 def test_bench_rejects_a_bad_race_option_before_compiling(tmp_path, capsys):
     with pytest.raises(SystemExit):
-        main(["--quick", "--sections", "race", "--race-set", "masss=1", "--out", str(tmp_path)])
+        main(["--quick", "--envs", "pendulum", "--sections", "race", "--race-set", "masss=1", "--out", str(tmp_path)])
     assert "'masss'" in capsys.readouterr().err and not list(tmp_path.iterdir())
+
+
+def test_bench_checks_envs_and_every_race_env_options_before_compiling(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["--quick", "--envs", "pendulum,cartpole", "--sections", "raw", "--out", str(tmp_path)])
+    assert "--envs: unknown ['cartpole']; allowed: pendulum,biped,franka_reach,franka_lift" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # a biped option, but the pendulum races too
+        main(["--quick", "--envs", "biped,pendulum", "--sections", "race", "--race-set", "fall_detection=false",
+              "--out", str(tmp_path)])
+    assert "option of env 'pendulum'" in capsys.readouterr().err and not list(tmp_path.iterdir())
+
+
+def test_merge_rows_keeps_each_env_once_across_saves():
+    from experiments.bench.__main__ import merge_rows
+
+    kept = [{"env": e, "num_envs": 16, "v": "old", "measured": {}} for e in ("pendulum", "biped", "franka_lift")]
+    rows = merge_rows(kept, [{"env": "pendulum", "num_envs": 16, "v": "new"}])  # after the first race
+    rows = merge_rows(kept, rows + [{"env": "biped", "num_envs": 16, "v": "new"}])  # after the second
+    assert [(r["env"], r["v"]) for r in rows] == [("franka_lift", "old"), ("pendulum", "new"), ("biped", "new")]
 
 
 def test_race_threshold_defaults_and_the_common_return(capsys):

@@ -9,8 +9,9 @@ Sections (all timings after compile, medians over repeats, one process, one devi
            (physics / policy / update / other; experiments/bench/profile.py)
   brax     Brax's ppo.train on each env against our program, both under the Brax-matched
            config: env steps/s after compile
-  race     ours and Brax's trained on one env: wall-clock (compile included) to a return
-           threshold, and the final return
+  race     ours and Brax's trained on each env, one after another (sizes per env,
+           RACE_SIZES): wall-clock (compile included) to a return threshold, the final
+           return, and both sides' env steps/s after compile
   sweep    one vmapped 8-value x 4-seed grid vs the same 32 configs run one after another
 
 The programs of a section are lowered one by one, then compiled in parallel threads
@@ -93,6 +94,9 @@ def compile_all(programs: list[Program], workers: int) -> None:
 RACE_OPTIONS = {"pendulum": ["mass=0.5"]}
 # the race's return threshold when --race-threshold is not given; other envs race to the common return
 RACE_THRESHOLDS = {"pendulum": 25.0, "biped": 40.0}
+# the race's (num_envs, env steps per side) when --race-num-envs / --race-steps are not given
+RACE_SIZES = {"pendulum": (2048, 5_000_000), "biped": (4096, 20_000_000), "franka_reach": (4096, 6_000_000),
+              "franka_lift": (4096, 4_000_000)}
 
 
 def race_options(env_name: str, pairs: list[str] | None) -> dict:
@@ -117,6 +121,15 @@ def race_threshold(env_name: str, text: str | None) -> float | None:
         return float(text)
     except ValueError:
         raise ValueError(f"--race-threshold: {text!r} is neither a number nor 'common'") from None
+
+
+def merge_rows(kept: list[dict], rows: list[dict]) -> list[dict]:
+    """A table section's rows under --merge: the earlier run's rows (stamped "measured") whose
+    (env, num_envs) this run has not measured, then this run's rows. `rows` may already hold
+    kept rows from a previous save of this run; only its unstamped rows count as this run's."""
+    fresh = [r for r in rows if "measured" not in r]
+    new = {(r["env"], r["num_envs"]) for r in fresh}
+    return [r for r in kept if (r["env"], r["num_envs"]) not in new] + fresh
 
 
 def common_return(*returns: list[float]) -> float:
@@ -371,13 +384,13 @@ def main(argv=None) -> None:
     p.add_argument("--workers", type=int, default=8, help="programs compiled in parallel")
     p.add_argument("--brax-num-envs", type=int, default=4096, help="env count of the Brax speed comparison")
     p.add_argument("--brax-updates", type=int, default=20, help="updates per timed epoch in the Brax speed comparison")
-    p.add_argument("--race-env", default="pendulum", help="env of the race to a return threshold against Brax")
     p.add_argument("--race-set", action="append", default=None,
-                   help="env option for the race (repeatable); default: " +
+                   help="env option for the race of every env in --envs (repeatable); default: " +
                    "; ".join(f"{e}: {','.join(o)}" for e, o in RACE_OPTIONS.items()))
-    p.add_argument("--race-steps", type=int, default=5_000_000)
+    sizes = "; ".join(f"{e}: {n:,} envs, {t:,} steps" for e, (n, t) in RACE_SIZES.items())
+    p.add_argument("--race-steps", type=int, default=None, help=f"env steps per side; default per env: {sizes}")
     p.add_argument("--race-evals", type=int, default=25, help="return reports per side in the race")
-    p.add_argument("--race-num-envs", type=int, default=2048)
+    p.add_argument("--race-num-envs", type=int, default=None, help="default per env (see --race-steps)")
     p.add_argument("--race-threshold", default=None,
                    help="a return, or 'common' (the highest return both sides reach); default: " +
                    "; ".join(f"{e}: {t}" for e, t in RACE_THRESHOLDS.items()) + "; others: common")
@@ -396,12 +409,15 @@ def main(argv=None) -> None:
     unknown = sorted(set(sections) - set(SECTIONS))
     if unknown:
         p.error(f"--sections: unknown {unknown}; allowed: {','.join(SECTIONS)}")
-    try:
-        race_opts = race_options(args.race_env, args.race_set)  # checked before anything compiles
-        race_to = race_threshold(args.race_env, args.race_threshold)
+    env_names = args.envs.split(",")
+    unknown = [e for e in env_names if e not in ENV_PRESETS]
+    if unknown:
+        p.error(f"--envs: unknown {unknown}; allowed: {','.join(ENV_PRESETS)}")
+    try:  # the races of every env are checked before anything compiles
+        races = {e: (race_options(e, args.race_set), race_threshold(e, args.race_threshold))
+                 for e in env_names} if "race" in sections else {}
     except ValueError as e:
         p.error(str(e))
-    env_names = args.envs.split(",")
     counts = [int(n) for n in args.num_envs.split(",")]
     if args.quick:
         counts = [16]
@@ -434,8 +450,7 @@ def main(argv=None) -> None:
         if section:
             results["measured"][section] = info
             if isinstance(results[section], list) and section in earlier:
-                new = {(r["env"], r["num_envs"]) for r in results[section]}
-                results[section] = [r for r in earlier[section] if (r["env"], r["num_envs"]) not in new] + results[section]
+                results[section] = merge_rows(earlier[section], results[section])
         results["total_s"] = time.time() - t_all
         with open(json_path, "w") as f:
             json.dump(results, f, indent=1)
@@ -534,10 +549,13 @@ def main(argv=None) -> None:
             log("brax", results["brax"][-1])
             save("brax")
     if "race" in sections:
-        results["race"] = [brax_race(args.race_env, args.race_num_envs, args.race_steps, race_to,
-                                     args.quick, race_opts, args.race_evals)]  # one row per env; --merge keeps the others
-        log("race", {k: v for k, v in results["race"][0].items() if k not in ("ours", "brax")})
-        save("race")
+        results["race"] = []  # one row per env; --merge keeps the other envs' rows
+        for e, (options, threshold) in races.items():
+            num_envs, steps = RACE_SIZES[e]
+            results["race"].append(brax_race(e, args.race_num_envs or num_envs, args.race_steps or steps, threshold,
+                                             args.quick, options, args.race_evals))
+            log("race", {k: v for k, v in results["race"][-1].items() if k not in ("ours", "brax")})
+            save("race")
     if "sweep" in sections:
         results["sweep"] = sweep_scaling(args.sweep_env, 2 if args.quick else 8, 2 if args.quick else 4,
                                          16 if args.quick else 512, args.sweep_updates, args.repeats, args.quick)
