@@ -88,7 +88,7 @@ def test_profile_attribution_of_a_hand_written_hlo_and_trace():
 
 
 def test_race_options_default_per_env():
-    from experiments.bench.__main__ import race_options
+    from experiments.bench.race import race_options
 
     assert race_options("pendulum", None) == {"mass": 0.5}  # the race's default task
     assert race_options("biped", None) == {}  # no pendulum option leaks into another env
@@ -125,7 +125,7 @@ def test_merge_rows_keeps_each_env_once_across_saves():
 
 
 def test_race_threshold_defaults_and_the_common_return(capsys):
-    from experiments.bench.__main__ import common_return, race_threshold
+    from experiments.bench.race import common_return, race_threshold
 
     assert race_threshold("pendulum", None) == 25.0 and race_threshold("biped", None) == 40.0
     assert race_threshold("franka_reach", None) is None  # raced to the common return
@@ -186,7 +186,7 @@ def test_report_shows_invalid_rows_but_keeps_them_out_of_the_goals():
 
 
 def test_steady_speeds_leave_out_the_compile_of_the_first_chunk_or_epoch():
-    from experiments.bench.__main__ import brax_steps_per_s, chunk_steps_per_s
+    from experiments.bench.race import brax_steps_per_s, chunk_steps_per_s
 
     # cumulative (steps, s): a 10 s first chunk (compile), then chunks of 100 steps in 1, 2 and 1 s
     assert chunk_steps_per_s([100, 200, 300, 400], [10.0, 11.0, 13.0, 14.0]) == 100.0  # median(100, 50, 100)
@@ -195,7 +195,7 @@ def test_steady_speeds_leave_out_the_compile_of_the_first_chunk_or_epoch():
 
 
 def test_brax_times_without_evals_keep_setup_and_training_only():
-    from experiments.bench.__main__ import brax_times_without_evals
+    from experiments.bench.race import brax_times_without_evals
 
     # evaluations at 10, 15, 20 s after 0, 100, 200 steps; epochs of 100 steps at 50 and 100 steps/s
     # train 2 s and 1 s, so the other 3 + 4 s were evaluation (and host work)

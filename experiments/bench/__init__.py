@@ -5,6 +5,12 @@ import datetime
 
 import jax
 
+from ppo_mjx import presets
+from ppo_mjx.config import PPOConfig
+
+# the preset each env is benchmarked with (the fused section's goal uses the skrl presets)
+ENV_PRESETS = {"pendulum": "pendulum_gpu", "biped": "biped_gpu", "franka_reach": "reach_skrl", "franka_lift": "lift_skrl"}
+
 
 def device_info() -> dict:
     """The device, library versions and start time (UTC) that results are stamped with; the
@@ -25,3 +31,14 @@ def _version(pkg: str) -> str:
         return version(pkg)
     except PackageNotFoundError:
         return "not installed"
+
+
+def bench_config(env_name: str, num_envs: int, quick: bool, brax_matched: bool = False) -> PPOConfig:
+    """The env's benchmark config (ENV_PRESETS) at `num_envs`; `quick`: tiny networks and
+    rollouts (CPU smoke runs); `brax_matched`: without the features Brax's PPO lacks."""
+    cfg = presets.get(ENV_PRESETS[env_name]).build_config(num_envs=num_envs)
+    if quick:
+        cfg = cfg.replace(rollout_length=8, num_minibatches=2, num_epochs=1, policy_hidden=(16,), value_hidden=(16,))
+    if brax_matched:  # Brax's PPO has no value scaler, value clipping or KL-adaptive schedule
+        cfg = cfg.replace(normalize_value=False, value_clip=0.0, lr_schedule=0)
+    return cfg

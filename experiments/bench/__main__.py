@@ -9,9 +9,9 @@ Sections (all timings after compile, medians over repeats, one process, one devi
            (physics / policy / update / other; experiments/bench/profile.py)
   brax     Brax's ppo.train on each env against our program, both under the Brax-matched
            config: env steps/s after compile
-  race     ours and Brax's trained on each env, one after another (sizes per env,
-           RACE_SIZES): wall-clock (compile included) to a return threshold, the final
-           return, and both sides' env steps/s after compile
+  race     ours and Brax's trained on each env, one after another (experiments/bench/race.py):
+           wall-clock (compile included) to a return threshold, the final return, and both
+           sides' env steps/s after compile
   sweep    one vmapped 8-value x 4-seed grid vs the same 32 configs run one after another
 
 The programs of a section are lowered one by one, then compiled in parallel threads
@@ -38,13 +38,14 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from experiments.bench import device_info
-from ppo_mjx import cli, presets, rollout, runner
+from experiments.bench import ENV_PRESETS, bench_config, device_info
+from experiments.bench.race import (RACE_OPTIONS, RACE_SIZES, RACE_THRESHOLDS, brax_race, brax_steps_per_s,
+                                    race_options, race_threshold)
+from ppo_mjx import rollout, runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
 
 SECTIONS = ("raw", "fused", "scaling", "profile", "brax", "race", "sweep")
-ENV_PRESETS = {"pendulum": "pendulum_gpu", "biped": "biped_gpu", "franka_reach": "reach_skrl", "franka_lift": "lift_skrl"}
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -90,39 +91,6 @@ def compile_all(programs: list[Program], workers: int) -> None:
         list(pool.map(one, programs))
 
 
-# the race's env options when --race-set is not given: the pendulum at 0.5 kg must pump energy
-RACE_OPTIONS = {"pendulum": ["mass=0.5"]}
-# the race's return threshold when --race-threshold is not given; other envs race to the common return
-RACE_THRESHOLDS = {"pendulum": 25.0, "biped": 40.0}
-# the race's (num_envs, env steps per side) when --race-num-envs / --race-steps are not given
-RACE_SIZES = {"pendulum": (2048, 5_000_000), "biped": (4096, 20_000_000), "franka_reach": (4096, 6_000_000),
-              "franka_lift": (4096, 4_000_000)}
-
-
-def race_options(env_name: str, pairs: list[str] | None) -> dict:
-    """--race-set KEY=VALUE pairs (or the env's RACE_OPTIONS when none are given) -> env
-    options, checked like --set (`cli.split_overrides`); config fields are refused, since the
-    race runs the Brax-matched config."""
-    pairs = RACE_OPTIONS.get(env_name, []) if pairs is None else pairs
-    config, options = cli.split_overrides(pairs, env_name)
-    if config:
-        raise ValueError(f"--race-set takes env options of {env_name!r}, not config fields: {sorted(config)}")
-    return options
-
-
-def race_threshold(env_name: str, text: str | None) -> float | None:
-    """--race-threshold (a return, or "common") -> the threshold, None meaning the common return
-    (see `common_return`); not given: the env's RACE_THRESHOLDS entry, else the common return."""
-    if text is None:
-        return RACE_THRESHOLDS.get(env_name)
-    if text == "common":
-        return None
-    try:
-        return float(text)
-    except ValueError:
-        raise ValueError(f"--race-threshold: {text!r} is neither a number nor 'common'") from None
-
-
 def merge_rows(kept: list[dict], rows: list[dict]) -> list[dict]:
     """A table section's rows under --merge: the earlier run's rows (stamped "measured") whose
     (env, num_envs) this run has not measured, then this run's rows. `rows` may already hold
@@ -130,22 +98,6 @@ def merge_rows(kept: list[dict], rows: list[dict]) -> list[dict]:
     fresh = [r for r in rows if "measured" not in r]
     new = {(r["env"], r["num_envs"]) for r in fresh}
     return [r for r in kept if (r["env"], r["num_envs"]) not in new] + fresh
-
-
-def common_return(*returns: list[float]) -> float:
-    """The highest return every side reached: min over the sides of each side's best finite
-    return. Racing to it needs no threshold chosen in advance, and both sides reach it."""
-    best = [max((r for r in rs if np.isfinite(r)), default=-np.inf) for rs in returns]
-    return float(min(best))
-
-
-def _config(env_name: str, num_envs: int, quick: bool, brax_matched: bool = False) -> PPOConfig:
-    cfg = presets.get(ENV_PRESETS[env_name]).build_config(num_envs=num_envs)
-    if quick:
-        cfg = cfg.replace(rollout_length=8, num_minibatches=2, num_epochs=1, policy_hidden=(16,), value_hidden=(16,))
-    if brax_matched:  # Brax's PPO has no value scaler, value clipping or KL-adaptive schedule
-        cfg = cfg.replace(normalize_value=False, value_clip=0.0, lr_schedule=0)
-    return cfg
 
 
 def raw_program(env_name: str, num_envs: int, steps: int) -> Program:
@@ -227,28 +179,6 @@ def measure_fused(progs: dict[str, Program], env_name: str, cfg: PPOConfig, upda
     return out
 
 
-def brax_steps_per_s(train_sps: list[float]) -> float:
-    """Brax's env steps/s after compile: the median of its per-epoch training/sps after the
-    first epoch, whose time includes the compile (nan with one epoch)."""
-    return float(np.median(train_sps[1:])) if len(train_sps) > 1 else float("nan")
-
-
-def chunk_steps_per_s(steps: list[int], times: list[float]) -> float:
-    """Env steps/s after compile from cumulative (steps, seconds) at the end of each chunk of a
-    run: the median rate of the chunks after the first, whose time includes the compile."""
-    rates = np.diff(steps) / np.diff(times)
-    return float(np.median(rates)) if len(rates) else float("nan")
-
-
-def brax_times_without_evals(times: list[float], steps: list[int], train_sps: list[float]) -> list[float]:
-    """Brax's seconds at each evaluation with its evaluation passes after the first taken
-    out: the first evaluation's time (setup, and the evaluation before training) plus the
-    training time of each epoch since, (steps[k+1] - steps[k]) / train_sps[k]. Compiles stay
-    in (the training compile is in the first epoch's time)."""
-    epochs = np.diff(steps)[:len(train_sps)] / np.asarray(train_sps[:len(steps) - 1])
-    return [float(t) for t in times[0] + np.concatenate([[0.0], np.cumsum(epochs)])]
-
-
 def brax_speed(env_name: str, cfg: PPOConfig, updates: int, repeats: int, quick: bool, ours: Program) -> dict:
     """Brax's ppo.train on our env against our program `ours`, both under `cfg` (the
     Brax-matched config `ours` was built with): env steps/s after compile. Brax runs
@@ -265,72 +195,9 @@ def brax_speed(env_name: str, cfg: PPOConfig, updates: int, repeats: int, quick:
             "brax_wall_s": brax["wall_s"], "ours_compile_s": mine["compile_s"]}
 
 
-def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float | None, quick: bool,
-              env_options: dict, evals: int) -> dict:
-    """Ours and Brax's PPO trained to `total_steps` on the same env under the Brax-matched
-    config: wall-clock (compile included) to a return threshold (None: the common return),
-    the final return, and each side's env steps/s after compile (`chunk_steps_per_s`,
-    `brax_steps_per_s`), so one run of each side gives both the race and the speed ratio.
-    Both sides report about `evals` times, so the time to the threshold is known to within
-    about total_steps / evals env steps."""
-    from experiments.bench.brax_baseline import brax_train
-
-    cfg = _config(env_name, num_envs, quick, brax_matched=True).replace(total_steps=total_steps)
-    env = envs.make(env_name, **env_options)
-
-    def report(who):  # a line per evaluation, so a run stopped by a time limit shows how far it got
-        return lambda step, t, ret: print(f"[race] {env_name} {who}: {step:,} steps at {t:.1f} s, return {ret:.4g}",
-                                          flush=True)
-
-    brax = brax_train(env, cfg, total_steps, num_evals=evals, eval_envs=8 if quick else 128, report=report("brax"))
-    ours_report = report("ours")
-    t0 = time.time()
-    times, rets, steps = [], [], []
-    # Equal chunks, at least num_updates in all: a shorter last chunk would compile again
-    # (the chunk length is static), as Brax too rounds its epochs up.
-    chunk = -(-cfg.num_updates // evals)
-
-    # Our run with the host loop in chunks, timing each (includes compile, as Brax's does).
-    learner = make_learner(env, cfg)
-    state = jax.jit(learner.init)(cfg, jax.random.PRNGKey(0))
-    run = jax.jit(learner.updates, static_argnums=2)
-    for done in range(chunk, cfg.num_updates + chunk, chunk):
-        state, m = run(cfg, state, chunk)
-        m = jax.device_get(m)
-        times.append(time.time() - t0)
-        rets.append(float(m["episode_return"][-1]))
-        steps.append(done * cfg.batch_size)
-        ours_report(steps[-1], times[-1], rets[-1])
-    ours_wall = time.time() - t0
-
-    rule = "given"
-    if threshold is None:
-        threshold, rule = common_return(rets, brax["returns"]), "common: the highest return both sides reached"
-
-    def first_time(ts, rs):
-        hit = [t for t, r in zip(ts, rs) if np.isfinite(r) and r >= threshold]
-        return hit[0] if hit else None
-
-    ours_sps, brax_sps = chunk_steps_per_s(steps, times), brax_steps_per_s(brax["train_sps"])
-    return {
-        "env": env_name, "env_options": env_options, "num_envs": num_envs, "total_steps": total_steps,
-        "threshold": threshold, "threshold_rule": rule, "speedup": ours_sps / brax_sps,
-        "ours": {"wall_s": ours_wall, "final_return": rets[-1], "time_to_threshold_s": first_time(times, rets),
-                 "steps_per_s": ours_sps, "curve": list(zip(steps, times, rets))},
-        "brax": {"wall_s": brax["wall_s"], "final_return": brax["returns"][-1],
-                 "time_to_threshold_s": first_time(brax["times"], brax["returns"]),
-                 "time_to_threshold_without_evals_s": first_time(
-                     brax_times_without_evals(brax["times"], brax["steps"], brax["train_sps"]), brax["returns"]),
-                 "steps_per_s": brax_sps,
-                 "epoch_steps_per_s": brax["train_sps"],  # Brax's own training/sps, evaluation excluded
-                 "curve": list(zip(brax["steps"], brax["times"], brax["returns"]))},
-        "note": "ours: mean return of training episodes; Brax: its eval/episode_reward (stochastic eval)",
-    }
-
-
 def sweep_scaling(env_name: str, points: int, seeds: int, num_envs: int, updates: int, repeats: int, quick: bool) -> dict:
     env = envs.make(env_name)
-    base = _config(env_name, num_envs, quick)
+    base = bench_config(env_name, num_envs, quick)
     configs = [base.replace(learning_rate=float(lr)) for lr in np.geomspace(1e-4, 3e-3, points)]
     learner = make_learner(env, base)
     flat = [c for c in configs for _ in range(seeds)]
@@ -478,7 +345,7 @@ def main(argv=None) -> None:
     def fused_section(key, jobs):
         """jobs: (env, num_envs, breakdown) -> rows of measure_fused, OOM rows for what does not fit."""
         todo = [(e, n, b) for e, n, b in jobs if (e, n) not in fused_rows]
-        progs = dict(zip(todo, (fused_programs(e, _config(e, n, args.quick), args.updates, b) for e, n, b in todo)))
+        progs = dict(zip(todo, (fused_programs(e, bench_config(e, n, args.quick), args.updates, b) for e, n, b in todo)))
         compile_all([q for d in progs.values() for q in d.values()], args.workers)
         rows = []
         for e, n, b in jobs:
@@ -487,7 +354,7 @@ def main(argv=None) -> None:
                 continue
             d = progs[(e, n, b)]
             try:
-                r = measure_fused(d, e, _config(e, n, args.quick), args.updates, args.repeats, raw_speed.get((e, n)))
+                r = measure_fused(d, e, bench_config(e, n, args.quick), args.updates, args.repeats, raw_speed.get((e, n)))
             except Exception as err:  # noqa: BLE001 - the largest size that fits is the answer
                 if not _is_oom(err):
                     raise
@@ -515,7 +382,7 @@ def main(argv=None) -> None:
         from experiments.bench.profile import profile_program
 
         env = env_names[0] if args.quick else args.profile_env
-        cfg = _config(env, args.profile_num_envs, args.quick)
+        cfg = bench_config(env, args.profile_num_envs, args.quick)
         prog = fused_programs(env, cfg, args.updates, False)["train"]
         # XLA's command buffers run runs of kernels as one CUDA graph, whose trace events lose
         # their HLO op, so with them on most time is unattributed. Off for this program only
@@ -539,7 +406,7 @@ def main(argv=None) -> None:
         log("profile", results["profile"])
         save("profile")
     if "brax" in sections:
-        cfgs = [_config(e, args.brax_num_envs, args.quick, brax_matched=True) for e in env_names]
+        cfgs = [bench_config(e, args.brax_num_envs, args.quick, brax_matched=True) for e in env_names]
         progs = [fused_programs(e, c, args.brax_updates, False)["train"] for e, c in zip(env_names, cfgs)]
         compile_all(progs, args.workers)
         results["brax"] = []
