@@ -307,14 +307,16 @@ class FrankaLift(_Franka):
     FALL_Z = -0.05  # cube z below this (table top minus 5 cm) terminates
 
     def __init__(self, lift_height: float = 0.04, **kwargs: Any):
-        if not 0.0 < float(lift_height) < 0.25:
-            raise ValueError(f"lift_height: {lift_height!r} m is outside (0, 0.25), the heights below the lowest target")
         super().__init__(**kwargs)
-        self.lift_height = float(lift_height)
         m = self.mj_model
+        self.cube_rest_z = float(m.geom("cube").size[2])  # half size above the table top
+        highest = self.TARGET_LOW[2] - self.cube_rest_z  # lifted must hold at the lowest target
+        if not 0.0 < float(lift_height) < highest:
+            raise ValueError(f"lift_height: {lift_height!r} m is outside (0, {highest:.3g}): the cube must count as "
+                             f"lifted at the lowest target, z = {self.TARGET_LOW[2]} m")
+        self.lift_height = float(lift_height)
         self._cube = m.body("cube").id
         self._cube_qpos = int(m.jnt_qposadr[m.joint("cube").id])
-        self.cube_rest_z = float(m.geom("cube").size[2])  # half size above the table top
 
     def options(self) -> dict[str, Any]:
         return {**super().options(), "lift_height": self.lift_height}

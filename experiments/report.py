@@ -84,7 +84,10 @@ def main(argv=None) -> None:
             study_dirs.append(d)
         else:
             # "all" is experiments.studies' merged program; its studies are reported one by one
-            found = [s for s in os.listdir(d) if s != "all" and os.path.exists(os.path.join(d, s, "summary.json"))]
+            found = [s for s in os.listdir(d) if s != "all" and os.path.exists(os.path.join(d, s, "summary.json"))] \
+                if os.path.isdir(d) else []
+            if not found:  # checked before anything is written, so docs/results.md stays as it was
+                p.error(f"{d!r} is neither a study directory (with summary.json) nor a parent of study directories")
             study_dirs += [os.path.join(d, s) for s in sorted(found, key=lambda s: (ORDER.index(s) if s in ORDER else len(ORDER), s))]
     text = open(args.out).read() if os.path.exists(args.out) else "# Results\n\n"
     # a study reported before and not given now keeps its section; one given again is replaced in place

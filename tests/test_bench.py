@@ -115,6 +115,12 @@ def test_bench_checks_envs_and_every_race_env_options_before_compiling(tmp_path,
     assert "option of env 'pendulum'" in capsys.readouterr().err and not list(tmp_path.iterdir())
 
 
+def test_bench_race_needs_three_evaluations(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["--quick", "--envs", "pendulum", "--sections", "race", "--race-evals", "2", "--out", str(tmp_path)])
+    assert "--race-evals must be >= 3, got 2" in capsys.readouterr().err
+
+
 def test_merge_rows_keeps_each_env_once_across_saves():
     from experiments.bench.__main__ import merge_rows
 
@@ -225,3 +231,9 @@ def test_speed_goal_takes_the_lowest_valid_measurement_of_speed_table_and_race()
     race_goal = next(line for line in md.splitlines() if line.startswith("| ours reaches the race"))
     # reach: wall-clock 4 s / 1 s, but without Brax's evaluations 2 s / 1 s: the goal takes 2
     assert "| pendulum 1, franka_reach 2 | yes where measured; not measured: biped, franka_lift |" in race_goal
+    # a speed from too few chunks (NaN) is not measured; Brax never reaching the threshold is said so
+    slow_brax = {**race["brax"], "time_to_threshold_s": None, "time_to_threshold_without_evals_s": None}
+    md = markdown({"info": info, "race": [{**race, "env": "biped", "speedup": float("nan"), "brax": slow_brax}]})
+    assert "Brax did not reach it: Brax / ours inf×." in md
+    goal = next(line for line in md.splitlines() if line.startswith("| ours/Brax steps/s"))
+    assert "| – | not measured; not measured: pendulum, biped, franka_reach, franka_lift |" in goal

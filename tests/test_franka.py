@@ -225,8 +225,8 @@ def test_lift_height_option_moves_the_lifted_threshold():
         cube = jnp.array([0.5, 0.0, z])
         assert float(isaac.reward_terms(cube, cube, target, zeros8, zeros8, zeros9)["lifting_object"]) == lifted
     assert envs.make("franka_lift", **isaac.options()).lift_height == 0.015  # rebuilt from a run's config
-    with pytest.raises(ValueError, match=r"lift_height: 0.3 m is outside \(0, 0.25\)"):
-        envs.make("franka_lift", lift_height=0.3)
+    with pytest.raises(ValueError, match=r"lift_height: 0.23 m is outside \(0, 0.225\)"):
+        envs.make("franka_lift", lift_height=0.23)  # rest 0.025 + 0.23 is above the lowest target, 0.25
 
 
 def test_curriculum_scales_penalties():

@@ -186,6 +186,9 @@ def test_report_collects_summaries(lr_sweep, tmp_path):
     assert (tmp_path / "docs" / "figures" / "lift_gamma.png").exists()
     report.main([str(tmp_path / "reach"), "--out", str(doc)])  # regenerating one keeps the text as it was
     assert doc.read_text() == both
+    with pytest.raises(SystemExit):  # a path without studies: a clear error, and the document is untouched
+        report.main([str(tmp_path / "reach"), str(tmp_path / "typo"), "--out", str(doc)])
+    assert doc.read_text() == both
 
 
 def test_five_studies_merge_into_one_grid_of_distinct_configs():

@@ -276,6 +276,8 @@ def main(argv=None) -> None:
     unknown = sorted(set(sections) - set(SECTIONS))
     if unknown:
         p.error(f"--sections: unknown {unknown}; allowed: {','.join(SECTIONS)}")
+    if "race" in sections and args.race_evals < 3:  # a speed after compile needs two chunks after the first
+        p.error(f"--race-evals must be >= 3, got {args.race_evals}")
     env_names = args.envs.split(",")
     unknown = [e for e in env_names if e not in ENV_PRESETS]
     if unknown:

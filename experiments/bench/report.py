@@ -5,6 +5,8 @@ hand-written reading of the numbers) is kept when the tables are regenerated.
 """
 from __future__ import annotations
 
+import math
+
 MARK, END = "<!-- analysis -->", "<!-- /analysis -->"
 ENVS = ("pendulum", "biped", "franka_reach", "franka_lift")
 
@@ -55,6 +57,12 @@ def _race_goal_ratio(race: dict) -> float:
     if "time_to_threshold_without_evals_s" in race["brax"]:
         ratios.append(_race_ratio(race, "time_to_threshold_without_evals_s"))
     return min(ratios)
+
+
+def _measured(v) -> bool:
+    """A goal's value counts when it is a number (inf: only we reached a threshold); None and
+    NaN (e.g. a speed with too few chunks) count as not measured."""
+    return v is not None and not math.isnan(v)
 
 
 def _invalid(r: dict, sentence: bool = False) -> str:
@@ -165,11 +173,12 @@ def markdown(res: dict, previous: str = "") -> str:
         speed = (f" After compile: ours {_f(b['ours']['steps_per_s'])} env steps/s, Brax {_f(b['brax']['steps_per_s'])} "
                  f"(**{_f(b['speedup'])}×**; median over the chunks between evaluations after the first)."
                  if "speedup" in b else "")
-        brax_t = b["brax"].get("time_to_threshold_without_evals_s", "absent")
-        if brax_t != "absent":
-            speed += (f" Without Brax's evaluation passes after the first (its setup and training time, compiles "
-                      f"included), Brax reached the threshold at {_f(brax_t)} s: Brax / ours "
-                      f"{_f(_race_ratio(b, 'time_to_threshold_without_evals_s'))}×.")
+        if "time_to_threshold_without_evals_s" in b["brax"]:
+            brax_t = b["brax"]["time_to_threshold_without_evals_s"]
+            speed += " Without Brax's evaluation passes after the first (its setup, training compile and training time), "
+            speed += (f"Brax reached the threshold at {_f(brax_t)} s" if brax_t is not None else "Brax did not reach it")
+            speed += (f": Brax / ours {_f(_race_ratio(b, 'time_to_threshold_without_evals_s'))}×."
+                      if b["ours"]["time_to_threshold_s"] is not None else "; nor did ours.")
         out += ["", f"{b['note']}.{speed}{_invalid(b, sentence=True)}", ""]
     if "sweep" in res:
         s = res["sweep"]
@@ -194,10 +203,10 @@ def markdown(res: dict, previous: str = "") -> str:
     for key, (goal, fail) in GOALS.items():
         valid = {}  # label -> the lowest valid value (every valid measurement must meet the goal)
         for label, v, why in measurements[key]:
-            if v is not None and why is None:
+            if _measured(v) and why is None:
                 valid[label] = min(v, valid.get(label, v))
         vals = {k: valid[k] for k in labels[key] if k in valid}
-        seen = {label for label, v, _ in measurements[key] if v is not None}
+        seen = {label for label, v, _ in measurements[key] if _measured(v)}
         bad = [k for k in labels[key] if k in seen and k not in valid]  # measured, but only by invalid rows
         missing = [k for k in labels[key] if k not in seen]
         shown = ", ".join(f"{k} {_f(v)}".strip() for k, v in vals.items()) or "–"
