@@ -50,6 +50,37 @@ def test_grid_equals_separate_runs(pendulum):
         np.testing.assert_allclose(np.asarray(metrics["value_loss"]), result.metrics["value_loss"][p, s], rtol=1e-3)
 
 
+def test_a_shorter_last_chunk_compiles_nothing_new_and_trains_the_same():
+    """5 updates in chunks of 2 (2, 2, 1) compile exactly the programs of 4 updates in chunks of
+    2, and their first 4 updates are the same; the last chunk's skipped update changes nothing."""
+    from jax import monitoring
+
+    compiles = []
+
+    def listen(name, _secs, **_):
+        if name == "/jax/core/compile/backend_compile_duration":
+            compiles.append(name)
+
+    def run(updates):
+        cfg = TINY.replace(total_steps=TINY.batch_size * updates)
+        exp = runner.Experiment(env="pendulum", configs=[cfg], seeds=[0])
+        before = len(compiles)
+        result = runner.run(exp, chunk_updates=2, progress=False, tensorboard=False)
+        return len(compiles) - before, result
+
+    monitoring.register_event_duration_secs_listener(listen)
+    try:
+        run(4)  # the first run in a process also compiles small helper programs
+        n4, four = run(4)
+        n5, five = run(5)
+    finally:
+        monitoring.unregister_event_duration_listener(listen)
+    assert n5 == n4 == 2  # init and one chunk program; a static length for the last chunk compiled a third
+    assert five.metrics["value_loss"].shape == (1, 1, 5) and int(np.asarray(five.state_of(0, 0).update)) == 5
+    np.testing.assert_array_equal(five.metrics["value_loss"][..., :4], four.metrics["value_loss"])
+    assert np.all(five.metrics["value_loss"][..., 4] != 0)  # the fifth update ran (not a skipped step's zeros)
+
+
 def test_pendulum_learns_on_cpu(tmp_path):
     from ppo_mjx import presets
 
