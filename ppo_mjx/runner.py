@@ -197,6 +197,8 @@ def run(
     flat_cfg = [exp.configs[b // S] for b in range(B)]
     flat_keys = [jax.random.PRNGKey(exp.seeds[b % S]) for b in range(B)]
     init_b = jax.jit(jax.vmap(learner.init))
+    # the chunk length is static, the updates kept of it (`active`) are not: one program per run
+    chunk_b = jax.jit(jax.vmap(learner.updates, in_axes=(0, 0, None, None)), static_argnums=2, donate_argnums=1)
 
     per_batch = min(B, max_parallel or B)
     if resume:  # continue with the checkpoint's split so the saved shapes match
@@ -227,7 +229,6 @@ def run(
             chunk = min(chunk_updates or checkpoint_every or -(-U // min(20, U)), U)
             if checkpoint_every:
                 chunk = min(chunk, checkpoint_every)
-            chunk_b = jax.jit(jax.vmap(chunk_program(learner, chunk), in_axes=(0, 0, None)), donate_argnums=1)
             clock = _Clock(t_entry, _wall_at(out_dir, done) if resume else 0.0, max_seconds)
             return _loop(exp, chunk_b, batch_cfgs, states, split, done, chunk, outputs, stop_after_chunks, clock)
         except Exception as e:  # noqa: BLE001 - only out-of-memory is handled
@@ -235,22 +236,6 @@ def run(
                 raise
             per_batch = max(n_dev, per_batch // 2)
             print(f"[ppo_mjx] out of device memory: retrying with {per_batch} runs per program")
-
-
-def chunk_program(learner, length: int):
-    """(config, state, active) -> (state, metrics [length]): `length` updates in one program,
-    of which only the first `active` (a traced int, the same for every run) are kept; the
-    state after the others is discarded (a select, not a branch: no host sync per update on a
-    GPU), and the caller drops their metrics. So one compile serves every chunk of a run, a
-    shorter last one included (a static length per chunk compiled the last one again)."""
-    def run(cfg, state, active):
-        def step(s, i):
-            new, metrics = learner.update(cfg, s)
-            return jax.tree.map(lambda a, b: jnp.where(i < active, a, b), new, s), metrics
-
-        return jax.lax.scan(step, state, jnp.arange(length))
-
-    return run
 
 
 @dataclasses.dataclass
@@ -326,7 +311,7 @@ def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, 
         t0 = time.time()
         out = []
         for k in range(len(states)):
-            states[k], m = chunk_b(batch_cfgs[k], states[k], np.int32(n))
+            states[k], m = chunk_b(batch_cfgs[k], states[k], chunk, np.int32(n))
             out.append(m)
         metrics = [{key: v[:, :n] for key, v in m.items()} for m in _gather(out)]  # skipped updates dropped
         wall = time.time() - t0

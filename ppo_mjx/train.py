@@ -41,7 +41,7 @@ class TrainState:
 class Learner(NamedTuple):
     init: Callable  # (config, key) -> TrainState
     update: Callable  # (config, state) -> (state, metrics of one update)
-    updates: Callable  # (config, state, n: static int) -> (state, metrics [n])
+    updates: Callable  # (config, state, n: static int[, active: traced int]) -> (state, metrics [n])
     env: Any  # the batched env (envs.TrainingWrapper)
     policy: Any
     value: Any
@@ -183,8 +183,20 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
         }
         return new_state, metrics
 
-    def updates(cfg: PPOConfig, state: TrainState, n: int):
-        return jax.lax.scan(lambda s, _: update(cfg, s), state, None, length=n)
+    def updates(cfg: PPOConfig, state: TrainState, n: int, active=None):
+        """`n` updates as one lax.scan -> (state, metrics [n]). With `active` (a traced int, the
+        same for every run of a grid) only the first `active` are kept: the state after the
+        others is discarded by a select (not a branch, which costs a host sync per update on a
+        GPU) and the caller drops their metrics, so one program compiled for `n` also serves a
+        shorter chunk (a static length per chunk compiled a run's last chunk again)."""
+        if active is None:
+            return jax.lax.scan(lambda s, _: update(cfg, s), state, None, length=n)
+
+        def step(s, i):
+            new, metrics = update(cfg, s)
+            return _tree_where(i < active, new, s), metrics
+
+        return jax.lax.scan(step, state, jnp.arange(n))
 
     return Learner(init, update, updates, batched_env, policy, value)
 

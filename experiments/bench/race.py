@@ -69,8 +69,9 @@ def chunk_steps_per_s(steps: list[int], times: list[float]) -> float:
 def brax_times_without_evals(times: list[float], steps: list[int], train_sps: list[float]) -> list[float]:
     """Brax's seconds at each evaluation with its evaluation passes after the first taken
     out: the first evaluation's time (setup, and the evaluation before training) plus the
-    training time of each epoch since, (steps[k+1] - steps[k]) / train_sps[k]. Compiles stay
-    in (the training compile is in the first epoch's time)."""
+    training time of each epoch since, (steps[k+1] - steps[k]) / train_sps[k]. The training
+    compile stays in (it is in the first epoch's time); the evaluator's second compile, which
+    falls between epochs, is taken out with the evaluations."""
     epochs = np.diff(steps)[:len(train_sps)] / np.asarray(train_sps[:len(steps) - 1])
     return [float(t) for t in times[0] + np.concatenate([[0.0], np.cumsum(epochs)])]
 
