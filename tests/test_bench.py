@@ -188,7 +188,7 @@ def test_report_shows_invalid_rows_but_keeps_them_out_of_the_goals():
     goal = next(line for line in md.splitlines() if line.startswith("| ours/Brax steps/s"))
     assert "| pendulum 4 | yes where measured; invalid: biped; not measured: franka_reach, franka_lift |" in goal
     md = markdown({"info": info, "brax": brax[1:]})
-    assert "| – | not measured; invalid: biped; not measured: pendulum, franka_reach, franka_lift |" in md
+    assert "| – | invalid: biped; not measured: pendulum, franka_reach, franka_lift |" in md
 
 
 def test_steady_speeds_leave_out_the_compile_of_the_first_chunk_or_epoch():
@@ -236,4 +236,29 @@ def test_speed_goal_takes_the_lowest_valid_measurement_of_speed_table_and_race()
     md = markdown({"info": info, "race": [{**race, "env": "biped", "speedup": float("nan"), "brax": slow_brax}]})
     assert "Brax did not reach it: Brax / ours inf×." in md
     goal = next(line for line in md.splitlines() if line.startswith("| ours/Brax steps/s"))
-    assert "| – | not measured; not measured: pendulum, biped, franka_reach, franka_lift |" in goal
+    assert "| – | not measured: pendulum, biped, franka_reach, franka_lift |" in goal
+
+
+def test_a_race_whose_threshold_the_untrained_policy_meets_is_left_out_of_the_race_goal():
+    from experiments.bench.report import markdown
+
+    info = {"device": "GPU", "platform": "gpu", "num_devices": 1, "jax": "0", "mujoco": "0", "mujoco_mjx": "0",
+            "brax": "0", "date": "today"}
+    ours = {"wall_s": 9.0, "final_return": -0.009, "time_to_threshold_s": 8.0, "steps_per_s": 2.0}
+    brax = {"wall_s": 20.0, "final_return": 0.009, "time_to_threshold_s": 4.0, "steps_per_s": 1.0,
+            "curve": [[0, 4.0, 0.001], [64, 20.0, 0.009]]}  # Brax at step 0, untrained: 0.001 >= -0.008
+    race = {"env": "franka_lift", "env_options": {}, "num_envs": 8, "total_steps": 64, "threshold": -0.008,
+            "threshold_rule": "common", "speedup": 2.0, "ours": ours, "brax": brax, "note": "n",
+            "measured": {"device": "H100", "date": "yesterday"}}
+    md = markdown({"info": info, "race": [race]})
+    assert "## Against Brax's PPO: race to a return (franka_lift, 8 envs, 64 steps) (earlier run: H100, yesterday)" in md
+    assert "**Not a race:** Brax's untrained policy (its evaluation at step 0, return 0.001) already meets" in md
+    lines = md.splitlines()
+    race_goal = next(line for line in lines if line.startswith("| ours reaches the race"))
+    assert "| – | invalid: franka_lift; not measured: pendulum, biped, franka_reach |" in race_goal
+    speed_goal = next(line for line in lines if line.startswith("| ours/Brax steps/s"))
+    assert "| franka_lift 2 | yes where measured;" in speed_goal  # its speeds still count
+    # once Brax's untrained return is below the threshold, the race counts (Brax / ours = 4 / 8)
+    trained = {**brax, "curve": [[0, 4.0, -0.02], [64, 20.0, 0.009]]}
+    md = markdown({"info": info, "race": [{**race, "brax": trained}]})
+    assert "Not a race" not in md and "| franka_lift 0.5 | **no** where measured;" in md

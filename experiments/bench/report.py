@@ -59,6 +59,17 @@ def _race_goal_ratio(race: dict) -> float:
     return min(ratios)
 
 
+def _untrained_meets(race: dict) -> str | None:
+    """Why a race measures no learning, or None: Brax's first evaluation, of its untrained
+    policy at step 0, already meets the threshold (as when neither side learns and the common
+    return is the untrained level). Its speeds still count."""
+    curve = race["brax"].get("curve") or []
+    if curve and curve[0][0] == 0 and math.isfinite(curve[0][2]) and curve[0][2] >= race["threshold"]:
+        return (f"Brax's untrained policy (its evaluation at step 0, return {_f(curve[0][2])}) already meets the "
+                "threshold, so the race measures no learning")
+    return None
+
+
 def _measured(v) -> bool:
     """A goal's value counts when it is a number (inf: only we reached a threshold); None and
     NaN (e.g. a speed with too few chunks) count as not measured."""
@@ -162,8 +173,11 @@ def markdown(res: dict, previous: str = "") -> str:
                 f"**{_f(r['speedup'])}×**{_invalid(r)} |" for r in res["brax"]]
         out.append("")
     for b in res.get("race", []):
-        out += [f"## Against Brax's PPO: race to a return ({_env(b)} {b['env_options']}, {b['num_envs']:,} envs, "
-                f"{b['total_steps']:,} steps)", "",
+        m = b.get("measured")
+        stamp = f" (earlier run: {m['device']}, {m['date']})" if m else ""
+        options = f" {b['env_options']}" if b["env_options"] else ""
+        out += [f"## Against Brax's PPO: race to a return ({b['env']}{options}, {b['num_envs']:,} envs, "
+                f"{b['total_steps']:,} steps){stamp}", "",
                 "| | wall s (incl. compile) | final return | time to return ≥ "
                 f"{_f(b['threshold'])}{' (the common return)' if b.get('threshold_rule', 'given') != 'given' else ''} (s) |",
                 "|---|---|---|---|"]
@@ -179,7 +193,9 @@ def markdown(res: dict, previous: str = "") -> str:
             speed += (f"Brax reached the threshold at {_f(brax_t)} s" if brax_t is not None else "Brax did not reach it")
             speed += (f": Brax / ours {_f(_race_ratio(b, 'time_to_threshold_without_evals_s'))}×."
                       if b["ours"]["time_to_threshold_s"] is not None else "; nor did ours.")
-        out += ["", f"{b['note']}.{speed}{_invalid(b, sentence=True)}", ""]
+        no_race = _untrained_meets(b)
+        no_race = f" **Not a race:** {no_race}; it is left out of the race goal." if no_race else ""
+        out += ["", f"{b['note']}.{speed}{_invalid(b, sentence=True)}{no_race}", ""]
     if "sweep" in res:
         s = res["sweep"]
         out += [f"## Sweep scaling ({s['env']}, {s['grid']}, {s['num_envs_per_config']} envs per config, "
@@ -195,7 +211,7 @@ def markdown(res: dict, previous: str = "") -> str:
         "fused": [(r["env"], r.get("ratio_to_raw"), None) for r in res.get("fused", [])
                   if r["num_envs"] == 4096 and r["env"] in ("franka_reach", "franka_lift")],
         "brax": [(r["env"], r["speedup"], r.get("invalid")) for r in res.get("brax", []) + races if "speedup" in r],
-        "race": [(b["env"], _race_goal_ratio(b), b.get("invalid")) for b in races],
+        "race": [(b["env"], _race_goal_ratio(b), b.get("invalid") or _untrained_meets(b)) for b in races],
         "sweep": [("", res["sweep"]["speedup"], None)] if "sweep" in res else [],
     }
     labels = {"fused": ("franka_reach", "franka_lift"), "brax": ENVS, "race": ENVS, "sweep": ("",)}
@@ -214,7 +230,7 @@ def markdown(res: dict, previous: str = "") -> str:
         gaps = ([f"invalid: {', '.join(bad)}"] if bad else []) + (
             [f"not measured: {', '.join(missing)}"] if missing else [])
         if gaps:
-            met += (" where measured; " if vals else "; ") + "; ".join(gaps)
+            met = f"{met} where measured; {'; '.join(gaps)}" if vals else "; ".join(gaps)
         out.append(f"| {goal} | {shown} | {met} | {fail} |")
     out.append("")
     if MARK in previous and END in previous:
