@@ -11,6 +11,12 @@ treats the servo damping implicitly, so these gains are stable at 1/60 s. Arm ac
 a [7] sets the servo targets q* = q_default + 0.5 a (clamped to the joint limits by
 the actuators' ctrlrange); actions are not clipped, as in Isaac Lab.
 
+actuators (ARM_ACTUATORS): "panda" (default) is the servo model above. "isaac_lab" is
+Isaac Lab's FRANKA_PANDA_CFG as its reach and lift tasks use it: stiffness 80 / damping 4
+on all seven arm joints and gravity acting on the robot (no compensation), so the arm
+sags below its joint targets (the TCP settles ~17 cm lower at the default pose) and a
+policy's offsets must hold it up. Same effort and speed limits.
+
 Reward = dt * sum(weight * term). Rewards and metrics use the kinematics MJX computed
 at the start of the last physics substep (one substep stale, no extra FK pass);
 observations use qpos/qvel only, so reset needs no forward pass. Metrics at reset are
@@ -75,6 +81,8 @@ ACTION_SCALE = 0.5
 # ~12 rad/s and batted the lift cube into the air, which a lift policy learned to exploit.
 JOINT_SPEED_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 FINGER_OPEN = 0.04
+# arm servo (kp, kv) and gravity compensation per `actuators` option; None: as in the MJCF
+ARM_ACTUATORS = {"panda": None, "isaac_lab": (80.0, 4.0, False)}
 
 
 def quat_mul(a: jax.Array, b: jax.Array) -> jax.Array:
@@ -139,7 +147,10 @@ class _Franka(MjxTask):
     CURRICULUM: Mapping[str, float] = {}
     CURRICULUM_STEPS: int = 0
 
-    def __init__(self, curriculum: bool = False, **kwargs: Any):
+    def __init__(self, curriculum: bool = False, actuators: str = "panda", **kwargs: Any):
+        if actuators not in ARM_ACTUATORS:
+            raise ValueError(f"actuators: {actuators!r} is not one of {sorted(ARM_ACTUATORS)}")
+        self.actuators = actuators
         super().__init__(**kwargs)
         self.curriculum = bool(curriculum)
         m = self.mj_model
@@ -151,7 +162,18 @@ class _Franka(MjxTask):
         self._arm_range = jnp.asarray(m.jnt_range[:ARM_DOF], dtype=jnp.float32)
 
     def options(self) -> dict[str, Any]:
-        return {**super().options(), "curriculum": self.curriculum}
+        return {**super().options(), "curriculum": self.curriculum, "actuators": self.actuators}
+
+    def _load_model(self) -> mujoco.MjModel:
+        """The scene's MJCF with the arm servos of the `actuators` option (ARM_ACTUATORS)."""
+        m = super()._load_model()
+        if ARM_ACTUATORS[self.actuators] is not None:
+            kp, kv, gravity_compensation = ARM_ACTUATORS[self.actuators]
+            for i in range(1, ARM_DOF + 1):  # a position servo: force = kp (q* - q) - kv qdot
+                a = m.actuator(f"joint{i}").id
+                m.actuator_gainprm[a, 0], m.actuator_biasprm[a, 1:3] = kp, (-kp, -kv)
+            m.body_gravcomp[:] = float(gravity_compensation)
+        return m
 
     def substep(self, model: mjx.Model, data: mjx.Data) -> mjx.Data:
         """mjx.step with the arm's joint speeds clamped to JOINT_SPEED_LIMITS. The step's

@@ -146,6 +146,18 @@ def _is_oom(e: Exception) -> bool:
     return "RESOURCE_EXHAUSTED" in str(e) or "Out of memory" in str(e)
 
 
+MAX_DEFAULT_CHUNK = 100
+
+
+def default_chunk(num_updates: int) -> int:
+    """Updates per chunk when none is given: about 20 chunks, but at most MAX_DEFAULT_CHUNK
+    updates each, since the host only logs, checkpoints and checks `max_seconds` between
+    chunks. Balanced: the last chunk discards fewer than 20 updates, or fewer than one per
+    chunk on long runs."""
+    chunks = max(min(20, num_updates), -(-num_updates // MAX_DEFAULT_CHUNK))
+    return -(-num_updates // chunks)
+
+
 def run(
     exp: Experiment,
     out_dir: str | None = None,
@@ -225,8 +237,7 @@ def run(
                 states = [init_b(batch_cfgs[k], put(jnp.stack([flat_keys[i] for i in slots[k * per_batch:(k + 1) * per_batch]])))
                           for k in range(num_batches)]
             done = int(np.asarray(states[0].update).reshape(-1)[0])
-            # ~20 chunks by default, balanced so that a shorter last chunk wastes < 20 updates
-            chunk = min(chunk_updates or checkpoint_every or -(-U // min(20, U)), U)
+            chunk = min(chunk_updates or checkpoint_every or default_chunk(U), U)
             if checkpoint_every:
                 chunk = min(chunk, checkpoint_every)
             clock = _Clock(t_entry, _wall_at(out_dir, done) if resume else 0.0, max_seconds)

@@ -217,6 +217,38 @@ def test_lift_reward_terms():
     assert float(at_goal["action_rate"]) == pytest.approx(8.0) and float(at_goal["joint_vel"]) == pytest.approx(9.0)
 
 
+def test_isaac_lab_actuators_let_the_arm_sag_under_gravity():
+    """actuators="isaac_lab": Isaac Lab's stiffness 80 / damping 4 and no gravity compensation.
+    Under zero actions (targets = the default pose) our servos hold the TCP where the default
+    pose puts it, while Isaac Lab's sag it more than 10 cm lower within 1 s (MJX, reach)."""
+    with pytest.raises(ValueError, match=r"actuators: 'isaac' is not one of \['isaac_lab', 'panda'\]"):
+        envs.make("franka_lift", actuators="isaac")
+    lift = envs.make("franka_lift", actuators="isaac_lab")
+    m = lift.mj_model
+    np.testing.assert_array_equal(m.actuator_gainprm[:7, 0], 80.0)
+    np.testing.assert_array_equal(m.actuator_biasprm[:7, 1:3], [[-80.0, -4.0]] * 7)
+    assert m.actuator_gainprm[7, 0] == envs.make("franka_lift").mj_model.actuator_gainprm[7, 0]  # gripper as ours
+    assert float(np.max(np.asarray(lift.mjx_model.body_gravcomp))) == 0.0
+    assert envs.make("franka_lift", **lift.options()).actuators == "isaac_lab"
+
+    def settle(env):
+        step = jax.vmap(env.step)
+
+        def body(s, _):
+            s = step(s, jnp.zeros((2, env.action_size)))
+            return s, None
+
+        state = jax.vmap(env.reset)(jax.random.split(jax.random.key(3), 2))
+        final, _ = jax.lax.scan(body, state, None, length=30)  # 1 s at 30 Hz
+        return final.pipeline_state.site_xpos[:, env._tcp]
+
+    ours, isaac = (np.asarray(jax.jit(lambda e=e: settle(e))())
+                   for e in (envs.make("franka_reach"), envs.make("franka_reach", actuators="isaac_lab")))
+    held = dh_chain(np.asarray(envs.make("franka_reach").mj_model.key("home").qpos[:7]))[1][:3, 3]
+    assert np.abs(ours - held).max() < 0.01, ours
+    assert np.isfinite(isaac).all() and (isaac[:, 2] < ours[:, 2] - 0.10).all(), (ours, isaac)
+
+
 def test_lift_height_option_moves_the_lifted_threshold():
     isaac = envs.make("franka_lift", lift_height=0.015)  # Isaac Lab's: cube centre above z = 0.04
     zeros8, zeros9 = jnp.zeros(8), jnp.zeros(9)

@@ -81,6 +81,17 @@ def test_a_shorter_last_chunk_compiles_nothing_new_and_trains_the_same():
     assert np.all(five.metrics["value_loss"][..., 4] != 0)  # the fifth update ran (not a skipped step's zeros)
 
 
+def test_default_chunks_are_about_20_balanced_and_at_most_100_updates():
+    """The host checks `max_seconds` only between chunks, so a long run's chunks stay short."""
+    from ppo_mjx.runner import MAX_DEFAULT_CHUNK, default_chunk
+
+    assert [default_chunk(u) for u in (1, 5, 40, 41, 2917, 384_000)] == [1, 1, 2, 3, 98, 100]
+    for u in range(1, 5000, 7):
+        c = default_chunk(u)
+        chunks = -(-u // c)  # 10 to 20 chunks up to 2,000 updates, then chunks of about 100
+        assert c <= MAX_DEFAULT_CHUNK and chunks >= min(10, u) and chunks * c - u < max(20, chunks)
+
+
 def test_pendulum_learns_on_cpu(tmp_path):
     from ppo_mjx import presets
 
