@@ -62,7 +62,7 @@ FrankaLift, 0.01 s physics x 2 substeps (50 Hz), 5 s episodes.
 """
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -81,8 +81,17 @@ ACTION_SCALE = 0.5
 # ~12 rad/s and batted the lift cube into the air, which a lift policy learned to exploit.
 JOINT_SPEED_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 FINGER_OPEN = 0.04
-# arm servo (kp, kv) and gravity compensation per `actuators` option; None: as in the MJCF
-ARM_ACTUATORS = {"panda": None, "isaac_lab": (80.0, 4.0, False)}
+
+
+class ArmServos(NamedTuple):
+    """Position-servo gains of the seven arm joints, and whether gravity is compensated."""
+    kp: float
+    kv: float
+    gravity_compensation: bool
+
+
+# per `actuators` option; None: the MJCF's servos (armature 0.1 is kept in every model)
+ARM_ACTUATORS = {"panda": None, "isaac_lab": ArmServos(kp=80.0, kv=4.0, gravity_compensation=False)}
 
 
 def quat_mul(a: jax.Array, b: jax.Array) -> jax.Array:
@@ -167,12 +176,13 @@ class _Franka(MjxTask):
     def _load_model(self) -> mujoco.MjModel:
         """The scene's MJCF with the arm servos of the `actuators` option (ARM_ACTUATORS)."""
         m = super()._load_model()
-        if ARM_ACTUATORS[self.actuators] is not None:
-            kp, kv, gravity_compensation = ARM_ACTUATORS[self.actuators]
+        servos = ARM_ACTUATORS[self.actuators]
+        if servos is not None:
             for i in range(1, ARM_DOF + 1):  # a position servo: force = kp (q* - q) - kv qdot
                 a = m.actuator(f"joint{i}").id
-                m.actuator_gainprm[a, 0], m.actuator_biasprm[a, 1:3] = kp, (-kp, -kv)
-            m.body_gravcomp[:] = float(gravity_compensation)
+                m.actuator_gainprm[a, 0], m.actuator_biasprm[a, 1:3] = servos.kp, (-servos.kp, -servos.kv)
+            if not servos.gravity_compensation:
+                m.body_gravcomp[m.body_gravcomp > 0] = 0.0  # the robot's bodies (the MJCF sets gravcomp="1")
         return m
 
     def substep(self, model: mjx.Model, data: mjx.Data) -> mjx.Data:

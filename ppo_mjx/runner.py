@@ -150,10 +150,12 @@ MAX_DEFAULT_CHUNK = 100
 
 
 def default_chunk(num_updates: int) -> int:
-    """Updates per chunk when none is given: about 20 chunks, but at most MAX_DEFAULT_CHUNK
-    updates each, since the host only logs, checkpoints and checks `max_seconds` between
-    chunks. Balanced: the last chunk discards fewer than 20 updates, or fewer than one per
-    chunk on long runs."""
+    """Updates per chunk when neither `chunk_updates` nor `checkpoint_every` is given (either
+    sets the chunk itself): about 20 chunks, but at most MAX_DEFAULT_CHUNK updates each, since
+    the host only logs, checkpoints and checks `max_seconds` between chunks. Balanced: the
+    last chunk discards fewer than 20 updates, or fewer than one per chunk on long runs."""
+    if num_updates < 1:
+        raise ValueError(f"num_updates must be >= 1, got {num_updates}")
     chunks = max(min(20, num_updates), -(-num_updates // MAX_DEFAULT_CHUNK))
     return -(-num_updates // chunks)
 

@@ -255,10 +255,14 @@ def test_a_race_whose_threshold_the_untrained_policy_meets_is_left_out_of_the_ra
     assert "**Not a race:** Brax's untrained policy (its evaluation at step 0, return 0.001) already meets" in md
     lines = md.splitlines()
     race_goal = next(line for line in lines if line.startswith("| ours reaches the race"))
-    assert "| – | invalid: franka_lift; not measured: pendulum, biped, franka_reach |" in race_goal
+    assert "| – | not a race: franka_lift; not measured: pendulum, biped, franka_reach |" in race_goal
     speed_goal = next(line for line in lines if line.startswith("| ours/Brax steps/s"))
     assert "| franka_lift 2 | yes where measured;" in speed_goal  # its speeds still count
     # once Brax's untrained return is below the threshold, the race counts (Brax / ours = 4 / 8)
     trained = {**brax, "curve": [[0, 4.0, -0.02], [64, 20.0, 0.009]]}
     md = markdown({"info": info, "race": [{**race, "brax": trained}]})
     assert "Not a race" not in md and "| franka_lift 0.5 | **no** where measured;" in md
+    # nor is a first evaluation after training (step > 0), or a NaN one, an untrained policy
+    for first in ([8, 4.0, 0.001], [0, 4.0, float("nan")]):
+        md = markdown({"info": info, "race": [{**race, "brax": {**brax, "curve": [first, [64, 20.0, 0.009]]}}]})
+        assert "Not a race" not in md

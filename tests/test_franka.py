@@ -220,33 +220,35 @@ def test_lift_reward_terms():
 def test_isaac_lab_actuators_let_the_arm_sag_under_gravity():
     """actuators="isaac_lab": Isaac Lab's stiffness 80 / damping 4 and no gravity compensation.
     Under zero actions (targets = the default pose) our servos hold the TCP where the default
-    pose puts it, while Isaac Lab's sag it more than 10 cm lower within 1 s (MJX, reach)."""
+    pose puts it, while Isaac Lab's let it sag more than 12 cm lower within 2 s; with gravity
+    off, Isaac Lab's servos reach the same pose, so the sag is gravity's (MJX, reach)."""
     with pytest.raises(ValueError, match=r"actuators: 'isaac' is not one of \['isaac_lab', 'panda'\]"):
         envs.make("franka_lift", actuators="isaac")
     lift = envs.make("franka_lift", actuators="isaac_lab")
-    m = lift.mj_model
-    np.testing.assert_array_equal(m.actuator_gainprm[:7, 0], 80.0)
-    np.testing.assert_array_equal(m.actuator_biasprm[:7, 1:3], [[-80.0, -4.0]] * 7)
-    assert m.actuator_gainprm[7, 0] == envs.make("franka_lift").mj_model.actuator_gainprm[7, 0]  # gripper as ours
-    assert float(np.max(np.asarray(lift.mjx_model.body_gravcomp))) == 0.0
-    assert envs.make("franka_lift", **lift.options()).actuators == "isaac_lab"
+    ours = envs.make("franka_lift").mj_model
+    for m in (lift.mj_model, envs.make("franka_lift", **lift.options()).mj_model):  # options rebuild it
+        np.testing.assert_array_equal(m.actuator_gainprm[:7, 0], 80.0)
+        np.testing.assert_array_equal(m.actuator_biasprm[:7, 1:3], [[-80.0, -4.0]] * 7)
+        np.testing.assert_array_equal(m.actuator_gainprm[7], ours.actuator_gainprm[7])  # the gripper is ours
+    assert float(np.max(np.asarray(lift.mjx_model.body_gravcomp))) == 0.0 < float(ours.body_gravcomp.max())
 
-    def settle(env):
+    def settle(env):  # TCP positions [2, 3] after 2 s (60 steps at 30 Hz) of zero actions
         step = jax.vmap(env.step)
 
-        def body(s, _):
-            s = step(s, jnp.zeros((2, env.action_size)))
-            return s, None
+        def run():
+            state = jax.vmap(env.reset)(jax.random.split(jax.random.key(3), 2))
+            final, _ = jax.lax.scan(lambda s, _: (step(s, jnp.zeros((2, env.action_size))), None), state, None, length=60)
+            return final.pipeline_state.site_xpos[:, env._tcp]
 
-        state = jax.vmap(env.reset)(jax.random.split(jax.random.key(3), 2))
-        final, _ = jax.lax.scan(body, state, None, length=30)  # 1 s at 30 Hz
-        return final.pipeline_state.site_xpos[:, env._tcp]
+        return np.asarray(jax.jit(run)())
 
-    ours, isaac = (np.asarray(jax.jit(lambda e=e: settle(e))())
-                   for e in (envs.make("franka_reach"), envs.make("franka_reach", actuators="isaac_lab")))
-    held = dh_chain(np.asarray(envs.make("franka_reach").mj_model.key("home").qpos[:7]))[1][:3, 3]
-    assert np.abs(ours - held).max() < 0.01, ours
-    assert np.isfinite(isaac).all() and (isaac[:, 2] < ours[:, 2] - 0.10).all(), (ours, isaac)
+    weightless = envs.make("franka_reach", actuators="isaac_lab")
+    weightless.mjx_model = weightless.mjx_model.replace(opt=weightless.mjx_model.opt.replace(gravity=jnp.zeros(3)))
+    held = dh_chain(np.asarray(ours.key("home").qpos[:7]))[1][:3, 3]
+    panda, isaac = settle(envs.make("franka_reach")), settle(envs.make("franka_reach", actuators="isaac_lab"))
+    assert np.abs(panda - held).max() < 0.01, panda
+    assert np.isfinite(isaac).all() and (isaac[:, 2] < held[2] - 0.12).all(), isaac
+    assert np.abs(settle(weightless) - held).max() < 0.03  # still swinging a little: damping 4
 
 
 def test_lift_height_option_moves_the_lifted_threshold():

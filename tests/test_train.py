@@ -89,7 +89,8 @@ def test_default_chunks_are_about_20_balanced_and_at_most_100_updates():
     for u in range(1, 5000, 7):
         c = default_chunk(u)
         chunks = -(-u // c)  # 10 to 20 chunks up to 2,000 updates, then chunks of about 100
-        assert c <= MAX_DEFAULT_CHUNK and chunks >= min(10, u) and chunks * c - u < max(20, chunks)
+        assert c <= MAX_DEFAULT_CHUNK and min(10, u) <= chunks <= max(20, -(-u // MAX_DEFAULT_CHUNK))
+        assert chunks * c - u < max(20, chunks)
 
 
 def test_pendulum_learns_on_cpu(tmp_path):

@@ -21,9 +21,9 @@ the target marker, the cube and the "home" keyframe. Frames and units:
 * Gravity compensation (gravcomp="1" on every robot body), as the real Panda's joint
   controller does; the servos then only fight inertia, contact and payload.
 * Actuators: joint position servos force-limited to the real 87 / 12 N m; joints 1-4
-  kp 300 / kv 30, joints 5-7 kp 100 / kv 10 (Isaac Lab uses 80 / 4 without gravity
-  compensation, which the tasks' option actuators="isaac_lab" sets; with it, these
-  track a joint target to < 1 mm at the TCP within ~1 s). The scenes use the implicitfast integrator, which makes the kv damping
+  kp 300 / kv 30, joints 5-7 kp 100 / kv 10; with gravity compensation these track a
+  joint target to < 1 mm at the TCP within ~1 s. (Isaac Lab uses 80 / 4 without gravity
+  compensation: the tasks' option actuators="isaac_lab".) The scenes use the implicitfast integrator, which makes the kv damping
   implicit; with armature 0.1 the stiffest mode (kp / armature) stays < 60 rad/s, so
   it is stable at 1/60 s. Gripper: one position servo on tendon "gripper" (mean
   finger opening, 0..0.04 m) kp 400 N/m, kv 10, fingers coupled by an equality joint

@@ -18,9 +18,10 @@ RACE_OPTIONS = {"pendulum": ["mass=0.5"]}
 # the race's return threshold when --race-threshold is not given; other envs race to the common return
 RACE_THRESHOLDS = {"pendulum": 25.0, "biped": 40.0}
 # the race's (num_envs, env steps per side) when --race-num-envs / --race-steps are not given;
-# lift learns nothing in 4M steps (docs/benchmarks.md), but its return rises by 40M
+# lift learned nothing in 4M steps at 4,096 envs, and learns far more per step at 1,024
+# (docs/benchmarks.md)
 RACE_SIZES = {"pendulum": (2048, 5_000_000), "biped": (4096, 20_000_000), "franka_reach": (4096, 6_000_000),
-              "franka_lift": (4096, 40_000_000)}
+              "franka_lift": (1024, 10_000_000)}
 
 
 def race_options(env_name: str, pairs: list[str] | None) -> dict:

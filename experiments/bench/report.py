@@ -62,7 +62,8 @@ def _race_goal_ratio(race: dict) -> float:
 def _untrained_meets(race: dict) -> str | None:
     """Why a race measures no learning, or None: Brax's first evaluation, of its untrained
     policy at step 0, already meets the threshold (as when neither side learns and the common
-    return is the untrained level). Its speeds still count."""
+    return is the untrained level). Its speeds still count. Our side cannot be checked the
+    same way: our first return is read from training episodes, after the first updates."""
     curve = race["brax"].get("curve") or []
     if curve and curve[0][0] == 0 and math.isfinite(curve[0][2]) and curve[0][2] >= race["threshold"]:
         return (f"Brax's untrained policy (its evaluation at step 0, return {_f(curve[0][2])}) already meets the "
@@ -84,10 +85,15 @@ def _invalid(r: dict, sentence: bool = False) -> str:
     return f" **Invalid:** {r['invalid']}" if sentence else f" (invalid: {r['invalid']})"
 
 
+def _earlier(r: dict) -> str:
+    """' (earlier run: DEVICE, DATE)' when an earlier run (--merge) measured the row, else ""."""
+    m = r.get("measured")
+    return f" (earlier run: {m['device']}, {m['date']})" if m else ""
+
+
 def _env(r: dict) -> str:
     """The row's env, marked with where it was measured when an earlier run (--merge) did."""
-    m = r.get("measured")
-    return f"{r['env']} (earlier run: {m['device']}, {m['date']})" if m else r["env"]
+    return r["env"] + _earlier(r)
 
 
 def _fused_table(rows: list[dict]) -> list[str]:
@@ -173,11 +179,9 @@ def markdown(res: dict, previous: str = "") -> str:
                 f"**{_f(r['speedup'])}×**{_invalid(r)} |" for r in res["brax"]]
         out.append("")
     for b in res.get("race", []):
-        m = b.get("measured")
-        stamp = f" (earlier run: {m['device']}, {m['date']})" if m else ""
         options = f" {b['env_options']}" if b["env_options"] else ""
         out += [f"## Against Brax's PPO: race to a return ({b['env']}{options}, {b['num_envs']:,} envs, "
-                f"{b['total_steps']:,} steps){stamp}", "",
+                f"{b['total_steps']:,} steps){_earlier(b)}", "",
                 "| | wall s (incl. compile) | final return | time to return ≥ "
                 f"{_f(b['threshold'])}{' (the common return)' if b.get('threshold_rule', 'given') != 'given' else ''} (s) |",
                 "|---|---|---|---|"]
@@ -207,11 +211,14 @@ def markdown(res: dict, previous: str = "") -> str:
                 "counting one compile per separate run).", ""]
     out += ["## Goals", "", "| goal | measured | met | what would make it fail |", "|---|---|---|---|"]
     races = res.get("race", [])
-    measurements = {  # goal -> (label, value, invalid reason or None) per measurement
+    def gap(r, race=False):  # why a measurement does not count: "invalid", "not a race" or None
+        return "invalid" if "invalid" in r else "not a race" if race and _untrained_meets(r) else None
+
+    measurements = {  # goal -> (label, value, gap) per measurement
         "fused": [(r["env"], r.get("ratio_to_raw"), None) for r in res.get("fused", [])
                   if r["num_envs"] == 4096 and r["env"] in ("franka_reach", "franka_lift")],
-        "brax": [(r["env"], r["speedup"], r.get("invalid")) for r in res.get("brax", []) + races if "speedup" in r],
-        "race": [(b["env"], _race_goal_ratio(b), b.get("invalid") or _untrained_meets(b)) for b in races],
+        "brax": [(r["env"], r["speedup"], gap(r)) for r in res.get("brax", []) + races if "speedup" in r],
+        "race": [(b["env"], _race_goal_ratio(b), gap(b, race=True)) for b in races],
         "sweep": [("", res["sweep"]["speedup"], None)] if "sweep" in res else [],
     }
     labels = {"fused": ("franka_reach", "franka_lift"), "brax": ENVS, "race": ENVS, "sweep": ("",)}
@@ -223,12 +230,17 @@ def markdown(res: dict, previous: str = "") -> str:
                 valid[label] = min(v, valid.get(label, v))
         vals = {k: valid[k] for k in labels[key] if k in valid}
         seen = {label for label, v, _ in measurements[key] if _measured(v)}
-        bad = [k for k in labels[key] if k in seen and k not in valid]  # measured, but only by invalid rows
+        # measured, but only by rows that do not count, grouped by why (an invalid row wins)
+        why_not = {}
+        for label, v, why in measurements[key]:
+            if _measured(v) and why and label not in valid and why_not.get(label) != "invalid":
+                why_not[label] = why
         missing = [k for k in labels[key] if k not in seen]
         shown = ", ".join(f"{k} {_f(v)}".strip() for k, v in vals.items()) or "–"
         met = ("yes" if all(v >= limits[key] for v in vals.values()) else "**no**") if vals else "not measured"
-        gaps = ([f"invalid: {', '.join(bad)}"] if bad else []) + (
-            [f"not measured: {', '.join(missing)}"] if missing else [])
+        gaps = [f"{why}: {', '.join(k for k in labels[key] if why_not.get(k) == why)}"
+                for why in ("invalid", "not a race") if why in why_not.values()]
+        gaps += [f"not measured: {', '.join(missing)}"] if missing and missing != [""] else []
         if gaps:
             met = f"{met} where measured; {'; '.join(gaps)}" if vals else "; ".join(gaps)
         out.append(f"| {goal} | {shown} | {met} | {fail} |")
