@@ -31,6 +31,8 @@ FrankaReach, 1/60 s physics x 2 substeps (30 Hz), 12 s episodes.
     (pos 3, quat wxyz 4), last action (7). Fingers are held open (not actuated by a).
   Target: pos x in [0.35, 0.65], y in [-0.2, 0.2], z in [0.15, 0.5]; orientation
     roll 0, pitch pi (TCP z down), yaw in [-pi, pi]; resampled every 4 s.
+    target_quat_sign (TARGET_QUAT_SIGNS): "sampled" (default, Isaac Lab's) or "home"
+    (the quaternion's sign flips where the arm must switch IK branches).
   Reset: arm q = q_default * U(0.5, 1.5) per joint, clipped to the limits; qdot = 0.
   The default pose tilts the TCP z axis 0.8 rad from vertical, so pitch-pi targets
   need joint-6 offsets of ~1 rad, i.e. |a| up to ~2.3: the policy's actions must not
@@ -81,6 +83,13 @@ ACTION_SCALE = 0.5
 # ~12 rad/s and batted the lift cube into the air, which a lift policy learned to exploit.
 JOINT_SPEED_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 FINGER_OPEN = 0.04
+# franka_reach's target_quat_sign option: which of q and -q (the same orientation) the
+# policy observes. "sampled" is quat_from_euler_xyz's sign, as Isaac Lab observes it: it
+# jumps at yaw +-pi. "home" is the sign with a non-negative dot product with the hand's
+# orientation at the default pose (yaw -3.08): it jumps 180 degrees of yaw away from it,
+# at yaw ~+0.06, where the joint solution nearest the default pose switches branches
+# (joint 7 runs out of range), so a smooth policy need not make the switch itself.
+TARGET_QUAT_SIGNS = ("sampled", "home")
 
 
 class ArmServos(NamedTuple):
@@ -232,15 +241,37 @@ class FrankaReach(_Franka):
     TARGET_HIGH = (0.65, 0.2, 0.5)
     RESAMPLE_SECONDS = 4.0
 
+    def __init__(self, target_quat_sign: str = "sampled", **kwargs: Any):
+        if target_quat_sign not in TARGET_QUAT_SIGNS:
+            raise ValueError(f"target_quat_sign: {target_quat_sign!r} is not one of {list(TARGET_QUAT_SIGNS)}")
+        super().__init__(**kwargs)
+        self.target_quat_sign = target_quat_sign
+        m = self.mj_model
+        d = mujoco.MjData(m)
+        d.qpos[:] = m.key("home").qpos
+        mujoco.mj_kinematics(m, d)
+        self._home_quat = jnp.asarray(d.xquat[self._hand], dtype=jnp.float32)
+
+    def options(self) -> dict[str, Any]:
+        return {**super().options(), "target_quat_sign": self.target_quat_sign}
+
     @property
     def action_size(self) -> int:
         return ARM_DOF
+
+    def target_quat(self, yaw: jax.Array) -> jax.Array:
+        """Target orientation (wxyz) [4] of roll 0, pitch pi and `yaw` [], its sign as the
+        target_quat_sign option says."""
+        quat = quat_from_euler_xyz(0.0, jnp.pi, yaw)
+        if self.target_quat_sign == "home":
+            quat = jnp.where(quat @ self._home_quat < 0.0, -quat, quat)
+        return quat
 
     def sample_target(self, key: jax.Array) -> tuple[jax.Array, jax.Array]:
         """Target position [3] and orientation (wxyz) [4] in the base frame."""
         k_pos, k_yaw = jax.random.split(key)
         yaw = jax.random.uniform(k_yaw, (), minval=-jnp.pi, maxval=jnp.pi)
-        return _uniform(k_pos, self.TARGET_LOW, self.TARGET_HIGH), quat_from_euler_xyz(0.0, jnp.pi, yaw)
+        return _uniform(k_pos, self.TARGET_LOW, self.TARGET_HIGH), self.target_quat(yaw)
 
     def _obs(self, data: mjx.Data, info: Mapping[str, jax.Array]) -> jax.Array:
         """Observation [28] (layout in the module docstring)."""
