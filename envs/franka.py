@@ -31,8 +31,8 @@ FrankaReach, 1/60 s physics x 2 substeps (30 Hz), 12 s episodes.
     (pos 3, quat wxyz 4), last action (7). Fingers are held open (not actuated by a).
   Target: pos x in [0.35, 0.65], y in [-0.2, 0.2], z in [0.15, 0.5]; orientation
     roll 0, pitch pi (TCP z down), yaw in [-pi, pi]; resampled every 4 s.
-    target_quat_sign (TARGET_QUAT_SIGNS): "sampled" (default, Isaac Lab's) or "home"
-    (the quaternion's sign flips where the arm must switch IK branches).
+    target_quat_flip_yaw (rad, default pi: Isaac Lab's sign): the observed quaternion is
+    negated for yaws from it on, so its one jump can sit where the arm switches IK branches.
   Reset: arm q = q_default * U(0.5, 1.5) per joint, clipped to the limits; qdot = 0.
   The default pose tilts the TCP z axis 0.8 rad from vertical, so pitch-pi targets
   need joint-6 offsets of ~1 rad, i.e. |a| up to ~2.3: the policy's actions must not
@@ -83,13 +83,13 @@ ACTION_SCALE = 0.5
 # ~12 rad/s and batted the lift cube into the air, which a lift policy learned to exploit.
 JOINT_SPEED_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 FINGER_OPEN = 0.04
-# franka_reach's target_quat_sign option: which of q and -q (the same orientation) the
-# policy observes. "sampled" is quat_from_euler_xyz's sign, as Isaac Lab observes it: it
-# jumps at yaw +-pi. "home" is the sign with a non-negative dot product with the hand's
-# orientation at the default pose (yaw -3.08): it jumps 180 degrees of yaw away from it,
-# at yaw ~+0.06, where the joint solution nearest the default pose switches branches
-# (joint 7 runs out of range), so a smooth policy need not make the switch itself.
-TARGET_QUAT_SIGNS = ("sampled", "home")
+# franka_reach's target_quat_flip_yaw option: a target orientation is q or -q alike, and the
+# policy observes -quat_from_euler_xyz(0, pi, yaw) for target yaws >= it (rad, in [-pi, pi]),
+# so the observed quaternion jumps there and nowhere else (not at the wrap from +pi to -pi).
+# The default pi is Isaac Lab's sign, which jumps at yaw +-pi, next to the default pose's
+# hand yaw (-3.08). Joint 7 spans 5.8 of the 2 pi rad of yaw, so a policy must switch IK
+# branches somewhere; a jump in its input where the switch is feasible lets a smooth
+# policy make it (`experiments.reach_feasibility --flip-scan` measures where).
 
 
 class ArmServos(NamedTuple):
@@ -241,31 +241,24 @@ class FrankaReach(_Franka):
     TARGET_HIGH = (0.65, 0.2, 0.5)
     RESAMPLE_SECONDS = 4.0
 
-    def __init__(self, target_quat_sign: str = "sampled", **kwargs: Any):
-        if target_quat_sign not in TARGET_QUAT_SIGNS:
-            raise ValueError(f"target_quat_sign: {target_quat_sign!r} is not one of {list(TARGET_QUAT_SIGNS)}")
+    def __init__(self, target_quat_flip_yaw: float = np.pi, **kwargs: Any):
+        if not -np.pi <= float(target_quat_flip_yaw) <= np.pi:
+            raise ValueError(f"target_quat_flip_yaw: {target_quat_flip_yaw} rad is outside [-pi, pi]")
         super().__init__(**kwargs)
-        self.target_quat_sign = target_quat_sign
-        m = self.mj_model
-        d = mujoco.MjData(m)
-        d.qpos[:] = m.key("home").qpos
-        mujoco.mj_kinematics(m, d)
-        self._home_quat = jnp.asarray(d.xquat[self._hand], dtype=jnp.float32)
+        self.target_quat_flip_yaw = float(target_quat_flip_yaw)
 
     def options(self) -> dict[str, Any]:
-        return {**super().options(), "target_quat_sign": self.target_quat_sign}
+        return {**super().options(), "target_quat_flip_yaw": self.target_quat_flip_yaw}
 
     @property
     def action_size(self) -> int:
         return ARM_DOF
 
     def target_quat(self, yaw: jax.Array) -> jax.Array:
-        """Target orientation (wxyz) [4] of roll 0, pitch pi and `yaw` [], its sign as the
-        target_quat_sign option says."""
+        """Target orientation (wxyz) [4] of roll 0, pitch pi and `yaw` [] in [-pi, pi], its sign
+        flipped from `target_quat_flip_yaw` on."""
         quat = quat_from_euler_xyz(0.0, jnp.pi, yaw)
-        if self.target_quat_sign == "home":
-            quat = jnp.where(quat @ self._home_quat < 0.0, -quat, quat)
-        return quat
+        return jnp.where(yaw >= self.target_quat_flip_yaw, -quat, quat)
 
     def sample_target(self, key: jax.Array) -> tuple[jax.Array, jax.Array]:
         """Target position [3] and orientation (wxyz) [4] in the base frame."""

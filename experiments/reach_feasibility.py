@@ -45,6 +45,30 @@ def reachable_fraction(num_targets: int, restarts: int = 5, seed: int = 0) -> tu
     return 1.0 - len(misses) / num_targets, misses
 
 
+def branch_reach(pos: np.ndarray, yaws: np.ndarray, tolerance: tuple[float, float] = (0.01, 0.05)) -> np.ndarray:
+    """Which targets at TCP position `pos` [3] and yaws `yaws` [Y] (ascending, within [-pi, pi])
+    the two ends of the default pose's IK branch reach: [2, Y] booleans. Row 0 continues the
+    branch up from yaws[0], row 1 down from yaws[-1] (IK from the default pose, then each
+    solution seeds the next yaw). The default hand yaw is -3.08, so the two ends meet at the
+    other side of the circle, within `yaws`, where joint 7 (5.8 rad) runs out."""
+    m = envs.make("franka_reach").mj_model
+    reached = np.zeros((2, len(yaws)), bool)
+    for row, order in enumerate((range(len(yaws)), range(len(yaws) - 1, -1, -1))):
+        q = np.asarray(m.key("home").qpos).copy()
+        for n, i in enumerate(order):
+            quat = np.asarray(franka.quat_from_euler_xyz(0.0, np.pi, yaws[i]), np.float64)
+            q[:franka.ARM_DOF], pos_err, orient_err = franka.solve_ik(m, q, pos, quat, iterations=600 if n == 0 else 200)
+            reached[row, i] = pos_err < tolerance[0] and orient_err < tolerance[1]
+    return reached
+
+
+def flip_coverage(reached: np.ndarray, yaws: np.ndarray, flip_yaw: float) -> float:
+    """Fraction of the targets of `branch_reach` results [..., 2, Y] a policy can reach on one
+    continuous branch whose input jumps at `flip_yaw`: the upward end below it, the downward
+    end from it on."""
+    return float(np.where(yaws >= flip_yaw, reached[..., 1, :], reached[..., 0, :]).mean())
+
+
 def target_yaw(quat: np.ndarray) -> np.ndarray:
     """Yaw [...] of wxyz quaternions [..., 4] of the form Rz(yaw) Ry(pi): the x axis they
     rotate is (-cos yaw, -sin yaw, 0)."""
@@ -98,7 +122,22 @@ def main(argv=None) -> None:
     p.add_argument("--out", default=None, help="write the result as JSON here")
     p.add_argument("--policy", default=None, metavar="RUN_DIR", help="bin this trained policy's success by target yaw")
     p.add_argument("--episodes", type=int, default=512, help="with --policy: episodes to evaluate")
+    p.add_argument("--flip-scan", action="store_true",
+                   help="where the IK branch of the default pose can switch: coverage by target_quat_flip_yaw")
     args = p.parse_args(argv)
+    if args.flip_scan:
+        yaws = np.round(np.arange(-0.6, 1.81, 0.1), 2)  # outside it one branch reaches every target
+        env = envs.make("franka_reach")
+        positions = [np.asarray(env.sample_target(k)[0], np.float64)
+                     for k in jax.random.split(jax.random.PRNGKey(args.seed), args.targets)]
+        reached = np.stack([branch_reach(pos, yaws) for pos in positions])
+        rows = [{"flip_yaw": float(f), "coverage": flip_coverage(reached, yaws, f)} for f in yaws]
+        print("| target_quat_flip_yaw (rad) | targets in [-0.6, 1.8] rad of yaw one branch reaches |\n|---|---|")
+        print("\n".join(f"| {r['flip_yaw']:+.1f} | {r['coverage']:.3f} |" for r in rows))
+        if args.out:
+            with open(args.out, "w") as f:
+                json.dump({"positions": args.targets, "yaws": yaws.tolist(), "rows": rows}, f, indent=1)
+        return
     if args.policy:
         from ppo_mjx import evaluate
 

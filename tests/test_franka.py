@@ -251,34 +251,34 @@ def test_isaac_lab_actuators_let_the_arm_sag_under_gravity():
     assert np.abs(settle(weightless) - held).max() < 0.03  # still swinging a little: damping 4
 
 
-def test_home_target_quat_sign_jumps_where_ik_from_the_default_pose_switches_branches():
-    """target_quat_sign="home": the same targets, each quaternion signed to lie in the default
-    hand orientation's hemisphere. Over a yaw grid the observed quaternion then jumps at one
-    place only, and it is where the joint solution nearest the default pose (IK from it)
-    switches branches (joint 7 jumps by more than 4 rad); Isaac Lab's sign jumps at +-pi."""
-    with pytest.raises(ValueError, match=r"target_quat_sign: 'up' is not one of \['sampled', 'home'\]"):
-        envs.make("franka_reach", target_quat_sign="up")
-    sampled, home = envs.make("franka_reach"), envs.make("franka_reach", target_quat_sign="home")
-    assert envs.make("franka_reach", **home.options()).target_quat_sign == "home"
-    keys = jax.random.split(jax.random.key(0), 256)
-    (pos_s, quat_s), (pos_h, quat_h) = (jax.vmap(e.sample_target)(keys) for e in (sampled, home))
-    np.testing.assert_array_equal(pos_s, pos_h)
-    np.testing.assert_allclose(np.abs(np.sum(np.asarray(quat_s) * np.asarray(quat_h), axis=1)), 1.0, atol=1e-6)
-    assert (np.asarray(quat_h) @ np.asarray(home._home_quat) >= 0).all()
-    assert (np.asarray(quat_s) @ np.asarray(home._home_quat) < 0).any()
+def test_target_quat_flip_yaw_moves_the_one_jump_of_the_observed_quaternion():
+    """target_quat_flip_yaw: the same targets, the quaternion negated from the flip yaw on, so
+    over the yaw circle it jumps there only; the default pi is Isaac Lab's sign (jump at +-pi).
+    A flip at +0.85 rad lets the default pose's IK branch reach every target at (0.5, 0, 0.3),
+    its upward end below the flip and its downward end above; a flip at -0.3 does not."""
+    from experiments.reach_feasibility import branch_reach, flip_coverage
 
-    yaws = np.linspace(-np.pi, np.pi, 25)
-    def jumps(quats):  # indices i where the quaternion jumps between yaws[i] and yaws[i + 1]
-        return list(np.flatnonzero(np.linalg.norm(np.diff(np.asarray(quats), axis=0), axis=1) > 0.5))
-    assert jumps(jax.vmap(sampled.target_quat)(yaws)) == []  # its jump is the wrap from +pi to -pi
-    assert not np.allclose(sampled.target_quat(np.pi), sampled.target_quat(-np.pi))
-    assert np.allclose(home.target_quat(np.pi), home.target_quat(-np.pi), atol=1e-6)
-    [switch] = jumps(jax.vmap(home.target_quat)(yaws))
-    m = home.mj_model
-    q7 = [franka.solve_ik(m, m.key("home").qpos.copy(), np.array([0.5, 0.0, 0.3]),
-                          np.asarray(sampled.target_quat(y), np.float64), iterations=400)[0][6] for y in yaws]
-    assert list(np.flatnonzero(np.abs(np.diff(q7)) > 4.0)) == [switch]
-    assert np.abs(np.delete(np.diff(q7), switch)).max() < 0.5
+    with pytest.raises(ValueError, match=r"target_quat_flip_yaw: 4.0 rad is outside \[-pi, pi\]"):
+        envs.make("franka_reach", target_quat_flip_yaw=4.0)
+    isaac, flipped = envs.make("franka_reach"), envs.make("franka_reach", target_quat_flip_yaw=0.85)
+    assert envs.make("franka_reach", **flipped.options()).target_quat_flip_yaw == 0.85
+    keys = jax.random.split(jax.random.key(0), 256)
+    (pos_i, quat_i), (pos_f, quat_f) = (jax.vmap(e.sample_target)(keys) for e in (isaac, flipped))
+    np.testing.assert_array_equal(pos_i, pos_f)
+    dots = np.sum(np.asarray(quat_i) * np.asarray(quat_f), axis=1)
+    yaw = np.asarray(jax.vmap(lambda k: jax.random.uniform(jax.random.split(k)[1], (), minval=-np.pi, maxval=np.pi))(keys))
+    np.testing.assert_allclose(dots, np.where(yaw >= 0.85, -1.0, 1.0), atol=1e-6)
+    np.testing.assert_allclose(quat_i, jax.vmap(lambda y: franka.quat_from_euler_xyz(0.0, np.pi, y))(yaw), atol=1e-6)
+
+    yaws = np.linspace(-np.pi, np.pi, 24, endpoint=False)
+    def jumps(env):  # indices i where the observed quaternion jumps from yaws[i] to yaws[i + 1] (cyclic)
+        q = np.asarray(jax.vmap(env.target_quat)(yaws))
+        return list(np.flatnonzero(np.linalg.norm(q - np.roll(q, -1, axis=0), axis=1) > 0.5))
+    assert jumps(isaac) == [23] and jumps(flipped) == [int(np.searchsorted(yaws, 0.85)) - 1]
+
+    scan = np.round(np.arange(-0.6, 1.81, 0.1), 2)
+    reached = branch_reach(np.array([0.5, 0.0, 0.3]), scan)
+    assert flip_coverage(reached, scan, 0.85) == 1.0 > flip_coverage(reached, scan, -0.3)
 
 
 def test_lift_height_option_moves_the_lifted_threshold():
