@@ -83,13 +83,6 @@ ACTION_SCALE = 0.5
 # ~12 rad/s and batted the lift cube into the air, which a lift policy learned to exploit.
 JOINT_SPEED_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 FINGER_OPEN = 0.04
-# franka_reach's target_quat_flip_yaw option: a target orientation is q or -q alike, and the
-# policy observes -quat_from_euler_xyz(0, pi, yaw) for target yaws >= it (rad, in [-pi, pi]),
-# so the observed quaternion jumps there and nowhere else (not at the wrap from +pi to -pi).
-# The default pi is Isaac Lab's sign, which jumps at yaw +-pi, next to the default pose's
-# hand yaw (-3.08). Joint 7 spans 5.8 of the 2 pi rad of yaw, so a policy must switch IK
-# branches somewhere; a jump in its input where the switch is feasible lets a smooth
-# policy make it (`experiments.reach_feasibility --flip-scan` measures where).
 
 
 class ArmServos(NamedTuple):
@@ -242,6 +235,13 @@ class FrankaReach(_Franka):
     RESAMPLE_SECONDS = 4.0
 
     def __init__(self, target_quat_flip_yaw: float = np.pi, **kwargs: Any):
+        """target_quat_flip_yaw (rad, in [-pi, pi]): a target orientation is q or -q alike, and
+        the policy observes -quat_from_euler_xyz(0, pi, yaw) for target yaws >= it, so the
+        observed quaternion jumps there and nowhere else (not at the wrap from +pi to -pi).
+        The default pi is Isaac Lab's sign, which jumps at yaw +-pi, next to the default pose's
+        hand yaw (-3.08). Joint 7 spans 5.8 of the 2 pi rad of yaw, so a policy must switch IK
+        branches somewhere; a jump in its input where the switch is feasible lets a smooth
+        policy make it (`experiments.reach_feasibility --flip-scan` measures where)."""
         if not -np.pi <= float(target_quat_flip_yaw) <= np.pi:
             raise ValueError(f"target_quat_flip_yaw: {target_quat_flip_yaw} rad is outside [-pi, pi]")
         super().__init__(**kwargs)

@@ -16,6 +16,7 @@ import argparse
 import json
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 import envs
@@ -45,19 +46,22 @@ def reachable_fraction(num_targets: int, restarts: int = 5, seed: int = 0) -> tu
     return 1.0 - len(misses) / num_targets, misses
 
 
-def branch_reach(pos: np.ndarray, yaws: np.ndarray, tolerance: tuple[float, float] = (0.01, 0.05)) -> np.ndarray:
+# yaws (rad) of the flip scan; outside them one end of the default pose's branch reaches every target
+FLIP_SCAN_YAWS = np.round(np.arange(-0.6, 1.81, 0.1), 2)
+
+
+def branch_reach(m, pos: np.ndarray, yaws: np.ndarray, tolerance: tuple[float, float] = (0.01, 0.05)) -> np.ndarray:
     """Which targets at TCP position `pos` [3] and yaws `yaws` [Y] (ascending, within [-pi, pi])
-    the two ends of the default pose's IK branch reach: [2, Y] booleans. Row 0 continues the
-    branch up from yaws[0], row 1 down from yaws[-1] (IK from the default pose, then each
-    solution seeds the next yaw). The default hand yaw is -3.08, so the two ends meet at the
-    other side of the circle, within `yaws`, where joint 7 (5.8 rad) runs out."""
-    m = envs.make("franka_reach").mj_model
+    the two ends of the default pose's IK branch reach on franka_reach's MjModel `m`: [2, Y]
+    booleans. Row 0 continues the branch up from yaws[0], row 1 down from yaws[-1] (IK from
+    the default pose, then each solution seeds the next yaw). The default hand yaw is -3.08,
+    so the two ends meet at the other side of the circle, where joint 7 (5.8 rad) runs out."""
+    quats = np.asarray(jax.vmap(lambda y: franka.quat_from_euler_xyz(0.0, np.pi, y))(jnp.asarray(yaws)), np.float64)
     reached = np.zeros((2, len(yaws)), bool)
     for row, order in enumerate((range(len(yaws)), range(len(yaws) - 1, -1, -1))):
         q = np.asarray(m.key("home").qpos).copy()
         for n, i in enumerate(order):
-            quat = np.asarray(franka.quat_from_euler_xyz(0.0, np.pi, yaws[i]), np.float64)
-            q[:franka.ARM_DOF], pos_err, orient_err = franka.solve_ik(m, q, pos, quat, iterations=600 if n == 0 else 200)
+            q[:franka.ARM_DOF], pos_err, orient_err = franka.solve_ik(m, q, pos, quats[i], iterations=600 if n == 0 else 200)
             reached[row, i] = pos_err < tolerance[0] and orient_err < tolerance[1]
     return reached
 
@@ -126,11 +130,10 @@ def main(argv=None) -> None:
                    help="where the IK branch of the default pose can switch: coverage by target_quat_flip_yaw")
     args = p.parse_args(argv)
     if args.flip_scan:
-        yaws = np.round(np.arange(-0.6, 1.81, 0.1), 2)  # outside it one branch reaches every target
-        env = envs.make("franka_reach")
+        yaws, env = FLIP_SCAN_YAWS, envs.make("franka_reach")
         positions = [np.asarray(env.sample_target(k)[0], np.float64)
                      for k in jax.random.split(jax.random.PRNGKey(args.seed), args.targets)]
-        reached = np.stack([branch_reach(pos, yaws) for pos in positions])
+        reached = np.stack([branch_reach(env.mj_model, pos, yaws) for pos in positions])
         rows = [{"flip_yaw": float(f), "coverage": flip_coverage(reached, yaws, f)} for f in yaws]
         print("| target_quat_flip_yaw (rad) | targets in [-0.6, 1.8] rad of yaw one branch reaches |\n|---|---|")
         print("\n".join(f"| {r['flip_yaw']:+.1f} | {r['coverage']:.3f} |" for r in rows))

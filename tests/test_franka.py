@@ -256,7 +256,7 @@ def test_target_quat_flip_yaw_moves_the_one_jump_of_the_observed_quaternion():
     over the yaw circle it jumps there only; the default pi is Isaac Lab's sign (jump at +-pi).
     A flip at +0.85 rad lets the default pose's IK branch reach every target at (0.5, 0, 0.3),
     its upward end below the flip and its downward end above; a flip at -0.3 does not."""
-    from experiments.reach_feasibility import branch_reach, flip_coverage
+    from experiments.reach_feasibility import FLIP_SCAN_YAWS, branch_reach, flip_coverage, target_yaw
 
     with pytest.raises(ValueError, match=r"target_quat_flip_yaw: 4.0 rad is outside \[-pi, pi\]"):
         envs.make("franka_reach", target_quat_flip_yaw=4.0)
@@ -266,7 +266,7 @@ def test_target_quat_flip_yaw_moves_the_one_jump_of_the_observed_quaternion():
     (pos_i, quat_i), (pos_f, quat_f) = (jax.vmap(e.sample_target)(keys) for e in (isaac, flipped))
     np.testing.assert_array_equal(pos_i, pos_f)
     dots = np.sum(np.asarray(quat_i) * np.asarray(quat_f), axis=1)
-    yaw = np.asarray(jax.vmap(lambda k: jax.random.uniform(jax.random.split(k)[1], (), minval=-np.pi, maxval=np.pi))(keys))
+    yaw = target_yaw(quat_i)
     np.testing.assert_allclose(dots, np.where(yaw >= 0.85, -1.0, 1.0), atol=1e-6)
     np.testing.assert_allclose(quat_i, jax.vmap(lambda y: franka.quat_from_euler_xyz(0.0, np.pi, y))(yaw), atol=1e-6)
 
@@ -276,9 +276,8 @@ def test_target_quat_flip_yaw_moves_the_one_jump_of_the_observed_quaternion():
         return list(np.flatnonzero(np.linalg.norm(q - np.roll(q, -1, axis=0), axis=1) > 0.5))
     assert jumps(isaac) == [23] and jumps(flipped) == [int(np.searchsorted(yaws, 0.85)) - 1]
 
-    scan = np.round(np.arange(-0.6, 1.81, 0.1), 2)
-    reached = branch_reach(np.array([0.5, 0.0, 0.3]), scan)
-    assert flip_coverage(reached, scan, 0.85) == 1.0 > flip_coverage(reached, scan, -0.3)
+    reached = branch_reach(isaac.mj_model, np.array([0.5, 0.0, 0.3]), FLIP_SCAN_YAWS)
+    assert flip_coverage(reached, FLIP_SCAN_YAWS, 0.85) == 1.0 > flip_coverage(reached, FLIP_SCAN_YAWS, -0.3)
 
 
 def test_lift_height_option_moves_the_lifted_threshold():
