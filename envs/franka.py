@@ -19,7 +19,8 @@ policy's offsets must hold it up. Same effort and speed limits.
 
 Reward = dt * sum(weight * term). Rewards and metrics use the kinematics MJX computed
 at the start of the last physics substep (one substep stale, no extra FK pass);
-observations use qpos/qvel only, so reset needs no forward pass. Metrics at reset are
+observations use qpos/qvel only (reach's observe_pose_error: the same stale kinematics,
+and a kinematics pass at reset), so reset needs no forward pass. Metrics at reset are
 zeros (the wrapper reads them at an episode's final step).
 
 curriculum=True (Isaac's modify_reward_weight): once State.info["total_steps"]
@@ -33,6 +34,8 @@ FrankaReach, 1/60 s physics x 2 substeps (30 Hz), 12 s episodes.
     roll 0, pitch pi (TCP z down), yaw in [-pi, pi]; resampled every 4 s.
     target_quat_flip_yaw (rad, default pi: Isaac Lab's sign): the observed quaternion is
     negated for yaws from it on, so its one jump can sit where the arm switches IK branches.
+    observe_pose_error (default False): 6 more observations [34], the TCP's position error
+    (target - TCP, 3) and orientation error (rotation vector hand -> target, 3), base frame.
   Reset: arm q = q_default * U(0.5, 1.5) per joint, clipped to the limits; qdot = 0.
   The default pose tilts the TCP z axis 0.8 rad from vertical, so pitch-pi targets
   need joint-6 offsets of ~1 rad, i.e. |a| up to ~2.3: the policy's actions must not
@@ -115,10 +118,20 @@ def quat_from_euler_xyz(roll: jax.Array, pitch: jax.Array, yaw: jax.Array) -> ja
     ])
 
 
+def quat_error(q1: jax.Array, q2: jax.Array) -> jax.Array:
+    """Rotation vector [3] (axis * angle, angle in [0, pi]) of the rotation q1 q2^-1, which
+    turns orientation q2 into q1 (wxyz [4]; either sign of either quaternion)."""
+    err = quat_mul(q1, q2 * jnp.array([1.0, -1.0, -1.0, -1.0]))
+    err = jnp.where(err[0] < 0.0, -err, err)  # the short way round
+    sin_half = jnp.linalg.norm(err[1:])
+    angle_per_sin = jnp.where(sin_half > 1e-9, 2.0 * jnp.arctan2(sin_half, err[0]) / jnp.maximum(sin_half, 1e-9),
+                              2.0 / jnp.maximum(err[0], 1e-9))
+    return angle_per_sin * err[1:]
+
+
 def quat_angle(q1: jax.Array, q2: jax.Array) -> jax.Array:
     """Rotation angle in [0, pi] between orientations q1 and q2 (wxyz [4])."""
-    err = quat_mul(q1, q2 * jnp.array([1.0, -1.0, -1.0, -1.0]))
-    return 2.0 * jnp.arctan2(jnp.linalg.norm(err[1:]), jnp.abs(err[0]))
+    return jnp.linalg.norm(quat_error(q1, q2))
 
 
 def solve_ik(m: mujoco.MjModel, qpos: np.ndarray, pos: np.ndarray, quat: np.ndarray,
@@ -234,21 +247,28 @@ class FrankaReach(_Franka):
     TARGET_HIGH = (0.65, 0.2, 0.5)
     RESAMPLE_SECONDS = 4.0
 
-    def __init__(self, target_quat_flip_yaw: float = np.pi, **kwargs: Any):
+    def __init__(self, target_quat_flip_yaw: float = np.pi, observe_pose_error: bool = False, **kwargs: Any):
         """target_quat_flip_yaw (rad, in [-pi, pi]): a target orientation is q or -q alike, and
         the policy observes -quat_from_euler_xyz(0, pi, yaw) for target yaws >= it, so the
         observed quaternion jumps there and nowhere else (not at the wrap from +pi to -pi).
         The default pi is Isaac Lab's sign, which jumps at yaw +-pi, next to the default pose's
         hand yaw (-3.08). Joint 7 spans 5.8 of the 2 pi rad of yaw, so a policy must switch IK
         branches somewhere; a jump in its input where the switch is feasible lets a smooth
-        policy make it (`experiments.reach_feasibility --flip-scan` measures where)."""
+        policy make it (`experiments.reach_feasibility --flip-scan` measures where).
+
+        observe_pose_error: the observation also holds the TCP's pose error, target position
+        minus TCP position [3] and the rotation vector turning the hand into the target
+        orientation (`quat_error`) [3], both in the base frame (34 in all): the error the
+        reward measures, instead of a policy's own forward kinematics of q."""
         if not -np.pi <= float(target_quat_flip_yaw) <= np.pi:
             raise ValueError(f"target_quat_flip_yaw: {target_quat_flip_yaw} rad is outside [-pi, pi]")
         super().__init__(**kwargs)
         self.target_quat_flip_yaw = float(target_quat_flip_yaw)
+        self.observe_pose_error = bool(observe_pose_error)
 
     def options(self) -> dict[str, Any]:
-        return {**super().options(), "target_quat_flip_yaw": self.target_quat_flip_yaw}
+        return {**super().options(), "target_quat_flip_yaw": self.target_quat_flip_yaw,
+                "observe_pose_error": self.observe_pose_error}
 
     @property
     def action_size(self) -> int:
@@ -267,17 +287,21 @@ class FrankaReach(_Franka):
         return _uniform(k_pos, self.TARGET_LOW, self.TARGET_HIGH), self.target_quat(yaw)
 
     def _obs(self, data: mjx.Data, info: Mapping[str, jax.Array]) -> jax.Array:
-        """Observation [28] (layout in the module docstring)."""
-        return jnp.concatenate([
-            data.qpos[:ARM_DOF] - self._q0, data.qvel[:ARM_DOF],
-            info["target_pos"], info["target_quat"], info["last_action"],
-        ])
+        """Observation [28], or [34] with observe_pose_error (layout in the module docstring)."""
+        parts = [data.qpos[:ARM_DOF] - self._q0, data.qvel[:ARM_DOF],
+                 info["target_pos"], info["target_quat"], info["last_action"]]
+        if self.observe_pose_error:
+            parts += [info["target_pos"] - data.site_xpos[self._tcp],
+                      quat_error(info["target_quat"], data.xquat[self._hand])]
+        return jnp.concatenate(parts)
 
     def _reset(self, key, model, params) -> State:
         k_q, k_target, k_next = jax.random.split(key, 3)
         q = self._q0 * jax.random.uniform(k_q, (ARM_DOF,), minval=0.5, maxval=1.5)
         q = jnp.clip(q, self._arm_range[:, 0], self._arm_range[:, 1])
         data = mjx.make_data(model).replace(qpos=self._qpos0.at[:ARM_DOF].set(q))
+        if self.observe_pose_error:  # the first observation's TCP pose
+            data = mjx.kinematics(model, data)
         target_pos, target_quat = self.sample_target(k_target)
         info = {
             "rng": k_next,

@@ -1,6 +1,7 @@
 """Franka reach / lift: kinematics against DH, sampling ranges, reward terms, a scripted
 grasp in MJX, and random-action stability through the batched wrapper (CPU; importing envs
 sets the XLA flag that keeps MJX fast on the Panda's deep kinematic chain)."""
+import copy
 import os
 
 import jax
@@ -165,6 +166,56 @@ def test_sizes_reset_and_options():
     assert rebuilt.curriculum and rebuilt.options()["curriculum"]
 
 
+def test_observe_pose_error_appends_the_tcp_pose_error():
+    """observe_pose_error: observations [34], the first 28 the default ones (at reset), the last 6 the
+    TCP's position error and the rotation vector hand -> target. At reset they equal C
+    MuJoCo's (mj_kinematics, then mju_quat2Vel of target * hand^-1); after steps, the
+    rotation vector of the state's hand quaternion, their norms the step's pos_error and
+    orient_error metrics (the same stale kinematics). quat_error takes the short way
+    whatever the quaternions' signs, and its norm is quat_angle."""
+    env, plain = envs.make("franka_reach", observe_pose_error=True), envs.make("franka_reach")
+    assert env.observation_size == 34 and envs.make("franka_reach", **env.options()).observe_pose_error
+    keys = jax.random.split(jax.random.key(4), 3)
+    actions = 0.3 * jax.random.normal(jax.random.key(5), (3, 3, 7))
+
+    def run():  # [4, 3, ...]: reset, then 3 steps of fixed actions, for 3 envs
+        def step(state, action):
+            state = jax.vmap(env.step)(state, action)
+            return state, state
+
+        first = jax.vmap(env.reset)(keys)
+        states = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), first, jax.lax.scan(step, first, actions)[1])
+        return states.obs, states.pipeline_state.qpos, states.pipeline_state.xquat[..., env._hand, :], states.metrics
+
+    with_error, qpos, hand_quat, metrics = jax.device_get(jax.jit(run)())
+    np.testing.assert_allclose(with_error[0, :, :28], jax.jit(jax.vmap(plain.reset))(keys).obs, atol=1e-6)
+    pos_error, rotvec = with_error[..., 28:31], with_error[..., 31:34]
+    np.testing.assert_allclose(np.linalg.norm(pos_error[1:], axis=-1), metrics["pos_error"][1:], rtol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(rotvec[1:], axis=-1), metrics["orient_error"][1:], rtol=1e-4)
+    m = env.mj_model
+    d = mujoco.MjData(m)
+
+    def c_rotvec(target_quat, hand):
+        hand_inv, err, vel = np.zeros(4), np.zeros(4), np.zeros(3)
+        mujoco.mju_negQuat(hand_inv, hand.astype(np.float64))
+        mujoco.mju_mulQuat(err, target_quat.astype(np.float64), hand_inv)
+        mujoco.mju_quat2Vel(vel, err, 1.0)
+        return vel
+
+    for i in range(3):
+        d.qpos[:] = qpos[0, i]
+        mujoco.mj_kinematics(m, d)
+        np.testing.assert_allclose(pos_error[0, i], with_error[0, i, 14:17] - d.site_xpos[env._tcp], atol=2e-5)
+        np.testing.assert_allclose(rotvec[0, i], c_rotvec(with_error[0, i, 17:21], d.xquat[env._hand]), atol=2e-4)
+        for t in range(1, 4):
+            np.testing.assert_allclose(rotvec[t, i], c_rotvec(with_error[t, i, 17:21], hand_quat[t, i]), atol=2e-4)
+    q, r = franka.quat_from_euler_xyz(0.0, jnp.pi, 0.4), franka.quat_from_euler_xyz(0.3, 2.5, -1.0)
+    for a, b in [(-q, r), (q, -r), (-q, -r)]:
+        np.testing.assert_allclose(franka.quat_error(a, b), franka.quat_error(q, r), atol=1e-6)
+    assert float(jnp.linalg.norm(franka.quat_error(q, r))) == pytest.approx(float(franka.quat_angle(q, r)))
+    np.testing.assert_allclose(franka.quat_error(q, q), 0.0, atol=1e-6)
+
+
 # --------------------------------------------------------------- rewards
 def test_reach_reward_terms():
     env = envs.make("franka_reach")
@@ -221,7 +272,8 @@ def test_isaac_lab_actuators_let_the_arm_sag_under_gravity():
     """actuators="isaac_lab": Isaac Lab's stiffness 80 / damping 4 and no gravity compensation.
     Under zero actions (targets = the default pose) our servos hold the TCP where the default
     pose puts it, while Isaac Lab's let it sag more than 12 cm lower within 2 s; with gravity
-    off, Isaac Lab's servos reach the same pose, so the sag is gravity's (MJX, reach)."""
+    off, Isaac Lab's servos reach the same pose, so the sag is gravity's (reach; stepped in C
+    MuJoCo, as test_reach_servos_track_ik_pose already checks that MJX holds our servos' poses)."""
     with pytest.raises(ValueError, match=r"actuators: 'isaac' is not one of \['isaac_lab', 'panda'\]"):
         envs.make("franka_lift", actuators="isaac")
     lift = envs.make("franka_lift", actuators="isaac_lab")
@@ -232,23 +284,21 @@ def test_isaac_lab_actuators_let_the_arm_sag_under_gravity():
         np.testing.assert_array_equal(m.actuator_gainprm[7], ours.actuator_gainprm[7])  # the gripper is ours
     assert float(np.max(np.asarray(lift.mjx_model.body_gravcomp))) == 0.0 < float(ours.body_gravcomp.max())
 
-    def settle(env):  # TCP positions [2, 3] after 2 s (60 steps at 30 Hz) of zero actions
-        step = jax.vmap(env.step)
+    def settle(env, gravity=True):  # TCP position [3] after 2 s at the default pose's targets (zero actions)
+        m = copy.deepcopy(env.mj_model)  # C MuJoCo, the same model MJX steps: milliseconds, not a compile
+        m.opt.gravity[:] = m.opt.gravity if gravity else 0.0
+        d = mujoco.MjData(m)
+        d.qpos[:] = np.asarray(env._qpos0)
+        d.ctrl[:] = np.append(np.asarray(env.arm_targets(jnp.zeros(env.action_size))), franka.FINGER_OPEN)
+        mujoco.mj_step(m, d, nstep=int(round(2.0 / m.opt.timestep)))
+        return d.site_xpos[env._tcp].copy()
 
-        def run():
-            state = jax.vmap(env.reset)(jax.random.split(jax.random.key(3), 2))
-            final, _ = jax.lax.scan(lambda s, _: (step(s, jnp.zeros((2, env.action_size))), None), state, None, length=60)
-            return final.pipeline_state.site_xpos[:, env._tcp]
-
-        return np.asarray(jax.jit(run)())
-
-    weightless = envs.make("franka_reach", actuators="isaac_lab")
-    weightless.mjx_model = weightless.mjx_model.replace(opt=weightless.mjx_model.opt.replace(gravity=jnp.zeros(3)))
     held = dh_chain(np.asarray(ours.key("home").qpos[:7]))[1][:3, 3]
-    panda, isaac = settle(envs.make("franka_reach")), settle(envs.make("franka_reach", actuators="isaac_lab"))
+    isaac_lab = envs.make("franka_reach", actuators="isaac_lab")
+    panda, isaac = settle(envs.make("franka_reach")), settle(isaac_lab)
     assert np.abs(panda - held).max() < 0.01, panda
-    assert np.isfinite(isaac).all() and (isaac[:, 2] < held[2] - 0.12).all(), isaac
-    assert np.abs(settle(weightless) - held).max() < 0.03  # still swinging a little: damping 4
+    assert np.isfinite(isaac).all() and isaac[2] < held[2] - 0.12, isaac
+    assert np.abs(settle(isaac_lab, gravity=False) - held).max() < 0.03  # still swinging a little: damping 4
 
 
 def test_target_quat_flip_yaw_moves_the_one_jump_of_the_observed_quaternion():
