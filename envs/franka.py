@@ -19,8 +19,8 @@ policy's offsets must hold it up. Same effort and speed limits.
 
 Reward = dt * sum(weight * term). Rewards and metrics use the kinematics MJX computed
 at the start of the last physics substep (one substep stale, no extra FK pass);
-observations use qpos/qvel only (reach's observe_pose_error: the same stale kinematics,
-and a kinematics pass at reset), so reset needs no forward pass. Metrics at reset are
+observations use qpos/qvel only, so reset needs no forward pass (reach's observe_pose_error
+observes the same stale kinematics, and its reset runs one kinematics pass). Metrics at reset are
 zeros (the wrapper reads them at an episode's final step).
 
 curriculum=True (Isaac's modify_reward_weight): once State.info["total_steps"]
