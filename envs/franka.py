@@ -118,20 +118,26 @@ def quat_from_euler_xyz(roll: jax.Array, pitch: jax.Array, yaw: jax.Array) -> ja
     ])
 
 
-def quat_error(q1: jax.Array, q2: jax.Array) -> jax.Array:
-    """Rotation vector [3] (axis * angle, angle in [0, pi]) of the rotation q1 q2^-1, which
-    turns orientation q2 into q1 (wxyz [4]; either sign of either quaternion)."""
+def _relative_quat(q1: jax.Array, q2: jax.Array) -> jax.Array:
+    """q1 q2^-1 (wxyz [4]), signed to w >= 0: the short way from orientation q2 to q1."""
     err = quat_mul(q1, q2 * jnp.array([1.0, -1.0, -1.0, -1.0]))
-    err = jnp.where(err[0] < 0.0, -err, err)  # the short way round
-    sin_half = jnp.linalg.norm(err[1:])
-    angle_per_sin = jnp.where(sin_half > 1e-9, 2.0 * jnp.arctan2(sin_half, err[0]) / jnp.maximum(sin_half, 1e-9),
-                              2.0 / jnp.maximum(err[0], 1e-9))
-    return angle_per_sin * err[1:]
+    return jnp.where(err[0] < 0.0, -err, err)
 
 
 def quat_angle(q1: jax.Array, q2: jax.Array) -> jax.Array:
     """Rotation angle in [0, pi] between orientations q1 and q2 (wxyz [4])."""
-    return jnp.linalg.norm(quat_error(q1, q2))
+    err = _relative_quat(q1, q2)
+    return 2.0 * jnp.arctan2(jnp.linalg.norm(err[1:]), err[0])
+
+
+def quat_error(q1: jax.Array, q2: jax.Array) -> jax.Array:
+    """Rotation vector [3] (axis * quat_angle) of the rotation q1 q2^-1, which turns
+    orientation q2 into q1 (wxyz [4]; either sign of either quaternion)."""
+    err = _relative_quat(q1, q2)
+    sin_half = jnp.linalg.norm(err[1:])
+    # angle / sin(angle / 2) -> 2 as the angle -> 0 (w -> 1)
+    angle_per_sin = jnp.where(sin_half > 1e-9, 2.0 * jnp.arctan2(sin_half, err[0]) / jnp.maximum(sin_half, 1e-9), 2.0)
+    return angle_per_sin * err[1:]
 
 
 def solve_ik(m: mujoco.MjModel, qpos: np.ndarray, pos: np.ndarray, quat: np.ndarray,

@@ -286,7 +286,8 @@ def test_isaac_lab_actuators_let_the_arm_sag_under_gravity():
 
     def settle(env, gravity=True):  # TCP position [3] after 2 s at the default pose's targets (zero actions)
         m = copy.deepcopy(env.mj_model)  # C MuJoCo, the same model MJX steps: milliseconds, not a compile
-        m.opt.gravity[:] = m.opt.gravity if gravity else 0.0
+        if not gravity:
+            m.opt.gravity[:] = 0.0
         d = mujoco.MjData(m)
         d.qpos[:] = np.asarray(env._qpos0)
         d.ctrl[:] = np.append(np.asarray(env.arm_targets(jnp.zeros(env.action_size))), franka.FINGER_OPEN)
