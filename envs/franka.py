@@ -42,7 +42,8 @@ FrankaReach, 1/60 s physics x 2 substeps (30 Hz), 12 s episodes.
   be squashed to [-1, 1].
   Terms: end_effector_pos_track -0.2 (|p - p*|), end_effector_pos_track_fine +0.1
     (1 - tanh(|p - p*| / 0.1)), end_effector_orientation_track -0.1 (rotation angle
-    between TCP and target), action_rate -1e-4 (|a - a_prev|^2), joint_vel -1e-4
+    between TCP and target), end_effector_orientation_track_fine 0 (1 - tanh(angle / 0.1);
+    not in Isaac Lab's table, so off unless reward_weights gives it a weight), action_rate -1e-4 (|a - a_prev|^2), joint_vel -1e-4
     (|arm qdot|^2). Curriculum (4,500 steps): action_rate x50 (-> -0.005), joint_vel
     x10 (-> -0.001).
   Metrics: pos_error (m), orient_error (rad), success (pos < 0.02 and orient < 0.1).
@@ -241,6 +242,7 @@ class FrankaReach(_Franka):
         "end_effector_pos_track": -0.2,
         "end_effector_pos_track_fine": 0.1,
         "end_effector_orientation_track": -0.1,
+        "end_effector_orientation_track_fine": 0.0,  # not in Isaac Lab's table: opt in by its weight
         "action_rate": -1e-4,
         "joint_vel": -1e-4,
     }
@@ -325,10 +327,12 @@ class FrankaReach(_Franka):
     ) -> dict[str, jax.Array]:
         """Unweighted terms from TCP pose [3], [4], target pose [3], [4], actions [7] and arm qdot [7]."""
         dist = jnp.linalg.norm(tcp_pos - target_pos)
+        angle = quat_angle(tcp_quat, target_quat)
         return {
             "end_effector_pos_track": dist,
             "end_effector_pos_track_fine": 1.0 - jnp.tanh(dist / 0.1),
-            "end_effector_orientation_track": quat_angle(tcp_quat, target_quat),
+            "end_effector_orientation_track": angle,
+            "end_effector_orientation_track_fine": 1.0 - jnp.tanh(angle / 0.1),
             "action_rate": jnp.sum(jnp.square(action - last_action)),
             "joint_vel": jnp.sum(jnp.square(arm_qvel)),
         }

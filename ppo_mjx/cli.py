@@ -26,7 +26,9 @@ def parse_value(text: str) -> Any:
 
 def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
     """`key=value` pairs -> (config overrides, env options). Keys that are config fields or
-    aliases go to the config; env parameters and options go to the env; others are errors."""
+    aliases go to the config; env parameters and options go to the env, and
+    `reward_weights.TERM=w` sets one reward term's weight (the env checks the term); others
+    are errors."""
     cfg, env_opts = {}, {}
     env_cls = envs_lib.get_class(env_name)
     env_keys = set(env_cls.PARAMS) | {"reward_weights", "observe_params", "episode_seconds"} | _init_kwargs(env_cls)
@@ -34,6 +36,12 @@ def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
         if "=" not in pair:
             raise ValueError(f"--set expects key=value, got {pair!r}")
         key, text = pair.split("=", 1)
+        if key.startswith("reward_weights."):
+            weight = parse_value(text)
+            if not isinstance(weight, (int, float)) or isinstance(weight, bool):
+                raise ValueError(f"--set {key!r}: a reward weight is a number, got {text!r}")
+            env_opts.setdefault("reward_weights", {})[key.split(".", 1)[1]] = float(weight)
+            continue
         try:
             PPOConfig.resolve(key)
             cfg[key] = text

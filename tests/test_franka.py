@@ -232,6 +232,7 @@ def test_reach_reward_terms():
     assert float(t["end_effector_pos_track"]) == pytest.approx(0.05, rel=1e-5)
     assert float(t["end_effector_pos_track_fine"]) == pytest.approx(1 - np.tanh(0.5), rel=1e-5)
     assert float(t["end_effector_orientation_track"]) == pytest.approx(0.4, abs=1e-4)
+    assert float(t["end_effector_orientation_track_fine"]) == pytest.approx(1 - np.tanh(4.0), rel=1e-3)
     flip = franka.quat_mul(target_q, jnp.array([0.0, 1.0, 0.0, 0.0]))  # 180 deg about x
     assert float(env.reward_terms(p, flip, p, target_q, zeros, zeros, zeros)["end_effector_orientation_track"]) == pytest.approx(np.pi, abs=1e-3)
     a, a_prev, qd = jnp.arange(7.0) / 10, jnp.full(7, 0.1), jnp.array([1.0, -2, 0, 0, 0, 0, 0.5])
@@ -241,6 +242,9 @@ def test_reach_reward_terms():
     w = env.reward_weights
     assert float(env.reward(t, scale=env.dt)) == pytest.approx(
         env.dt * sum(w[k] * float(v) for k, v in t.items()), rel=1e-5)
+    assert w["end_effector_orientation_track_fine"] == 0.0  # not Isaac Lab's: off unless weighted
+    fine = envs.make("franka_reach", reward_weights={"end_effector_orientation_track_fine": 0.1})
+    assert float(fine.reward(t, scale=1.0) - env.reward(t, scale=1.0)) == pytest.approx(0.1, rel=1e-5)  # angle 0
 
 
 def test_lift_reward_terms():

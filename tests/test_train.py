@@ -138,6 +138,17 @@ def test_unknown_field_and_schedule_names_are_listed():
         PPOConfig().with_overrides({"lr_schedule": "cosine"})
 
 
+def test_set_splits_config_fields_env_options_and_reward_weights():
+    from ppo_mjx import cli
+
+    cfg, opts = cli.split_overrides(["gamma=0.9", "curriculum=true", "reward_weights.action_rate=-0.5"], "franka_reach")
+    assert cfg == {"gamma": "0.9"} and opts == {"curriculum": True, "reward_weights": {"action_rate": -0.5}}
+    with pytest.raises(ValueError, match="reward_weights.action_rate.*a number"):
+        cli.split_overrides(["reward_weights.action_rate=high"], "franka_reach")
+    with pytest.raises(ValueError, match="unknown reward term 'typo'"):
+        envs.make("franka_reach", reward_weights=opts["reward_weights"] | {"typo": 1.0})
+
+
 def test_vmapping_a_static_field_is_an_error():
     configs = [TINY, TINY.replace(num_envs=16)]
     with pytest.raises(ValueError, match="'num_envs' is static"):
