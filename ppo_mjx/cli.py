@@ -129,7 +129,10 @@ def build(args, default_env: str = "pendulum") -> tuple[str, PPOConfig, dict]:
     envs_lib.get_class(env_name)  # validates the name
     cfg_over, env_opts = config_overrides(args, env_name)
     config = preset.build_config(**cfg_over) if preset else PPOConfig().with_overrides(cfg_over)
-    env_options = {**(preset.env_options if preset and preset.env == env_name else {}), **env_opts}
+    base = preset.env_options if preset and preset.env == env_name else {}
+    env_options = {**base, **env_opts}
+    if "reward_weights" in base and "reward_weights" in env_opts:  # --set weights join the preset's
+        env_options["reward_weights"] = {**base["reward_weights"], **env_opts["reward_weights"]}
     return env_name, config.validate(), env_options
 
 

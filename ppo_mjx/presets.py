@@ -98,10 +98,12 @@ PRESETS: dict[str, Preset] = {
     "reach_gpu": Preset("franka_reach", dict(SKRL_REACH, num_envs=4096, total_steps=4096 * 24 * 4000, gamma=0.95,
                                              entropy_coef=0.001, policy_hidden=(256, 128, 64),
                                              value_hidden=(256, 128, 64)),
-                        env_options={"curriculum": True, "target_quat_flip_yaw": 0.85},
+                        env_options={"curriculum": True, "target_quat_flip_yaw": 0.85,
+                                     "reward_weights": {"end_effector_orientation_track_fine": 0.1}},
                         description="GPU reach: skrl hyperparameters with gamma 0.95, entropy 0.001, "
-                                    "[256, 128, 64] networks, the reward curriculum and the target "
-                                    "quaternion's sign flip at yaw 0.85, 4096 envs, 393M steps"),
+                                    "[256, 128, 64] networks, the reward curriculum, the target "
+                                    "quaternion's sign flip at yaw 0.85 and the orientation fine term "
+                                    "(weight 0.1), 4096 envs, 393M steps"),
     "lift_gpu": Preset("franka_lift", dict(SKRL_LIFT, num_envs=4096, total_steps=4096 * 24 * 12_000),
                        description="GPU lift: skrl hyperparameters, 4096 envs, 1.18B steps"),
     "reach_budget": Preset("franka_reach", dict(SKRL_REACH, num_envs=50, rollout_length=24, num_minibatches=4,

@@ -1,3 +1,5 @@
+import argparse
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -147,6 +149,12 @@ def test_set_splits_config_fields_env_options_and_reward_weights():
         cli.split_overrides(["reward_weights.action_rate=high"], "franka_reach")
     with pytest.raises(ValueError, match="unknown reward term 'typo'"):
         envs.make("franka_reach", reward_weights=opts["reward_weights"] | {"typo": 1.0})
+    # A --set weight joins the preset's weights instead of replacing them.
+    p = argparse.ArgumentParser()
+    cli.add_common(p)
+    args = p.parse_args(["--preset", "reach_gpu", "--set", "reward_weights.action_rate=-0.5"])
+    weights = cli.build(args)[2]["reward_weights"]
+    assert weights == {"end_effector_orientation_track_fine": 0.1, "action_rate": -0.5}
 
 
 def test_vmapping_a_static_field_is_an_error():
@@ -191,7 +199,10 @@ def test_every_preset_builds_a_valid_config_and_env():
         preset.build_config().validate()
         env = envs.make(preset.env, **preset.env_options)
         for key, value in preset.env_options.items():
-            assert env.options()[key] == value, (name, key)
+            got = env.options()[key]
+            if key == "reward_weights":  # the env's whole table, with the preset's weights in it
+                got = {term: got[term] for term in value}
+            assert got == value, (name, key)
 
 
 def test_vmapped_init_is_each_runs_own_init_and_does_not_deadlock():
