@@ -44,8 +44,8 @@ FrankaReach, 1/60 s physics x 2 substeps (30 Hz), 12 s episodes.
     (1 - tanh(|p - p*| / 0.1)), end_effector_orientation_track -0.1 (rotation angle
     between TCP and target), end_effector_orientation_track_fine 0 (1 - tanh(angle / 0.1);
     not in Isaac Lab's table, so off unless reward_weights gives it a weight), action_rate
-    -1e-4 (|a - a_prev|^2), joint_vel -1e-4 (|arm qdot|^2). Curriculum (4,500 steps): action_rate x50 (-> -0.005), joint_vel
-    x10 (-> -0.001).
+    -1e-4 (|a - a_prev|^2), joint_vel -1e-4 (|arm qdot|^2). Curriculum (4,500 steps):
+    action_rate x50 (-> -0.005), joint_vel x10 (-> -0.001).
   Metrics: pos_error (m), orient_error (rad), success (pos < 0.02 and orient < 0.1).
 
 FrankaLift, 0.01 s physics x 2 substeps (50 Hz), 5 s episodes.
