@@ -80,15 +80,17 @@ def target_yaw(quat: np.ndarray) -> np.ndarray:
     return np.arctan2(-2.0 * (x * y + w * z), -(1.0 - 2.0 * (y * y + z * z)))
 
 
-JOINT7_LIMIT_TOLERANCE = 0.05  # rad
+def _median(x: np.ndarray) -> float:
+    return float(np.median(x)) if x.size else float("nan")
 
 
 def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0) -> list[dict]:
     """A reach policy (`ppo_mjx.load_policy`), deterministic, on `num_envs` episodes: its
     errors at the last step, binned by the yaw of the target then held. One row per bin:
     {yaw_low, yaw_high, episodes, success, pos_error_median (m), orient_error_median (rad),
-    misses_at_joint7_limit (the fraction of its misses that end with joint 7 within
-    JOINT7_LIMIT_TOLERANCE of a limit: the arm turned the wrist the short way into the stop)}."""
+    joint7_hits_median, joint7_misses_median (rad: joint 7 at the last step, median over the
+    bin's successes and misses; misses at one stop (+-2.90) and hits near the other mean the
+    wrist turned the short way into the wrong stop)}."""
     if not isinstance(policy.env, franka.FrankaReach):
         raise ValueError(f"success_by_yaw needs a franka_reach policy, got {type(policy.env).__name__}")
     batched = envs.wrap(policy.env, num_envs)
@@ -102,9 +104,7 @@ def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0) ->
     yaw = target_yaw(state.info["target_quat"])
     pos, orient = np.asarray(state.metrics["pos_error"]), np.asarray(state.metrics["orient_error"])
     ok = np.asarray(state.metrics["success"]) > 0.5  # the task's own 2 cm / 0.1 rad test
-    q7_low, q7_high = policy.env.mj_model.jnt_range[franka.ARM_DOF - 1]
     q7 = np.asarray(state.pipeline_state.qpos)[:, franka.ARM_DOF - 1]
-    at_limit = np.minimum(q7 - q7_low, q7_high - q7) < JOINT7_LIMIT_TOLERANCE
     edges = np.linspace(-np.pi, np.pi, bins + 1)
     which = np.clip(np.digitize(yaw, edges) - 1, 0, bins - 1)
     rows = []
@@ -112,20 +112,18 @@ def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0) ->
         k = which == b
         rows.append({"yaw_low": float(edges[b]), "yaw_high": float(edges[b + 1]), "episodes": int(k.sum()),
                      "success": float(ok[k].mean()) if k.any() else float("nan"),
-                     "pos_error_median": float(np.median(pos[k])) if k.any() else float("nan"),
-                     "orient_error_median": float(np.median(orient[k])) if k.any() else float("nan"),
-                     "misses_at_joint7_limit": float(at_limit[k & ~ok].mean()) if (k & ~ok).any() else float("nan")})
+                     "pos_error_median": _median(pos[k]), "orient_error_median": _median(orient[k]),
+                     "joint7_hits_median": _median(q7[k & ok]), "joint7_misses_median": _median(q7[k & ~ok])})
     return rows
 
 
 def yaw_table(rows: list[dict]) -> str:
     """Markdown table of `success_by_yaw` rows."""
     lines = ["| target yaw (rad) | episodes | success | median pos error (cm) | median orient error (rad) "
-             "| misses with joint 7 at a limit |", "|---|---|---|---|---|---|"]
+             "| joint 7 at the end, median of hits / misses (rad) |", "|---|---|---|---|---|---|"]
     lines += [f"| [{r['yaw_low']:+.2f}, {r['yaw_high']:+.2f}) | {r['episodes']} | {r['success']:.2f} | "
               f"{100 * r['pos_error_median']:.2f} | {r['orient_error_median']:.3f} | "
-              f"{'-' if np.isnan(r['misses_at_joint7_limit']) else format(r['misses_at_joint7_limit'], '.2f')} |"
-              for r in rows]
+              f"{r['joint7_hits_median']:+.2f} / {r['joint7_misses_median']:+.2f} |" for r in rows]
     return "\n".join(lines)
 
 

@@ -499,8 +499,8 @@ def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
     """reach_feasibility.success_by_yaw on a policy that holds the default pose (action 0):
     yaw is recovered from the target quaternion, every episode lands in one bin, and each
     bin's median orientation error is the angle between the default hand and its targets
-    (computed here from the reset targets and CPU forward kinematics), and no miss ends at
-    joint 7's limit; a policy that turns joint 7 into its upper stop misses there every time."""
+    (computed here from the reset targets and CPU forward kinematics), with joint 7 back at
+    its default 0.741 rad; a policy that turns joint 7 into its upper stop misses there."""
     from experiments import reach_feasibility
     from ppo_mjx import evaluate
 
@@ -524,10 +524,12 @@ def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
     for b, row in enumerate(rows):
         assert row["episodes"] == (which == b).sum()
         assert row["orient_error_median"] == pytest.approx(np.median(expected[which == b]), abs=0.03)
-        assert row["success"] < 1 and row["misses_at_joint7_limit"] == 0.0
+        assert row["success"] == 0 and np.isnan(row["joint7_hits_median"])
+        assert row["joint7_misses_median"] == pytest.approx(m.key("home").qpos[franka.ARM_DOF - 1], abs=0.02)
 
     into_the_stop = jnp.zeros(env.action_size).at[franka.ARM_DOF - 1].set(10.0)  # q7* = 0.74 + 5 > 2.90
     policy = evaluate.Policy(env, None, None, None, lambda obs: jnp.broadcast_to(into_the_stop, obs.shape[:-1] + (7,)), 0, "")
     rows = reach_feasibility.success_by_yaw(policy, num_envs=64, bins=4, seed=3)
-    assert [r["misses_at_joint7_limit"] for r in rows] == [1.0] * 4
-    assert "| misses with joint 7 at a limit |" in reach_feasibility.yaw_table(rows).splitlines()[0]
+    for row in rows:
+        assert row["joint7_misses_median"] == pytest.approx(m.jnt_range[franka.ARM_DOF - 1, 1], abs=0.02)
+    assert reach_feasibility.yaw_table(rows).splitlines()[2].endswith(f"| +nan / {rows[0]['joint7_misses_median']:+.2f} |")
