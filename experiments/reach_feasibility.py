@@ -117,13 +117,17 @@ def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0) ->
     return rows
 
 
+def _signed(x: float) -> str:
+    return "-" if np.isnan(x) else f"{x:+.2f}"
+
+
 def yaw_table(rows: list[dict]) -> str:
     """Markdown table of `success_by_yaw` rows."""
     lines = ["| target yaw (rad) | episodes | success | median pos error (cm) | median orient error (rad) "
              "| joint 7 at the end, median of hits / misses (rad) |", "|---|---|---|---|---|---|"]
     lines += [f"| [{r['yaw_low']:+.2f}, {r['yaw_high']:+.2f}) | {r['episodes']} | {r['success']:.2f} | "
               f"{100 * r['pos_error_median']:.2f} | {r['orient_error_median']:.3f} | "
-              f"{r['joint7_hits_median']:+.2f} / {r['joint7_misses_median']:+.2f} |" for r in rows]
+              f"{_signed(r['joint7_hits_median'])} / {_signed(r['joint7_misses_median'])} |" for r in rows]
     return "\n".join(lines)
 
 

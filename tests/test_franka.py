@@ -532,4 +532,4 @@ def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
     rows = reach_feasibility.success_by_yaw(policy, num_envs=64, bins=4, seed=3)
     for row in rows:
         assert row["joint7_misses_median"] == pytest.approx(m.jnt_range[franka.ARM_DOF - 1, 1], abs=0.02)
-    assert reach_feasibility.yaw_table(rows).splitlines()[2].endswith(f"| +nan / {rows[0]['joint7_misses_median']:+.2f} |")
+    assert reach_feasibility.yaw_table(rows).splitlines()[2].endswith(f"| - / {rows[0]['joint7_misses_median']:+.2f} |")
