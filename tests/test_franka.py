@@ -528,7 +528,8 @@ def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
         assert row["joint7_misses_median"] == pytest.approx(m.key("home").qpos[franka.ARM_DOF - 1], abs=0.02)
 
     into_the_stop = jnp.zeros(env.action_size).at[franka.ARM_DOF - 1].set(10.0)  # q7* = 0.74 + 5 > 2.90
-    policy = evaluate.Policy(env, None, None, None, lambda obs: jnp.broadcast_to(into_the_stop, obs.shape[:-1] + (7,)), 0, "")
+    push = lambda obs: jnp.broadcast_to(into_the_stop, obs.shape[:-1] + into_the_stop.shape)
+    policy = evaluate.Policy(env, None, None, None, push, 0, "")
     rows = reach_feasibility.success_by_yaw(policy, num_envs=64, bins=4, seed=3)
     for row in rows:
         assert row["joint7_misses_median"] == pytest.approx(m.jnt_range[franka.ARM_DOF - 1, 1], abs=0.02)
