@@ -8,7 +8,9 @@ ceiling on the success any policy can reach, which tells a learning failure from
 unreachable task. `--policy RUN_DIR` instead bins a trained policy's end-of-episode errors by
 the target's yaw (`success_by_yaw`; the acceptance report of reach includes it): a policy
 must switch IK branches somewhere in the yaw range, since joint 7 spans only 5.8 of the
-2 pi rad, and that is where it fails.
+2 pi rad, and that is where it fails. It also solves IK from where each missed episode
+stopped (`fixable_in_place`), which tells a correction the policy did not make from a turn
+through a joint stop that no correction fixes.
 """
 from __future__ import annotations
 
@@ -84,13 +86,24 @@ def _median(x: np.ndarray) -> float:
     return float(np.median(x)) if x.size else float("nan")
 
 
-def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0) -> list[dict]:
+def fixable_in_place(m, qpos: np.ndarray, pos: np.ndarray, quat: np.ndarray, iterations: int = 400) -> np.ndarray:
+    """Whether IK started where each episode stopped (`qpos` [N, nq]) puts the TCP within
+    2 cm / 0.1 rad of its target (`pos` [N, 3], wxyz `quat` [N, 4]): [N] booleans. Local
+    IK cannot turn a joint through its stop, so a miss it fixes needed only a continuous
+    correction of the pose the policy chose, and one it cannot fix needed another branch."""
+    errors = [franka.solve_ik(m, q, p, r, iterations)[1:] for q, p, r in zip(qpos, pos, quat)]
+    return np.array([pos_err < 0.02 and orient_err < 0.1 for pos_err, orient_err in errors], bool)
+
+
+def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0, fix_misses: bool = False) -> list[dict]:
     """A reach policy (`ppo_mjx.load_policy`), deterministic, on `num_envs` episodes: its
     errors at the last step, binned by the yaw of the target then held. One row per bin:
     {yaw_low, yaw_high, episodes, success, pos_error_median (m), orient_error_median (rad),
     joint7_hits_median, joint7_misses_median (rad: joint 7 at the last step, median over the
     bin's successes and misses; misses at one stop (+-2.90) and hits near the other mean the
-    wrist turned the short way into the wrong stop)}."""
+    wrist turned the short way into the wrong stop)}. With `fix_misses` (host-side IK, about
+    a second per miss), rows also give misses_fixed_in_place: the fraction of the bin's misses
+    that `fixable_in_place` fixes (NaN without misses)."""
     if not isinstance(policy.env, franka.FrankaReach):
         raise ValueError(f"success_by_yaw needs a franka_reach policy, got {type(policy.env).__name__}")
     batched = envs.wrap(policy.env, num_envs)
@@ -114,6 +127,14 @@ def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0) ->
                      "success": float(ok[k].mean()) if k.any() else float("nan"),
                      "pos_error_median": _median(pos[k]), "orient_error_median": _median(orient[k]),
                      "joint7_hits_median": _median(q7[k & ok]), "joint7_misses_median": _median(q7[k & ~ok])})
+    if fix_misses:
+        missed = np.flatnonzero(~ok)
+        fixed = fixable_in_place(policy.env.mj_model, np.asarray(state.pipeline_state.qpos, np.float64)[missed],
+                                 np.asarray(state.info["target_pos"], np.float64)[missed],
+                                 np.asarray(state.info["target_quat"], np.float64)[missed])
+        for b, row in enumerate(rows):
+            in_bin = which[missed] == b
+            row["misses_fixed_in_place"] = float(fixed[in_bin].mean()) if in_bin.any() else float("nan")
     return rows
 
 
@@ -122,12 +143,17 @@ def _signed(x: float) -> str:
 
 
 def yaw_table(rows: list[dict]) -> str:
-    """Markdown table of `success_by_yaw` rows."""
-    lines = ["| target yaw (rad) | episodes | success | median pos error (cm) | median orient error (rad) "
-             "| joint 7 at the end, median of hits / misses (rad) |", "|---|---|---|---|---|---|"]
-    lines += [f"| [{r['yaw_low']:+.2f}, {r['yaw_high']:+.2f}) | {r['episodes']} | {r['success']:.2f} | "
-              f"{100 * r['pos_error_median']:.2f} | {r['orient_error_median']:.3f} | "
-              f"{_signed(r['joint7_hits_median'])} / {_signed(r['joint7_misses_median'])} |" for r in rows]
+    """Markdown table of `success_by_yaw` rows (with their misses_fixed_in_place column if any)."""
+    fixes = "misses_fixed_in_place" in rows[0]
+    head = ("| target yaw (rad) | episodes | success | median pos error (cm) | median orient error (rad) "
+            "| joint 7 at the end, median of hits / misses (rad) |" + (" misses IK fixes from their last pose |" if fixes else ""))
+    lines = [head, "|---" * head.count(" |") + "|"]
+    for r in rows:
+        fixed = "-" if not fixes or np.isnan(r["misses_fixed_in_place"]) else f"{r['misses_fixed_in_place']:.2f}"
+        lines.append(f"| [{r['yaw_low']:+.2f}, {r['yaw_high']:+.2f}) | {r['episodes']} | {r['success']:.2f} | "
+                     f"{100 * r['pos_error_median']:.2f} | {r['orient_error_median']:.3f} | "
+                     f"{_signed(r['joint7_hits_median'])} / {_signed(r['joint7_misses_median'])} |"
+                     + (f" {fixed} |" if fixes else ""))
     return "\n".join(lines)
 
 
@@ -157,7 +183,7 @@ def main(argv=None) -> None:
     if args.policy:
         from ppo_mjx import evaluate
 
-        rows = success_by_yaw(evaluate.load_policy(args.policy), args.episodes, seed=args.seed)
+        rows = success_by_yaw(evaluate.load_policy(args.policy), args.episodes, seed=args.seed, fix_misses=True)
         print(yaw_table(rows))
         if args.out:
             with open(args.out, "w") as f:

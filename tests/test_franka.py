@@ -495,12 +495,36 @@ def test_envs_sets_the_cpu_xla_flags_in_a_fresh_process():
         assert sorted(line.removeprefix("XLA_FLAGS=").split()) == sorted(expected)
 
 
+def test_fixable_in_place_tells_a_correction_from_a_turn_through_the_stop():
+    """reach_feasibility.fixable_in_place: the target is the hand at the default pose with joint
+    7 at -1.39 rad, 2.0 rad past its upper stop (+2.90). From -0.5 local IK gets there; from the
+    stop, and from +2.0 (where the short way round is up through the stop), it cannot."""
+    from experiments import reach_feasibility
+
+    m = envs.make("franka_reach").mj_model
+    home = np.asarray(m.key("home").qpos, np.float64)
+
+    def with_joint7(q7):
+        q = home.copy()
+        q[franka.ARM_DOF - 1] = q7
+        return q
+
+    d = mujoco.MjData(m)
+    d.qpos[:] = with_joint7(m.jnt_range[franka.ARM_DOF - 1, 1] + 2.0 - 2 * np.pi)
+    mujoco.mj_kinematics(m, d)
+    pos, quat = d.site_xpos[m.site("tcp").id].copy(), d.xquat[m.body("hand").id].copy()
+    starts = np.stack([with_joint7(q7) for q7 in (-0.5, m.jnt_range[franka.ARM_DOF - 1, 1], 2.0)])
+    fixed = reach_feasibility.fixable_in_place(m, starts, np.tile(pos, (3, 1)), np.tile(quat, (3, 1)))
+    assert fixed.tolist() == [True, False, False]
+
+
 def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
     """reach_feasibility.success_by_yaw on a policy that holds the default pose (action 0):
     yaw is recovered from the target quaternion, every episode lands in one bin, and each
     bin's median orientation error is the angle between the default hand and its targets
     (computed here from the reset targets and CPU forward kinematics), with joint 7 back at
-    its default 0.741 rad; a policy that turns joint 7 into its upper stop misses there."""
+    its default 0.741 rad, and the misses IK fixes from there; a policy that turns joint 7 into
+    its upper stop misses there."""
     from experiments import reach_feasibility
     from ppo_mjx import evaluate
 
@@ -510,7 +534,7 @@ def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
 
     env = envs.make("franka_reach", episode_seconds=3.0)  # the first target only (resampled at 4 s)
     policy = evaluate.Policy(env, None, None, None, lambda obs: jnp.zeros(obs.shape[:-1] + (env.action_size,)), 0, "")
-    rows = reach_feasibility.success_by_yaw(policy, num_envs=64, bins=4, seed=3)
+    rows = reach_feasibility.success_by_yaw(policy, num_envs=64, bins=4, seed=3, fix_misses=True)
     assert sum(r["episodes"] for r in rows) == 64
 
     m = env.mj_model
@@ -518,14 +542,20 @@ def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
     d.qpos[:] = m.key("home").qpos
     mujoco.mj_forward(m, d)
     hand = jnp.asarray(d.xquat[m.body("hand").id], jnp.float32)
-    targets = np.asarray(jax.jit(envs.wrap(env, 64).reset)(jax.random.PRNGKey(3)).info["target_quat"])
+    reset = jax.jit(envs.wrap(env, 64).reset)(jax.random.PRNGKey(3)).info
+    targets = np.asarray(reset["target_quat"])
     expected = np.asarray(jax.vmap(lambda q: franka.quat_angle(hand, q))(jnp.asarray(targets)))
     which = np.clip(np.digitize(reach_feasibility.target_yaw(targets), np.linspace(-np.pi, np.pi, 5)) - 1, 0, 3)
+    from_home = reach_feasibility.fixable_in_place(m, np.tile(m.key("home").qpos, (64, 1)),
+                                                   np.asarray(reset["target_pos"], np.float64), np.asarray(targets, np.float64))
     for b, row in enumerate(rows):
         assert row["episodes"] == (which == b).sum()
         assert row["orient_error_median"] == pytest.approx(np.median(expected[which == b]), abs=0.03)
+        # every episode missed and stopped at the default pose, so IK from there is the reference
+        assert row["misses_fixed_in_place"] == pytest.approx(from_home[which == b].mean(), abs=1.01 / row["episodes"])
         assert row["success"] == 0 and np.isnan(row["joint7_hits_median"])
         assert row["joint7_misses_median"] == pytest.approx(m.key("home").qpos[franka.ARM_DOF - 1], abs=0.02)
+    assert reach_feasibility.yaw_table(rows).splitlines()[2].endswith(f"| {rows[0]['misses_fixed_in_place']:.2f} |")
 
     into_the_stop = jnp.zeros(env.action_size).at[franka.ARM_DOF - 1].set(10.0)  # q7* = 0.74 + 5 > 2.90
     push = lambda obs: jnp.broadcast_to(into_the_stop, obs.shape[:-1] + into_the_stop.shape)
