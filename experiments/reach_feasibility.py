@@ -102,7 +102,7 @@ def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0, fi
     joint7_hits_median, joint7_misses_median (rad: joint 7 at the last step, median over the
     bin's successes and misses; misses at one stop (+-2.90) and hits near the other mean the
     wrist turned the short way into the wrong stop)}. With `fix_misses` (host-side IK, about
-    a second per miss), rows also give misses_fixed_in_place: the fraction of the bin's misses
+    0.1 s per miss), rows also give misses_fixed_in_place: the fraction of the bin's misses
     that `fixable_in_place` fixes (NaN without misses)."""
     if not isinstance(policy.env, franka.FrankaReach):
         raise ValueError(f"success_by_yaw needs a franka_reach policy, got {type(policy.env).__name__}")
