@@ -87,6 +87,7 @@ ACTION_SCALE = 0.5
 # ~12 rad/s and batted the lift cube into the air, which a lift policy learned to exploit.
 JOINT_SPEED_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 FINGER_OPEN = 0.04
+REACH_SUCCESS = (0.02, 0.1)  # reach succeeds within this position (m) and orientation (rad) error
 
 
 class ArmServos(NamedTuple):
@@ -350,7 +351,7 @@ class FrankaReach(_Franka):
         metrics = {
             "pos_error": pos_err,
             "orient_error": orient_err,
-            "success": ((pos_err < 0.02) & (orient_err < 0.1)).astype(jnp.float32),
+            "success": ((pos_err < REACH_SUCCESS[0]) & (orient_err < REACH_SUCCESS[1])).astype(jnp.float32),
         }
         reward = self.reward(self.curriculum_terms(terms, info), scale=self.dt)
 

@@ -25,6 +25,11 @@ import envs
 from envs import franka
 
 
+def _succeeds(pos_err: float, orient_err: float) -> bool:
+    """franka_reach's success test (`franka.REACH_SUCCESS`) on one pair of IK errors."""
+    return pos_err < franka.REACH_SUCCESS[0] and orient_err < franka.REACH_SUCCESS[1]
+
+
 def reachable_fraction(num_targets: int, restarts: int = 5, seed: int = 0) -> tuple[float, list[dict]]:
     """(fraction of sampled targets IK puts within 2 cm / 0.1 rad, the targets it did not)."""
     env = envs.make("franka_reach")
@@ -40,10 +45,10 @@ def reachable_fraction(num_targets: int, restarts: int = 5, seed: int = 0) -> tu
             if attempt:
                 q[:franka.ARM_DOF] = rng.uniform(m.jnt_range[:franka.ARM_DOF, 0], m.jnt_range[:franka.ARM_DOF, 1])
             _, pos_err, orient_err = franka.solve_ik(m, q, pos, quat, iterations=400)
-            best = min(best, (pos_err, orient_err), key=lambda e: max(e[0] / 0.02, e[1] / 0.1))
-            if pos_err < 0.02 and orient_err < 0.1:
+            best = min(best, (pos_err, orient_err), key=lambda e: max(np.divide(e, franka.REACH_SUCCESS)))
+            if _succeeds(pos_err, orient_err):
                 break
-        if not (best[0] < 0.02 and best[1] < 0.1):
+        if not _succeeds(*best):
             misses.append({"pos": pos.tolist(), "quat": quat.tolist(), "pos_error": best[0], "orient_error": best[1]})
     return 1.0 - len(misses) / num_targets, misses
 
@@ -91,8 +96,7 @@ def fixable_in_place(m, qpos: np.ndarray, pos: np.ndarray, quat: np.ndarray, ite
     2 cm / 0.1 rad of its target (`pos` [N, 3], wxyz `quat` [N, 4]): [N] booleans. Local
     IK cannot turn a joint through its stop, so a miss it fixes needed only a continuous
     correction of the pose the policy chose, and one it cannot fix needed another branch."""
-    errors = [franka.solve_ik(m, q, p, r, iterations)[1:] for q, p, r in zip(qpos, pos, quat)]
-    return np.array([pos_err < 0.02 and orient_err < 0.1 for pos_err, orient_err in errors], bool)
+    return np.array([_succeeds(*franka.solve_ik(m, q, p, r, iterations)[1:]) for q, p, r in zip(qpos, pos, quat)], bool)
 
 
 def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0, fix_misses: bool = False) -> list[dict]:
@@ -117,7 +121,8 @@ def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0, fi
     yaw = target_yaw(state.info["target_quat"])
     pos, orient = np.asarray(state.metrics["pos_error"]), np.asarray(state.metrics["orient_error"])
     ok = np.asarray(state.metrics["success"]) > 0.5  # the task's own 2 cm / 0.1 rad test
-    q7 = np.asarray(state.pipeline_state.qpos)[:, franka.ARM_DOF - 1]
+    qpos = np.asarray(state.pipeline_state.qpos, np.float64)
+    q7 = qpos[:, franka.ARM_DOF - 1]
     edges = np.linspace(-np.pi, np.pi, bins + 1)
     which = np.clip(np.digitize(yaw, edges) - 1, 0, bins - 1)
     rows = []
@@ -129,7 +134,7 @@ def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0, fi
                      "joint7_hits_median": _median(q7[k & ok]), "joint7_misses_median": _median(q7[k & ~ok])})
     if fix_misses:
         missed = np.flatnonzero(~ok)
-        fixed = fixable_in_place(policy.env.mj_model, np.asarray(state.pipeline_state.qpos, np.float64)[missed],
+        fixed = fixable_in_place(policy.env.mj_model, qpos[missed],
                                  np.asarray(state.info["target_pos"], np.float64)[missed],
                                  np.asarray(state.info["target_quat"], np.float64)[missed])
         for b, row in enumerate(rows):
@@ -145,16 +150,15 @@ def _signed(x: float) -> str:
 def yaw_table(rows: list[dict]) -> str:
     """Markdown table of `success_by_yaw` rows (with their misses_fixed_in_place column if any)."""
     fixes = "misses_fixed_in_place" in rows[0]
-    head = ("| target yaw (rad) | episodes | success | median pos error (cm) | median orient error (rad) "
-            "| joint 7 at the end, median of hits / misses (rad) |" + (" misses IK fixes from their last pose |" if fixes else ""))
-    lines = [head, "|---" * head.count(" |") + "|"]
-    for r in rows:
-        fixed = "-" if not fixes or np.isnan(r["misses_fixed_in_place"]) else f"{r['misses_fixed_in_place']:.2f}"
-        lines.append(f"| [{r['yaw_low']:+.2f}, {r['yaw_high']:+.2f}) | {r['episodes']} | {r['success']:.2f} | "
-                     f"{100 * r['pos_error_median']:.2f} | {r['orient_error_median']:.3f} | "
-                     f"{_signed(r['joint7_hits_median'])} / {_signed(r['joint7_misses_median'])} |"
-                     + (f" {fixed} |" if fixes else ""))
-    return "\n".join(lines)
+    head = ["target yaw (rad)", "episodes", "success", "median pos error (cm)", "median orient error (rad)",
+            "joint 7 at the end, median of hits / misses (rad)"] + (["misses IK fixes from their last pose"] if fixes else [])
+    body = [[f"[{r['yaw_low']:+.2f}, {r['yaw_high']:+.2f})", str(r["episodes"]), f"{r['success']:.2f}",
+             f"{100 * r['pos_error_median']:.2f}", f"{r['orient_error_median']:.3f}",
+             f"{_signed(r['joint7_hits_median'])} / {_signed(r['joint7_misses_median'])}"]
+            + (["-" if np.isnan(r["misses_fixed_in_place"]) else f"{r['misses_fixed_in_place']:.2f}"] if fixes else [])
+            for r in rows]
+    lines = ["| " + " | ".join(cells) + " |" for cells in [head, *body]]
+    return "\n".join([lines[0], "|" + "---|" * len(head), *lines[1:]])
 
 
 def main(argv=None) -> None:
