@@ -10,6 +10,7 @@
 """
 from __future__ import annotations
 
+import functools
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -58,6 +59,52 @@ def _clip_by_global_norm(grads, max_norm):
     return jax.tree.map(lambda g: g * scale, grads), norm
 
 
+def sgd_epochs(loss_fn, adam, cfg, num_epochs: int, num_minibatches: int, params, opt_state, lr, batch, key):
+    """num_epochs passes of shuffled num_minibatches Adam steps over `batch` (leaves [B, ...]).
+
+    loss_fn(params, minibatch) -> (loss, aux), where aux holds "approx_kl". Once a mini-batch's
+    KL exceeds cfg.kl_threshold, it and the epoch's remaining ones make no step (a mask). After
+    each epoch the schedule's per-epoch rule (KL-adaptive) sets the lr of the next epoch, as
+    skrl's scheduler does. Returns (params, opt_state, lr after the last epoch, metrics)."""
+    B = jax.tree.leaves(batch)[0].shape[0]
+    loss_grad = jax.value_and_grad(loss_fn, has_aux=True)
+
+    def minibatch(lr, carry, mb):
+        params, opt_state, stopped = carry
+        (_, aux), grads = loss_grad(params, mb)
+        # Algorithm 2, lines 8-11: once KL > threshold, this and the epoch's remaining
+        # mini-batches make no update.
+        skip = stopped | ((cfg.kl_threshold > 0) & (aux["approx_kl"] > cfg.kl_threshold))
+        grads, grad_norm = _clip_by_global_norm(grads, cfg.max_grad_norm)
+        updates, new_opt_state = adam.update(grads, opt_state, params)
+        new_params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
+        params = _tree_where(skip, params, new_params)
+        opt_state = _tree_where(skip, opt_state, new_opt_state)
+        return (params, opt_state, skip), ({**aux, "grad_norm": grad_norm}, skip, stopped)
+
+    def epoch(carry, key):
+        params, opt_state, lr = carry
+        perm = jax.random.permutation(key, B)
+        mbs = jax.tree.map(lambda x: x[perm].reshape((num_minibatches, B // num_minibatches) + x.shape[1:]), batch)
+        (params, opt_state, _), (aux, skipped, was_stopped) = jax.lax.scan(
+            functools.partial(minibatch, lr), (params, opt_state, jnp.zeros((), bool)), mbs
+        )
+        # Epoch KL: mean over the mini-batches that were evaluated (up to the stop).
+        evaluated = 1.0 - was_stopped.astype(jnp.float32)
+        epoch_kl = (aux["approx_kl"] * evaluated).sum() / evaluated.sum()
+        lr = schedules.lr_after_epoch(cfg, lr, epoch_kl)
+        return (params, opt_state, lr), (aux, skipped)
+
+    (params, opt_state, lr), (aux, skipped) = jax.lax.scan(
+        epoch, (params, opt_state, lr), jax.random.split(key, num_epochs)
+    )
+    applied = 1.0 - skipped.astype(jnp.float32)
+    n_applied = jnp.maximum(applied.sum(), 1.0)
+    metrics = {k: (v * applied).sum() / n_applied for k, v in aux.items()}
+    metrics["skipped_minibatches"] = skipped.sum().astype(jnp.float32)
+    return params, opt_state, lr, metrics
+
+
 def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
     """Bind a task and a config's static fields; traced fields stay arguments."""
     config.validate()
@@ -96,46 +143,6 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
             episode_stats=episode_stats,
         )
 
-    def sgd_epochs(cfg, params, opt_state, lr, batch, key):
-        """num_epochs x shuffled num_minibatches with KL early stop (as a mask)."""
-        B, M = static.batch_size, static.num_minibatches
-        loss_grad = jax.value_and_grad(losses.ppo_loss, has_aux=True)
-
-        def minibatch(carry, mb):
-            params, opt_state, stopped = carry
-            (_, aux), grads = loss_grad(params, policy, value, mb, cfg)
-            # Algorithm 2, lines 8-11: once KL > threshold, this and the epoch's remaining
-            # mini-batches make no update.
-            skip = stopped | ((cfg.kl_threshold > 0) & (aux["approx_kl"] > cfg.kl_threshold))
-            grads, grad_norm = _clip_by_global_norm(grads, cfg.max_grad_norm)
-            updates, new_opt_state = adam.update(grads, opt_state, params)
-            new_params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
-            params = _tree_where(skip, params, new_params)
-            opt_state = _tree_where(skip, opt_state, new_opt_state)
-            return (params, opt_state, skip), ({**aux, "grad_norm": grad_norm}, skip, stopped)
-
-        def epoch(carry, key):
-            params, opt_state, lr = carry
-            perm = jax.random.permutation(key, B)
-            mbs = jax.tree.map(lambda x: x[perm].reshape((M, B // M) + x.shape[1:]), batch)
-            (params, opt_state, _), (aux, skipped, was_stopped) = jax.lax.scan(
-                minibatch, (params, opt_state, jnp.zeros((), bool)), mbs
-            )
-            # Epoch KL: mean over the mini-batches that were evaluated (up to the stop).
-            evaluated = 1.0 - was_stopped.astype(jnp.float32)
-            epoch_kl = (aux["approx_kl"] * evaluated).sum() / evaluated.sum()
-            lr = schedules.lr_after_epoch(cfg, lr, epoch_kl)
-            return (params, opt_state, lr), (aux, skipped)
-
-        (params, opt_state, lr), (aux, skipped) = jax.lax.scan(
-            epoch, (params, opt_state, lr), jax.random.split(key, static.num_epochs)
-        )
-        applied = 1.0 - skipped.astype(jnp.float32)
-        n_applied = jnp.maximum(applied.sum(), 1.0)
-        metrics = {k: (v * applied).sum() / n_applied for k, v in aux.items()}
-        metrics["skipped_minibatches"] = skipped.sum().astype(jnp.float32)
-        return params, opt_state, lr, metrics
-
     def update(cfg: PPOConfig, state: TrainState):
         key, k_roll, k_sgd = jax.random.split(state.key, 3)
         lr = schedules.lr_for_update(cfg, state.lr, state.update, static.num_updates)
@@ -160,7 +167,11 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
             }
             batch = jax.tree.map(lambda x: x.reshape((static.batch_size,) + x.shape[2:]), batch)
             lr_used = lr
-            params, opt_state, lr, sgd_metrics = sgd_epochs(cfg, state.params, state.opt_state, lr, batch, k_sgd)
+            loss_fn = lambda params, mb: losses.ppo_loss(params, policy, value, mb, cfg)
+            params, opt_state, lr, sgd_metrics = sgd_epochs(
+                loss_fn, adam, cfg, static.num_epochs, static.num_minibatches,
+                state.params, state.opt_state, lr, batch, k_sgd,
+            )
         episode_stats, episodes = rollout.episode_summary(tr, state.episode_stats)
         new_state = TrainState(
             params=params,
@@ -177,7 +188,7 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
             **{f"episode_{k}" if k in ("return", "length") else k: v for k, v in episode_stats.items()},
             "episodes": episodes,
             **sgd_metrics,
-            "lr": lr_used,
+            "lr": lr_used,  # the first epoch's (the KL-adaptive rule changes it between epochs)
             "reward_mean": tr["rewards"].mean(),
             "env_steps": (state.update + 1).astype(jnp.float32) * static.batch_size,
         }
