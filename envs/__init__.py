@@ -72,9 +72,17 @@ def get_class(name: str) -> type[MjxTask]:
     return getattr(importlib.import_module(module), cls)
 
 
+def merge_options(options: dict, overrides: dict) -> dict:
+    """Env options with `overrides` on top; overriding reward weights join the others."""
+    merged = {**options, **overrides}
+    if "reward_weights" in options and "reward_weights" in overrides:
+        merged["reward_weights"] = {**options["reward_weights"], **overrides["reward_weights"]}
+    return merged
+
+
 def make(name: str, **overrides: Any) -> MjxTask:
     """Build the task `name` with constructor overrides (parameters, reward weights...)."""
     return get_class(name)(**overrides)
 
 
-__all__ = ["MjxTask", "Param", "TrainingWrapper", "make", "names", "register", "wrap", "get_class"]
+__all__ = ["MjxTask", "Param", "TrainingWrapper", "make", "merge_options", "names", "register", "wrap", "get_class"]

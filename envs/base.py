@@ -12,7 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import os
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -38,19 +38,29 @@ class Param:
     unit: str = ""
 
 
+def number_option(name: str, value: Any, ok: Callable[[float], bool], allowed: str) -> float:
+    """`value` as a float, or a ValueError naming the option and its allowed values."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = float("nan")
+    if not ok(number):  # NaN fails every comparison
+        raise ValueError(f"env option {name!r} = {value!r} is invalid; allowed: {allowed}")
+    return number
+
+
 def parse_param(name: str, value: Any) -> tuple[float, float]:
-    """A fixed value `v` or a range `(low, high)` -> (low, high) with low <= high."""
-    if isinstance(value, (int, float)):
-        return float(value), float(value)
+    """A fixed value `v` or a range `(low, high)` of positive numbers -> (low, high), low <= high."""
     if isinstance(value, str):
         parts = [p for p in value.replace(":", ",").split(",") if p]
-        return parse_param(name, tuple(float(p) for p in parts) if len(parts) > 1 else float(parts[0]))
-    if isinstance(value, Sequence) and len(value) == 2:
-        low, high = float(value[0]), float(value[1])
-        if low > high:
-            raise ValueError(f"env parameter {name!r}: range low {low} > high {high}")
-        return low, high
-    raise ValueError(f"env parameter {name!r} must be a number or a (low, high) pair, got {value!r}")
+        value = tuple(parts) if len(parts) > 1 else (parts[0] if parts else value)
+    pair = tuple(value) if isinstance(value, Sequence) and not isinstance(value, str) else (value, value)
+    if len(pair) != 2:
+        raise ValueError(f"env parameter {name!r} = {value!r} is invalid; allowed: a number or a (low, high) pair")
+    low, high = (number_option(name, v, lambda x: x > 0, "a positive number or a (low, high) pair of them") for v in pair)
+    if low > high:
+        raise ValueError(f"env parameter {name!r}: range low {low} > high {high}")
+    return low, high
 
 
 class MjxTask(Env):
@@ -97,7 +107,8 @@ class MjxTask(Env):
             weights[term] = float(w)
         self.reward_weights = weights
         self.observe_params = bool(observe_params)
-        self.episode_seconds = float(episode_seconds or self.EPISODE_SECONDS)
+        self.episode_seconds = (self.EPISODE_SECONDS if episode_seconds is None else
+                                number_option("episode_seconds", episode_seconds, lambda x: x > 0, "seconds > 0"))
         self.param_ranges = {
             name: parse_param(name, params.get(name, spec.default)) for name, spec in self.PARAMS.items()
         }

@@ -44,7 +44,7 @@ import jax.numpy as jnp
 from brax.envs.base import State
 from mujoco import mjx
 
-from envs.base import MjxTask, Param
+from envs.base import MjxTask, Param, number_option
 
 QPOS_NOISE = 0.005
 QVEL_NOISE = 0.005
@@ -66,7 +66,8 @@ class Biped(MjxTask):
     def __init__(self, fall_detection: bool = True, fall_height_fraction: float = 0.5, **kwargs: Any):
         super().__init__(**kwargs)
         self.fall_detection = bool(fall_detection)
-        self.fall_height_fraction = float(fall_height_fraction)
+        self.fall_height_fraction = number_option("fall_height_fraction", fall_height_fraction, lambda x: 0.0 < x < 1.0,
+                                                  "a fraction in (0, 1) of the standing torso height")
         m = self.mj_model
         body, geom = (lambda n: m.body(n).id), (lambda n: m.geom(n).id)
         self._torso = body("torso")

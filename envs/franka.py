@@ -77,7 +77,7 @@ import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
-from envs.base import MjxTask
+from envs.base import MjxTask, number_option
 
 ARM_DOF = 7
 ACTION_SCALE = 0.5
@@ -269,10 +269,10 @@ class FrankaReach(_Franka):
         minus TCP position [3] and the rotation vector turning the hand into the target
         orientation (`quat_error`) [3], both in the base frame (34 in all): the error the
         reward measures, instead of a policy's own forward kinematics of q."""
-        if not -np.pi <= float(target_quat_flip_yaw) <= np.pi:
-            raise ValueError(f"target_quat_flip_yaw: {target_quat_flip_yaw} rad is outside [-pi, pi]")
+        flip_yaw = number_option("target_quat_flip_yaw", target_quat_flip_yaw, lambda x: -np.pi <= x <= np.pi,
+                                 "a yaw in [-pi, pi] rad")
         super().__init__(**kwargs)
-        self.target_quat_flip_yaw = float(target_quat_flip_yaw)
+        self.target_quat_flip_yaw = flip_yaw
         self.observe_pose_error = bool(observe_pose_error)
 
     def options(self) -> dict[str, Any]:
@@ -402,10 +402,9 @@ class FrankaLift(_Franka):
         m = self.mj_model
         self.cube_rest_z = float(m.geom("cube").size[2])  # half size above the table top
         highest = self.TARGET_LOW[2] - self.cube_rest_z  # lifted must hold at the lowest target
-        if not 0.0 < float(lift_height) < highest:
-            raise ValueError(f"lift_height: {lift_height!r} m is outside (0, {highest:.3g}): the cube must count as "
-                             f"lifted at the lowest target, z = {self.TARGET_LOW[2]} m")
-        self.lift_height = float(lift_height)
+        self.lift_height = number_option(
+            "lift_height", lift_height, lambda x: 0.0 < x < highest,
+            f"(0, {highest:.3g}) m, so that the cube counts as lifted at the lowest target, z = {self.TARGET_LOW[2]} m")
         self._cube = m.body("cube").id
         self._cube_qpos = int(m.jnt_qposadr[m.joint("cube").id])
 

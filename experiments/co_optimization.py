@@ -310,7 +310,7 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
                          marks={labels[k]: conv[k]["steps"]["mean"] for k in settings},
                          title=f"{env_name}: training (mean ± std over {len(seeds)} seeds)")
     with open(os.path.join(out, "results.json"), "w") as f:
-        json.dump(_jsonable(summary), f, indent=2)
+        json.dump(jsonable(summary), f, indent=2)
     with open(os.path.join(out, "table.md"), "w") as f:
         f.write(table_markdown(summary, spec))
     return summary
@@ -325,13 +325,13 @@ def _speedup(conv: dict) -> dict:
     return {"steps_ratio_co_opt_over_fixed": ratio("steps"), "wall_ratio_co_opt_over_fixed": ratio("wall_s")}
 
 
-def _jsonable(x):
+def jsonable(x):
     if isinstance(x, dict):
-        return {(k if isinstance(k, str) else str(k)): _jsonable(v) for k, v in x.items()}
+        return {(k if isinstance(k, str) else str(k)): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
+        return jsonable(x.tolist())
     if isinstance(x, (np.floating, float)):
         return float(x) if np.isfinite(x) else None
     if isinstance(x, (np.integer,)):

@@ -47,7 +47,7 @@ import jax
 import numpy as np
 
 import envs
-from experiments.co_optimization import _jsonable, fmt, is_tiny, wall_per_update
+from experiments.co_optimization import jsonable, fmt, is_tiny, wall_per_update
 from experiments.stats import ci95
 from ppo_mjx import cli, evaluate, logs, presets, runner
 from ppo_mjx.config import PPOConfig
@@ -177,7 +177,7 @@ def run_study(out: str | None = None, seeds: int | Sequence[int] | None = None, 
                "eval_envs": eval_envs, "eval_seed": eval_seed, "settings": per_setting, "speedup": speedup}
     plot(summary, results, os.path.join(out, "fall_detection.png"))
     with open(os.path.join(out, "results.json"), "w") as f:
-        json.dump(_jsonable(summary), f, indent=2)
+        json.dump(jsonable(summary), f, indent=2)
     with open(os.path.join(out, "fall_detection.md"), "w") as f:
         f.write(markdown(summary))
     return summary

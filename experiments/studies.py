@@ -42,7 +42,8 @@ def main(argv=None) -> None:
     p.add_argument("--out", default=None)
     p.add_argument("--num-envs", type=int, default=None)
     p.add_argument("--total-steps", type=int, default=None)
-    p.add_argument("--set", action="append", default=[])
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="config field or env option of every study's base run (e.g. gamma=0.99, curriculum=true)")
     p.add_argument("--max-parallel", type=int, default=None)
     p.add_argument("--separate", action="store_true", help="one compiled program per study instead of one for all")
     cli.add_time_budget(p)

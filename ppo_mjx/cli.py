@@ -130,10 +130,7 @@ def build(args, default_env: str = "pendulum") -> tuple[str, PPOConfig, dict]:
     cfg_over, env_opts = config_overrides(args, env_name)
     config = preset.build_config(**cfg_over) if preset else PPOConfig().with_overrides(cfg_over)
     base = preset.env_options if preset and preset.env == env_name else {}
-    env_options = {**base, **env_opts}
-    if "reward_weights" in base and "reward_weights" in env_opts:  # --set weights join the preset's
-        env_options["reward_weights"] = {**base["reward_weights"], **env_opts["reward_weights"]}
-    return env_name, config.validate(), env_options
+    return env_name, config.validate(), envs_lib.merge_options(base, env_opts)  # --set weights join the preset's
 
 
 def new_experiment(args, seeds: list[int]):
@@ -164,6 +161,12 @@ def train_main(argv=None) -> None:
         parser.error(str(e))
 
     if args.resume:
+        ignored = [flag for flag, given in (("--preset", args.preset), ("--env", args.env), ("--set", args.set),
+                                            ("--num-envs", args.num_envs), ("--total-steps", args.total_steps),
+                                            ("--out", args.out), ("--seed", args.seed != 0), ("--seeds", args.seeds != 1))
+                   if given]
+        if ignored:
+            parser.error(f"--resume DIR continues the experiment saved in DIR; {', '.join(ignored)} would be ignored")
         exp, out = runner.Experiment.load(args.resume), args.resume
     else:
         exp = new_experiment(args, [args.seed + i for i in range(args.seeds)])

@@ -74,10 +74,6 @@ class PPOConfig:
         return self.num_envs * self.rollout_length
 
     @property
-    def minibatch_size(self) -> int:
-        return self.batch_size // self.num_minibatches
-
-    @property
     def num_updates(self) -> int:
         """Updates in the run: ceil(total_steps / batch_size)."""
         return max(1, math.ceil(self.total_steps / self.batch_size))
@@ -163,7 +159,18 @@ class PPOConfig:
 
 
 def _coerce(field: str, value: Any, default: Any) -> Any:
-    """Parse `value` (often a CLI string) to the type of `default`."""
+    """Parse `value` (often a CLI string) to the type of `default`; a ValueError names the field."""
+    try:
+        return _parse(field, value, default)
+    except (TypeError, ValueError) as e:
+        if f"config field {field!r}" in str(e):
+            raise
+        kind = {tuple: "integers like 256,128", bool: "true/false", int: "an integer", float: "a number"}
+        allowed = next((v for t, v in kind.items() if isinstance(default, t)), type(default).__name__)
+        raise ValueError(f"config field {field!r} = {value!r} is invalid; allowed: {allowed}") from None
+
+
+def _parse(field: str, value: Any, default: Any) -> Any:
     if field == "lr_schedule" and isinstance(value, str) and not value.lstrip("-").isdigit():
         if value not in SCHEDULES:
             raise ValueError(f"config field 'lr_schedule' = {value!r} is invalid; allowed: {sorted(SCHEDULES)}")

@@ -41,10 +41,16 @@ def _select_index(exp_json: dict, index, value) -> int:
     num_seeds = len(exp_json["seeds"])
     num_points = len(exp_json["configs"])
     if value is not None:
-        if not exp_json.get("grid"):
-            raise ValueError("this run is not a sweep; select by index instead of value")
-        (field, values), = [(k, v) for k, v in exp_json["grid"].items()][:1]
-        matches = [i for i, v in enumerate(values) if np.isclose(float(v), float(value))]
+        grid = exp_json.get("grid") or {}
+        if index is not None:
+            raise ValueError("select a run by index or by value, not both")
+        if len(grid) != 1:
+            raise ValueError("this run is not a sweep; select by index instead of value" if not grid else
+                             f"this sweep varies {sorted(grid)} together; select by index (point * seeds + seed)")
+        (field, values), = grid.items()
+        same = lambda v: (str(v) == str(value) if isinstance(v, str) or isinstance(value, str)
+                          else bool(np.isclose(float(v), float(value))))
+        matches = [i for i, v in enumerate(values) if same(v)]
         if not matches:
             raise ValueError(f"no grid point with {field}={value}; values are {values}")
         return matches[0] * num_seeds
@@ -68,7 +74,7 @@ def load_policy(run_dir: str, index: int | tuple[int, int] | None = None, value:
         exp = json.load(f)
     b = _select_index(exp, index, value)
     config = PPOConfig.from_dict(exp["configs"][b // len(exp["seeds"])])
-    env = envs_lib.make(exp["env"], **{**exp.get("env_options", {}), **env_overrides}) if env_overrides else batch.env
+    env = envs_lib.make(exp["env"], **envs_lib.merge_options(exp.get("env_options", {}), env_overrides)) if env_overrides else batch.env
     params = jax.tree.map(lambda x: jnp.asarray(x[b]), batch.params)
     obs_stats = jax.tree.map(lambda x: jnp.asarray(x[b]), batch.obs_stats)
     policy_net, _ = networks.make_networks(config, env.action_size)
@@ -177,7 +183,9 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     with open(os.path.join(args.run_dir, "config.json")) as f:
         env_name = json.load(f)["env"]
-    _, env_over = cli.split_overrides(args.set, env_name)
+    config_over, env_over = cli.split_overrides(args.set, env_name)
+    if config_over:
+        parser.error(f"--set {sorted(config_over)}: config fields are the training run's; evaluation pins env options only")
     policy = load_policy(args.run_dir, index=args.index, value=args.value, env_overrides=env_over)
     report = evaluate(policy, args.steps, args.episodes, not args.stochastic, args.seed, args.video)
     print(format_table(report))

@@ -188,6 +188,11 @@ def run(
     """
     t_entry = time.time()
     exp.validate()
+    for name, v, low in (("chunk_updates", chunk_updates, 1), ("checkpoint_every", checkpoint_every, 1), ("keep", keep, 1),
+                         ("max_parallel", max_parallel, 1), ("stop_after_chunks", stop_after_chunks, 1),
+                         ("max_seconds", max_seconds, 0)):
+        if v is not None and not v >= low:
+            raise ValueError(f"{name} = {v!r} is invalid; allowed: a number >= {low}, or None")
     cfg0 = exp.configs[0]
     env = envs_lib.make(exp.env, **exp.env_options)
     learner = make_learner(env, cfg0)

@@ -1,8 +1,7 @@
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-import envs  # noqa: E402,F401  (sets the CPU-only XLA flags before jax starts)
+import envs  # noqa: E402,F401  (picks MUJOCO_GL, sets the CPU-only XLA flags before jax starts)
 import jax  # noqa: E402
 
 # Tests compile the same small programs many times (and in subprocesses): share them.

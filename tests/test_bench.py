@@ -266,3 +266,15 @@ def test_a_race_whose_threshold_the_untrained_policy_meets_is_left_out_of_the_ra
     for first in ([8, 4.0, 0.001], [0, 4.0, float("nan")]):
         md = markdown({"info": info, "race": [{**race, "brax": {**brax, "curve": [first, [64, 20.0, 0.009]]}}]})
         assert "Not a race" not in md
+
+
+def test_bench_will_not_replace_another_platforms_results(tmp_path, capsys):
+    # A fresh clone's `make bench` on a CPU must not overwrite the committed GPU tables.
+    kept = tmp_path / "benchmarks.json"
+    kept.write_text(json.dumps({"info": {"device": "NVIDIA H100 80GB HBM3", "platform": "gpu"}, "raw": []}))
+    before = kept.read_bytes()
+    with pytest.raises(SystemExit):
+        main(["--envs", "pendulum", "--sections", "raw", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert "NVIDIA H100 80GB HBM3 (gpu)" in err and "this run is on cpu" in err and "another --out" in err
+    assert kept.read_bytes() == before and not (tmp_path / "benchmarks.md").exists()

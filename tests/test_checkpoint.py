@@ -208,3 +208,25 @@ def test_csv_gains_new_columns_without_misaligning_old_rows(tmp_path):
     rows = logs.read_rows(path)
     assert [r["a"] for r in rows] == [1.5, 2.5, 3.5]
     assert np.isnan(rows[0]["wall_s"]) and [r["wall_s"] for r in rows[1:]] == [9.0, 12.0]
+
+
+def test_select_by_value_handles_string_grids_and_refuses_ambiguity():
+    exp = {"seeds": [0, 1], "configs": [{}] * 4,
+           "grid": {"lr_schedule": ["constant", "kl_adaptive"] * 2, "normalize_obs": [False, False, True, True]}}
+    with pytest.raises(ValueError, match=r"varies \['lr_schedule', 'normalize_obs'\] together; select by index"):
+        evaluate._select_index(exp, None, "kl_adaptive")
+    one = {"seeds": [0, 1], "configs": [{}] * 2, "grid": {"lr_schedule": ["constant", "kl_adaptive"]}}
+    assert evaluate._select_index(one, None, "kl_adaptive") == 2  # point 1, its first seed
+    gamma = {"seeds": [0], "configs": [{}] * 2, "grid": {"gamma": [0.9, 0.99]}}
+    assert evaluate._select_index(gamma, None, 0.99) == 1
+    with pytest.raises(ValueError, match="by index or by value, not both"):
+        evaluate._select_index(gamma, 0, 0.99)
+
+
+def test_evaluation_reward_weights_join_the_runs_weights():
+    import envs
+
+    run = {"curriculum": True, "reward_weights": {"end_effector_orientation_track_fine": 0.1}}
+    merged = envs.merge_options(run, {"reward_weights": {"action_rate": -0.5}, "curriculum": False})
+    assert merged == {"curriculum": False, "reward_weights": {"end_effector_orientation_track_fine": 0.1, "action_rate": -0.5}}
+    assert run["reward_weights"] == {"end_effector_orientation_track_fine": 0.1}  # the run's options are not changed

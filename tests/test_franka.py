@@ -313,7 +313,7 @@ def test_target_quat_flip_yaw_moves_the_one_jump_of_the_observed_quaternion():
     its upward end below the flip and its downward end above; a flip at -0.3 does not."""
     from experiments.reach_feasibility import FLIP_SCAN_YAWS, branch_reach, flip_coverage, target_yaw
 
-    with pytest.raises(ValueError, match=r"target_quat_flip_yaw: 4.0 rad is outside \[-pi, pi\]"):
+    with pytest.raises(ValueError, match=r"'target_quat_flip_yaw' = 4.0 is invalid; allowed: a yaw in \[-pi, pi\] rad"):
         envs.make("franka_reach", target_quat_flip_yaw=4.0)
     isaac, flipped = envs.make("franka_reach"), envs.make("franka_reach", target_quat_flip_yaw=0.85)
     assert envs.make("franka_reach", **flipped.options()).target_quat_flip_yaw == 0.85
@@ -343,7 +343,7 @@ def test_lift_height_option_moves_the_lifted_threshold():
         cube = jnp.array([0.5, 0.0, z])
         assert float(isaac.reward_terms(cube, cube, target, zeros8, zeros8, zeros9)["lifting_object"]) == lifted
     assert envs.make("franka_lift", **isaac.options()).lift_height == 0.015  # rebuilt from a run's config
-    with pytest.raises(ValueError, match=r"lift_height: 0.23 m is outside \(0, 0.225\)"):
+    with pytest.raises(ValueError, match=r"'lift_height' = 0.23 is invalid; allowed: \(0, 0.225\) m"):
         envs.make("franka_lift", lift_height=0.23)  # rest 0.025 + 0.23 is above the lowest target, 0.25
 
 

@@ -1,3 +1,4 @@
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -42,3 +43,7 @@ def test_schedule_selection_is_traced():
     # between epochs only the adaptive schedule moves
     assert float(schedules.lr_after_epoch(const, 1e-3, 1.0)) == pytest.approx(1e-3)
     assert float(schedules.lr_after_epoch(adaptive, 1e-3, 1.0)) == pytest.approx(1e-3 / 1.5)
+    # the choice is a traced value: one vmapped program serves all three
+    chosen = jax.jit(jax.vmap(lambda s: schedules.lr_for_update(base.replace(lr_schedule=s), 7e-4, 5, 10)))(
+        jnp.array([SCHEDULES["constant"], SCHEDULES["linear"], SCHEDULES["kl_adaptive"]]))
+    np.testing.assert_allclose(np.asarray(chosen), [1e-3, 5e-4, 7e-4], rtol=1e-6)

@@ -92,7 +92,13 @@ def test_wrapper_time_limit_autoreset_and_resampled_masses():
 def test_brax_wrappers_drive_the_env():
     from brax.envs.wrappers import training
 
-    env = training.wrap(envs.make("pendulum"), episode_length=20)
-    s = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 4))
-    s = jax.jit(env.step)(s, jnp.ones((4, 1)))
-    assert s.obs.shape == (4, 3) and np.all(np.isfinite(np.asarray(s.reward)))
+    task = envs.make("pendulum")
+    env = training.wrap(task, episode_length=20)
+    keys, action = jax.random.split(jax.random.PRNGKey(0), 4), jnp.ones((4, 1))
+    s = jax.jit(env.step)(jax.jit(env.reset)(keys), action)
+    # Brax's vmap / episode / auto-reset wrappers step exactly our task, one env at a time.
+    own = jax.jit(jax.vmap(task.step))(jax.jit(jax.vmap(task.reset))(keys), action)
+    assert s.obs.shape == (4, 3)
+    np.testing.assert_allclose(np.asarray(s.obs), np.asarray(own.obs), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(s.reward), np.asarray(own.reward), rtol=1e-6, atol=1e-7)
+    assert np.all(np.asarray(s.reward) != 0) and not np.any(np.asarray(s.done))

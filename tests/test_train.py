@@ -8,7 +8,8 @@ import pytest
 import envs
 from ppo_mjx import runner
 from ppo_mjx.config import PPOConfig
-from ppo_mjx.train import make_learner, make_train
+from ppo_mjx.config import SCHEDULES
+from ppo_mjx.train import ADAM_EPS, make_learner, make_train, sgd_epochs
 
 from tests.common import TINY
 
@@ -36,6 +37,33 @@ def test_kl_early_stop_really_skips_updates(pendulum):
     assert float(m_off["skipped_minibatches"]) == 0
     delta_off = jax.tree.leaves(jax.tree.map(lambda a, b: jnp.max(jnp.abs(a - b)), new_off.params, state.params))
     assert max(float(d) for d in delta_off) > max(float(d) for d in delta)
+
+
+@pytest.mark.parametrize("schedule, kl, lr_factors", [
+    ("kl_adaptive", 0.0, [1.0, 1.5, 1.5**2]),  # KL < target / 2: x1.5 after every epoch
+    ("kl_adaptive", 1.0, [1.0, 1 / 1.5, 1 / 1.5**2]),  # KL > 2 target: / 1.5
+    ("constant", 0.0, [1.0, 1.0, 1.0]),
+])
+def test_each_epoch_steps_at_the_lr_the_previous_epoch_left(schedule, kl, lr_factors):
+    # A linear loss g . w has a constant gradient, so every Adam step is -lr * g / (|g| + eps)
+    # exactly (bias-corrected moments m = g, v = g^2): w after 3 epochs x 2 mini-batches is
+    # -2 * sum(epoch lrs) * g / (|g| + eps), by hand.
+    import optax
+
+    g = jnp.array([1.0, -2.0, 0.5])
+    loss_fn = lambda params, mb: (jnp.dot(g, params["w"]) + 0.0 * mb["x"].sum(), {"approx_kl": jnp.asarray(kl)})
+    cfg = PPOConfig(lr_schedule=jnp.asarray(SCHEDULES[schedule]), kl_target=0.01, min_lr=1e-9, max_lr=1.0,
+                    kl_threshold=0.0, max_grad_norm=0.0)
+    params = {"w": jnp.zeros(3)}
+    adam = optax.scale_by_adam(eps=ADAM_EPS)
+    lr0 = 1e-3
+    new, _, lr, m = jax.jit(lambda p, o, lr, b, k: sgd_epochs(loss_fn, adam, cfg, 3, 2, p, o, lr, b, k))(
+        params, adam.init(params), jnp.asarray(lr0), {"x": jnp.zeros((4, 1))}, jax.random.PRNGKey(0))
+    expected = -2 * lr0 * sum(lr_factors) * g / (jnp.abs(g) + ADAM_EPS)
+    np.testing.assert_allclose(np.asarray(new["w"]), np.asarray(expected), rtol=1e-5)
+    last = {"kl_adaptive": lr_factors[-1] * (1.5 if kl == 0.0 else 1 / 1.5), "constant": 1.0}[schedule]
+    assert float(lr) == pytest.approx(lr0 * last, rel=1e-5)
+    assert float(m["skipped_minibatches"]) == 0
 
 
 def test_grid_equals_separate_runs(pendulum):
@@ -133,11 +161,42 @@ def test_bad_inputs_raise_naming_the_field_before_compiling(overrides, field, mo
         runner.run(runner.Experiment(env="pendulum", configs=[cfg]), progress=False)
 
 
+@pytest.mark.parametrize("name, value, low", [("checkpoint_every", -1, 1), ("checkpoint_every", 0, 1), ("keep", 0, 1),
+                                             ("max_parallel", -2, 1), ("max_seconds", -1.0, 0)])
+def test_bad_run_options_raise_naming_the_option_before_compiling(name, value, low, monkeypatch):
+    monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
+    with pytest.raises(ValueError, match=f"{name} = {value!r} is invalid; allowed: a number >= {low}"):
+        runner.run(runner.Experiment(env="pendulum", configs=[TINY]), progress=False, **{name: value})
+
+
 def test_unknown_field_and_schedule_names_are_listed():
     with pytest.raises(ValueError, match="traced:.*gamma"):
         PPOConfig().with_overrides({"gamma_typo": 0.9})
     with pytest.raises(ValueError, match="kl_adaptive"):
         PPOConfig().with_overrides({"lr_schedule": "cosine"})
+
+
+@pytest.mark.parametrize("env, pair, message", [
+    ("pendulum", "gamma=abc", "config field 'gamma' = 'abc' is invalid; allowed: a number"),
+    ("pendulum", "num_envs=abc", "config field 'num_envs' = 'abc' is invalid; allowed: an integer"),
+    ("pendulum", "policy_hidden=abc", "config field 'policy_hidden' = 'abc' is invalid; allowed: integers like 256,128"),
+    ("pendulum", "mass=abc", "env option 'mass' = 'abc' is invalid; allowed: a positive number"),
+    ("pendulum", "mass=-1", "env option 'mass' = -1 is invalid; allowed: a positive number"),
+    ("pendulum", "mass=0.1,0.5,1", "env parameter 'mass' = [0.1, 0.5, 1] is invalid; allowed: a number or a (low, high) pair"),
+    ("pendulum", "episode_seconds=-1", "env option 'episode_seconds' = -1 is invalid; allowed: seconds > 0"),
+    ("pendulum", "episode_seconds=0", "env option 'episode_seconds' = 0 is invalid; allowed: seconds > 0"),
+    ("franka_reach", "target_quat_flip_yaw=abc", "env option 'target_quat_flip_yaw' = 'abc' is invalid"),
+    ("biped", "fall_height_fraction=1.5", "env option 'fall_height_fraction' = 1.5 is invalid; allowed: a fraction in (0, 1)"),
+])
+def test_set_values_that_do_not_parse_name_the_field_and_allowed_values(env, pair, message):
+    from ppo_mjx import cli
+
+    p = argparse.ArgumentParser()
+    cli.add_common(p)
+    with pytest.raises(ValueError) as e:
+        _, _, env_opts = cli.build(p.parse_args(["--env", env, "--set", pair]))
+        envs.make(env, **env_opts)
+    assert message in str(e.value)
 
 
 def test_set_splits_config_fields_env_options_and_reward_weights():
@@ -234,3 +293,11 @@ def test_vmapped_init_is_each_runs_own_init_and_does_not_deadlock():
     """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
+
+
+def test_resume_refuses_flags_it_would_ignore(capsys):
+    from ppo_mjx import cli
+
+    with pytest.raises(SystemExit):
+        cli.train_main(["--resume", "runs/nowhere", "--preset", "demo", "--set", "gamma=0.9", "--seeds", "2"])
+    assert "--preset, --set, --seeds would be ignored" in capsys.readouterr().err

@@ -296,6 +296,11 @@ def main(argv=None) -> None:
     name = "benchmarks_quick" if args.quick else "benchmarks"
     json_path, md_path = os.path.join(args.out, f"{name}.json"), os.path.join(args.out, f"{name}.md")
     info = device_info()
+    if os.path.exists(json_path):  # never replace a GPU's results with another platform's
+        kept = json.load(open(json_path))["info"]
+        if kept["platform"] != info["platform"]:
+            p.error(f"--out {args.out}: {json_path} holds results measured on {kept['device']} ({kept['platform']}), "
+                    f"and this run is on {info['platform']}; pass another --out to keep them")
     results = {"info": info, "args": vars(args), "measured": {}}
     earlier = {}  # section -> rows (or dict) of the earlier run, each stamped with where it was measured
     if args.merge and os.path.exists(json_path):
