@@ -127,9 +127,13 @@ def build(args, default_env: str = "pendulum") -> tuple[str, PPOConfig, dict]:
     preset = presets.get(args.preset) if args.preset else None
     env_name = args.env or (preset.env if preset else default_env)
     envs_lib.get_class(env_name)  # validates the name
+    if preset and env_name != preset.env:  # its env options would silently not apply
+        fitting = sorted(n for n, p in presets.PRESETS.items() if p.env == env_name)
+        raise ValueError(f"--preset {args.preset!r} is for env {preset.env!r}, not --env {env_name!r}; "
+                         f"drop --env, or use a preset of {env_name!r}: {fitting}")
     cfg_over, env_opts = config_overrides(args, env_name)
     config = preset.build_config(**cfg_over) if preset else PPOConfig().with_overrides(cfg_over)
-    base = preset.env_options if preset and preset.env == env_name else {}
+    base = preset.env_options if preset else {}
     return env_name, config.validate(), envs_lib.merge_options(base, env_opts)  # --set weights join the preset's
 
 

@@ -301,3 +301,14 @@ def test_resume_refuses_flags_it_would_ignore(capsys):
     with pytest.raises(SystemExit):
         cli.train_main(["--resume", "runs/nowhere", "--preset", "demo", "--set", "gamma=0.9", "--seeds", "2"])
     assert "--preset, --set, --seeds would be ignored" in capsys.readouterr().err
+
+
+def test_a_preset_with_another_env_is_refused():
+    from ppo_mjx import cli
+
+    p = argparse.ArgumentParser()
+    cli.add_common(p)
+    with pytest.raises(ValueError, match=r"'reach_gpu' is for env 'franka_reach', not --env 'franka_lift'.*"
+                                         r"\['lift_budget', 'lift_gpu', 'lift_skrl'\]"):
+        cli.build(p.parse_args(["--preset", "reach_gpu", "--env", "franka_lift"]))
+    assert cli.build(p.parse_args(["--preset", "reach_gpu", "--env", "franka_reach"]))[2]["target_quat_flip_yaw"] == 0.85
