@@ -107,7 +107,7 @@ class MjxTask(Env):
             weights[term] = float(w)
         self.reward_weights = weights
         self.observe_params = bool(observe_params)
-        self.episode_seconds = (self.EPISODE_SECONDS if episode_seconds is None else
+        self.episode_seconds = (float(self.EPISODE_SECONDS) if episode_seconds is None else
                                 number_option("episode_seconds", episode_seconds, lambda x: x > 0, "seconds > 0"))
         self.param_ranges = {
             name: parse_param(name, params.get(name, spec.default)) for name, spec in self.PARAMS.items()
