@@ -296,15 +296,14 @@ def main(argv=None) -> None:
     name = "benchmarks_quick" if args.quick else "benchmarks"
     json_path, md_path = os.path.join(args.out, f"{name}.json"), os.path.join(args.out, f"{name}.md")
     info = device_info()
-    if os.path.exists(json_path):  # never replace a GPU's results with another platform's
-        kept = json.load(open(json_path))["info"]
-        if kept["platform"] != info["platform"]:
-            p.error(f"--out {args.out}: {json_path} holds results measured on {kept['device']} ({kept['platform']}), "
-                    f"and this run is on {info['platform']}; pass another --out to keep them")
+    previous = json.load(open(json_path)) if os.path.exists(json_path) else None
+    if previous and previous["info"]["platform"] != info["platform"]:  # never replace a GPU's results with another platform's
+        kept = previous["info"]
+        p.error(f"--out {args.out}: {json_path} holds results measured on {kept['device']} ({kept['platform']}), "
+                f"and this run is on {info['platform']}; pass another --out to keep them")
     results = {"info": info, "args": vars(args), "measured": {}}
     earlier = {}  # section -> rows (or dict) of the earlier run, each stamped with where it was measured
-    if args.merge and os.path.exists(json_path):
-        previous = json.load(open(json_path))
+    if args.merge and previous:
         for s in SECTIONS:
             if s in previous:
                 stamp = previous.get("measured", {}).get(s, previous["info"])
