@@ -162,18 +162,17 @@ def _coerce(field: str, value: Any, default: Any) -> Any:
     """Parse `value` (often a CLI string) to the type of `default`; a ValueError names the field."""
     try:
         return _parse(field, value, default)
-    except (TypeError, ValueError) as e:
-        if f"config field {field!r}" in str(e):
-            raise
+    except KeyError:  # an unknown schedule name
+        allowed = sorted(SCHEDULES)
+    except (TypeError, ValueError):
         kind = {tuple: "integers like 256,128", bool: "true/false", int: "an integer", float: "a number"}
         allowed = next((v for t, v in kind.items() if isinstance(default, t)), type(default).__name__)
-        raise ValueError(f"config field {field!r} = {value!r} is invalid; allowed: {allowed}") from None
+    raise ValueError(f"config field {field!r} = {value!r} is invalid; allowed: {allowed}")
 
 
 def _parse(field: str, value: Any, default: Any) -> Any:
+    """`value` as the type of `default`; any parse error is left to `_coerce` to name."""
     if field == "lr_schedule" and isinstance(value, str) and not value.lstrip("-").isdigit():
-        if value not in SCHEDULES:
-            raise ValueError(f"config field 'lr_schedule' = {value!r} is invalid; allowed: {sorted(SCHEDULES)}")
         return SCHEDULES[value]
     if isinstance(default, tuple):
         if isinstance(value, str):
@@ -182,7 +181,7 @@ def _parse(field: str, value: Any, default: Any) -> Any:
     if isinstance(default, bool):
         if isinstance(value, str):
             if value.lower() not in ("1", "0", "true", "false", "on", "off", "yes", "no"):
-                raise ValueError(f"config field {field!r} = {value!r} is invalid; allowed: true/false")
+                raise ValueError(value)
             return value.lower() in ("1", "true", "on", "yes")
         return value if np.ndim(value) else bool(value)
     if isinstance(default, int):
@@ -191,7 +190,7 @@ def _parse(field: str, value: Any, default: Any) -> Any:
         if np.ndim(value):
             return np.asarray(value)
         if float(value) != int(value):
-            raise ValueError(f"config field {field!r} = {value!r} is invalid; allowed: an integer")
+            raise ValueError(value)
         return int(value)
     if isinstance(default, float):
         return float(value) if not np.ndim(value) else np.asarray(value, dtype=np.float32)
