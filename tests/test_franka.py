@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from mujoco import mjx
 
 import envs
 from envs import franka
@@ -418,6 +419,29 @@ def test_scripted_grasp_holds_cube(lift):
     assert (np.abs(fingers - 0.025) < 0.003).all(), "fingers not closed on the 5 cm cube"
     lifted_reward = np.asarray(out["reward"])[hold]
     assert (lifted_reward > 15 * env.dt).all()  # lifting_object is paid during the hold
+
+
+def test_palm_pressed_on_the_table_does_not_launch_the_cube(lift):
+    """A state from a lift policy that farmed `lifting_object` by launching the cube: the palm
+    presses 1 cm into the table beside the cube, which rests on the table. With 4 Newton
+    iterations, one MJX step sent the cube up at 10 m/s; MuJoCo C (float64, 100 iterations)
+    gives < 0.1 m/s. The MJX step must agree with MuJoCo C."""
+    env = lift[0]
+    qpos = [-1.53129, 1.63918, 0.74789, -1.91114, -1.54278, 3.77342, 0.53252, 0.0101, 0.01002,
+            0.61299, -0.18453, 0.02496, 0.96215, 0.02565, -0.02376, 0.27027]
+    qvel = [2.0023, -0.727, -1.8707, 0.6974, 0.7936, 2.4402, -2.4559, -0.7587, -0.7883,
+            -0.1227, -0.2016, -0.1283, -0.4617, -7.1167, 2.0636]
+    ctrl = [-1.1546, 2.8738, 1.4003, -1.3053, 1.8524, 4.8747, 0.795, 0.04]
+    m = copy.deepcopy(env.mj_model)
+    m.opt.iterations, m.opt.ls_iterations = 100, 50
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:], d.ctrl[:] = qpos, qvel, ctrl
+    mujoco.mj_step(m, d)
+    reference = d.qvel[9:12]  # the cube's linear velocity
+    assert np.linalg.norm(reference) < 0.1
+    data = mjx.make_data(env.mjx_model).replace(qpos=jnp.array(qpos), qvel=jnp.array(qvel), ctrl=jnp.array(ctrl))
+    cube_vel = np.asarray(jax.jit(mjx.step)(env.mjx_model, data).qvel[9:12])
+    np.testing.assert_allclose(cube_vel, reference, atol=0.05)
 
 
 def test_reach_servos_track_ik_pose(reach):

@@ -3,15 +3,20 @@
 Physics 0.01 s (the task steps twice per action, 50 Hz control), implicitfast. Contacts:
 cube-table, pad-cube x2, palm-table (box-box, 4 points each), fingertip-table x2
 (sphere-box, 1 point each): 18 points, 82 constraint rows. Pyramidal cone, condim 3,
-impratio 1, Newton with 4 iterations / 8 line-search steps. On the scripted grasp
-Newton has converged after 3 iterations (more change nothing; with 2 the cube slips
-out or the solve blows up), so 4 leaves one of margin. A held cube creeps down about
-1.5 mm/s (tests/test_franka.py holds it 2 s). impratio 10 cuts the creep to ~0.2 mm/s
-but blew up one of six scripted grasps, so it stays 1.
+impratio 1, Newton with 8 iterations / 8 line-search steps. 4 iterations converged on
+the scripted grasp, but not when a policy presses the palm into the table beside the
+cube: MJX's float32 solve then left the cube-table contact unconverged and launched the
+cube at 10 m/s (MuJoCo C, float64, gives 0.07 m/s from the same state), which a lift
+policy learned to farm for `lifting_object` (docs/probes/lift_solver_launch.md). On
+16,000 states of that policy, the cube's velocity after one MJX step is within 0.62 m/s
+of MuJoCo C's (100 iterations) with 8 iterations (10 or 20 change nothing), against
+3.0 with 6 and 10.2 with 4. A held cube creeps down about 1.5 mm/s
+(tests/test_franka.py holds it 2 s). impratio 10 cuts the creep to ~0.2 mm/s but blew
+up one of six scripted grasps (at 4 iterations), so it stays 1.
 -->
 <mujoco model="franka_lift">
   <include file="franka_panda.xml"/>
-  <option timestep="0.01" iterations="4" ls_iterations="8" cone="pyramidal" integrator="implicitfast"/>
+  <option timestep="0.01" iterations="8" ls_iterations="8" cone="pyramidal" integrator="implicitfast"/>
 
   <worldbody>
     <body name="cube" pos="0.5 0 0.025">
