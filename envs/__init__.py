@@ -42,7 +42,7 @@ if _cpu_only():
             os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _flag).strip()
 from typing import Any
 
-from envs.base import MjxTask, Param
+from envs.base import MjxTask, Param, option_names as _class_option_names
 from envs.wrappers import TrainingWrapper, wrap
 
 # name -> "module:Class", imported lazily so one task's import cost is not paid by all.
@@ -80,9 +80,34 @@ def merge_options(options: dict, overrides: dict) -> dict:
     return merged
 
 
+def option_override(key: str, value: Any) -> dict:
+    """One option as constructor overrides: "reward_weights.TERM" -> {"reward_weights": {TERM: value}}."""
+    if key.startswith("reward_weights."):
+        return {"reward_weights": {key.split(".", 1)[1]: value}}
+    return {key: value}
+
+
+def option_names(name: str) -> set[str]:
+    """Every option env `name` takes (constructor keywords, PARAMS, reward_weights)."""
+    return _class_option_names(get_class(name))
+
+
+def describe_options(name: str) -> list[tuple[str, str, Any]]:
+    """(option, "traced" | "static", default) for every option of env `name`, each reward
+    term as "reward_weights.TERM"; traced options can vary inside one compiled program."""
+    cls = get_class(name)
+    defaults = cls().options()
+    rows = []
+    for key, value in sorted(defaults.items()):
+        items = ([(f"reward_weights.{t}", w) for t, w in value.items()] if key == "reward_weights" else [(key, value)])
+        rows += [(k, "traced" if cls.is_traced(k) else "static", v) for k, v in items]
+    return rows
+
+
 def make(name: str, **overrides: Any) -> MjxTask:
     """Build the task `name` with constructor overrides (parameters, reward weights...)."""
     return get_class(name)(**overrides)
 
 
-__all__ = ["MjxTask", "Param", "TrainingWrapper", "make", "merge_options", "names", "register", "wrap", "get_class"]
+__all__ = ["MjxTask", "Param", "TrainingWrapper", "describe_options", "get_class", "make", "merge_options", "names",
+           "option_names", "option_override", "register", "wrap"]

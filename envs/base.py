@@ -49,6 +49,28 @@ def number_option(name: str, value: Any, ok: Callable[[float], bool], allowed: s
     return number
 
 
+def bool_option(name: str, value: Any) -> bool:
+    """`value` as a bool (True/False, 1/0 or their words), or a ValueError naming the option."""
+    words = {"true": True, "on": True, "yes": True, "1": True, "false": False, "off": False, "no": False, "0": False}
+    if isinstance(value, (bool, np.bool_)) or (isinstance(value, (int, float)) and value in (0, 1)):
+        return bool(value)
+    if isinstance(value, str) and value.lower() in words:
+        return words[value.lower()]
+    raise ValueError(f"env option {name!r} = {value!r} is invalid; allowed: true or false")
+
+
+def option_names(cls: type) -> set[str]:
+    """Every option name an MjxTask class takes: its constructors' keywords (over the MRO),
+    its PARAMS, and reward_weights."""
+    import inspect
+
+    names = set(cls.PARAMS)
+    for klass in cls.__mro__:
+        if "__init__" in vars(klass) and issubclass(klass, MjxTask):
+            names |= {p for p in inspect.signature(klass.__init__).parameters if p not in ("self", "kwargs", "params")}
+    return names
+
+
 def parse_param(name: str, value: Any) -> tuple[float, float]:
     """A fixed value `v` or a range `(low, high)` of positive numbers -> (low, high), low <= high."""
     if isinstance(value, str):
@@ -84,19 +106,39 @@ class MjxTask(Env):
     CURVE_METRICS: tuple[str, ...] = ("success",)  # task metrics plotted beside the return
     n_substeps: int = 1
 
+    # Options whose value leaves the compiled program's structure alone: `bind` replaces
+    # these attributes with traced values, so one vmapped program sweeps them (subclasses
+    # extend the tuple). "reward_weights" covers every term, "param_ranges" every PARAMS entry.
+    TRACED: tuple[str, ...] = ("reward_weights", "param_ranges", "friction_scale", "damping_scale")
+    CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+
     def __init__(
         self,
         reward_weights: Mapping[str, float] | None = None,
         observe_params: bool = False,
         episode_seconds: float | None = None,
+        friction_scale: float = 1.0,
+        damping_scale: float = 1.0,
+        timestep: float | None = None,
+        substeps: int | None = None,
+        solver_iterations: int | None = None,
+        ls_iterations: int | None = None,
+        cone: str | None = None,
+        impratio: float | None = None,
         **params: Any,
     ):
+        """Options (`options()` lists them with their values; `TRACED` says which can vary
+        inside one program):
+        reward_weights: {term: weight} on top of REWARD_WEIGHTS; observe_params: append the
+          normalised PARAMS to the observation; episode_seconds: the time limit;
+        friction_scale, damping_scale: factors on every geom's friction and every dof's damping;
+        timestep, substeps (physics steps per action), solver_iterations, ls_iterations,
+          cone ("pyramidal" | "elliptic"), impratio: MuJoCo's options (None keeps the MJCF's);
+        **params: each PARAMS entry, a value or a (low, high) range sampled per episode."""
         unknown = sorted(set(params) - set(self.PARAMS))
         if unknown:
             raise ValueError(
-                f"{type(self).__name__}: unknown option(s) {unknown}; "
-                f"parameters are {sorted(self.PARAMS)}, options are "
-                "['reward_weights', 'observe_params', 'episode_seconds']"
+                f"{type(self).__name__}: unknown option(s) {unknown}; options are {sorted(option_names(type(self)))}"
             )
         weights = dict(self.REWARD_WEIGHTS)
         for term, w in (reward_weights or {}).items():
@@ -104,15 +146,33 @@ class MjxTask(Env):
                 raise ValueError(
                     f"{type(self).__name__}: unknown reward term {term!r}; terms are {sorted(weights)}"
                 )
-            weights[term] = float(w)
+            weights[term] = number_option(f"reward_weights.{term}", w, np.isfinite, "a finite number")
         self.reward_weights = weights
-        self.observe_params = bool(observe_params)
+        self.observe_params = bool_option("observe_params", observe_params)
         self.episode_seconds = (float(self.EPISODE_SECONDS) if episode_seconds is None else
                                 number_option("episode_seconds", episode_seconds, lambda x: x > 0, "seconds > 0"))
         self.param_ranges = {
             name: parse_param(name, params.get(name, spec.default)) for name, spec in self.PARAMS.items()
         }
+        positive = lambda name, v: number_option(name, v, lambda x: x > 0, "a positive number")
+        self.friction_scale = positive("friction_scale", friction_scale)
+        self.damping_scale = number_option("damping_scale", damping_scale, lambda x: x >= 0, "a number >= 0")
+        if substeps is not None:
+            self.n_substeps = int(number_option("substeps", substeps, lambda x: x >= 1 and x == int(x), "an integer >= 1"))
         self.mj_model = self._load_model()
+        opt = self.mj_model.opt
+        if timestep is not None:
+            opt.timestep = positive("timestep", timestep)
+        for name, value in (("solver_iterations", solver_iterations), ("ls_iterations", ls_iterations)):
+            if value is not None:
+                n = int(number_option(name, value, lambda x: x >= 1 and x == int(x), "an integer >= 1"))
+                setattr(opt, "iterations" if name == "solver_iterations" else name, n)
+        if cone is not None:
+            if cone not in self.CONES:
+                raise ValueError(f"env option 'cone' = {cone!r} is invalid; allowed: {sorted(self.CONES)}")
+            opt.cone = self.CONES[cone]
+        if impratio is not None:
+            opt.impratio = number_option("impratio", impratio, lambda x: x >= 1, "a number >= 1")
         self.mjx_model = mjx.put_model(self.mj_model)
 
     # ----------------------------------------------------------------- model
@@ -134,12 +194,56 @@ class MjxTask(Env):
 
     def options(self) -> dict[str, Any]:
         """The constructor options that rebuild this env (stored in run configs)."""
+        opt = self.mj_model.opt
         return {
             "reward_weights": dict(self.reward_weights),
             "observe_params": self.observe_params,
             "episode_seconds": self.episode_seconds,
             **{k: (lo if lo == hi else [lo, hi]) for k, (lo, hi) in self.param_ranges.items()},
+            "friction_scale": self.friction_scale,
+            "damping_scale": self.damping_scale,
+            "timestep": float(opt.timestep),
+            "substeps": int(self.n_substeps),
+            "solver_iterations": int(opt.iterations),
+            "ls_iterations": int(opt.ls_iterations),
+            "cone": next(name for name, c in self.CONES.items() if int(c) == int(opt.cone)),
+            "impratio": float(opt.impratio),
         }
+
+    # ------------------------------------------------------ traced options
+    @classmethod
+    def is_traced(cls, option: str) -> bool:
+        """Whether env option `option` (e.g. "lift_height", "mass", "reward_weights.action_rate")
+        can vary inside one compiled program; the others fix its structure (shapes, loop counts)."""
+        attr = ("reward_weights" if option.startswith("reward_weights") else
+                "param_ranges" if option in cls.PARAMS else option)
+        return attr in cls.TRACED
+
+    def static_options(self) -> dict[str, Any]:
+        """The options that fix the compiled program: every point of a grid must share them."""
+        return {k: v for k, v in self.options().items() if not self.is_traced(k)}
+
+    def task_params(self) -> dict[str, Any]:
+        """This env's TRACED options as a pytree of float32 / bool arrays, for `bind` (and
+        for stacking one per grid point: every env of one program gives the same structure)."""
+        def leaf(v):
+            return np.asarray(v, bool if isinstance(v, bool) else np.float32)
+
+        out = {name: getattr(self, name) for name in self.TRACED}
+        out["param_ranges"] = {k: np.asarray(v, np.float32) for k, v in self.param_ranges.items()}
+        return jax.tree.map(leaf, out)
+
+    def bind(self, task_params: Mapping[str, Any]) -> "MjxTask":
+        """A shallow copy of this env whose TRACED options are `task_params` (as from
+        `task_params()`, leaves possibly traced, e.g. one grid point's inside a vmap)."""
+        bound = copy.copy(self)
+        for name, value in task_params.items():
+            if name not in self.TRACED:
+                raise ValueError(f"{type(self).__name__}.bind: {name!r} is not a traced option; traced: {self.TRACED}")
+            if name == "param_ranges":
+                value = {k: (v[0], v[1]) for k, v in value.items()}
+            setattr(bound, name, dict(value) if isinstance(value, Mapping) else value)
+        return bound
 
     def _apply_params(self, model: mjx.Model, params: Mapping[str, jax.Array]) -> mjx.Model:
         return model
@@ -153,8 +257,11 @@ class MjxTask(Env):
         }
 
     def model_for(self, params: Mapping[str, jax.Array]) -> mjx.Model:
-        """The MJX model with this episode's physical parameters written in."""
-        return self._apply_params(self.mjx_model, params)
+        """The MJX model with friction_scale, damping_scale and this episode's physical
+        parameters written in."""
+        m = self.mjx_model
+        m = m.replace(geom_friction=m.geom_friction * self.friction_scale, dof_damping=m.dof_damping * self.damping_scale)
+        return self._apply_params(m, params)
 
     def observed_params(self, params: Mapping[str, jax.Array]) -> jax.Array:
         """Parameters normalised by their nominal range to [-1, 1], shape [P]."""

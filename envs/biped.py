@@ -44,7 +44,7 @@ import jax.numpy as jnp
 from brax.envs.base import State
 from mujoco import mjx
 
-from envs.base import MjxTask, Param, number_option
+from envs.base import MjxTask, Param, bool_option, number_option
 
 QPOS_NOISE = 0.005
 QVEL_NOISE = 0.005
@@ -62,10 +62,11 @@ class Biped(MjxTask):
     RENDER_CAMERA = "track"
     CURVE_METRICS = ("distance", "fell")
     n_substeps = 5  # 0.005 s physics, 0.025 s control
+    TRACED = MjxTask.TRACED + ("fall_detection", "fall_height_fraction")
 
     def __init__(self, fall_detection: bool = True, fall_height_fraction: float = 0.5, **kwargs: Any):
         super().__init__(**kwargs)
-        self.fall_detection = bool(fall_detection)
+        self.fall_detection = bool_option("fall_detection", fall_detection)
         self.fall_height_fraction = number_option("fall_height_fraction", fall_height_fraction, lambda x: 0.0 < x < 1.0,
                                                   "a fraction in (0, 1) of the standing torso height")
         m = self.mj_model
@@ -166,7 +167,7 @@ class Biped(MjxTask):
             pipeline_state=data,
             obs=self._obs(data, leg_length),
             reward=self.reward(terms, scale=self.dt),
-            done=fell if self.fall_detection else jnp.zeros(()),
+            done=jnp.where(self.fall_detection, fell, 0.0),
             metrics=metrics,
             info=info,
         )

@@ -77,7 +77,7 @@ import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
-from envs.base import MjxTask, number_option
+from envs.base import MjxTask, bool_option, number_option
 
 ARM_DOF = 7
 ACTION_SCALE = 0.5
@@ -87,7 +87,7 @@ ACTION_SCALE = 0.5
 # ~12 rad/s and batted the lift cube into the air, which a lift policy learned to exploit.
 JOINT_SPEED_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 FINGER_OPEN = 0.04
-REACH_SUCCESS = (0.02, 0.1)  # reach succeeds within this position (m) and orientation (rad) error
+REACH_SUCCESS = (0.02, 0.1)  # default: reach succeeds within this position (m) and orientation (rad) error
 
 
 class ArmServos(NamedTuple):
@@ -178,13 +178,23 @@ class _Franka(MjxTask):
 
     CURRICULUM: Mapping[str, float] = {}
     CURRICULUM_STEPS: int = 0
+    TRACED = MjxTask.TRACED + ("curriculum", "curriculum_steps", "success_distance")
+    SUCCESS_DISTANCE: float = 0.0
 
-    def __init__(self, curriculum: bool = False, actuators: str = "panda", **kwargs: Any):
+    def __init__(self, curriculum: bool = False, curriculum_steps: float | None = None, actuators: str = "panda",
+                 success_distance: float | None = None, **kwargs: Any):
+        """curriculum: scale the CURRICULUM terms once an env has taken `curriculum_steps`
+        steps (default CURRICULUM_STEPS, Isaac Lab's); success_distance (m, default
+        SUCCESS_DISTANCE): the position error under which an episode's end counts as a success."""
         if actuators not in ARM_ACTUATORS:
-            raise ValueError(f"actuators: {actuators!r} is not one of {sorted(ARM_ACTUATORS)}")
+            raise ValueError(f"env option 'actuators' = {actuators!r} is invalid; allowed: {sorted(ARM_ACTUATORS)}")
         self.actuators = actuators
         super().__init__(**kwargs)
-        self.curriculum = bool(curriculum)
+        self.curriculum = bool_option("curriculum", curriculum)
+        self.curriculum_steps = (float(self.CURRICULUM_STEPS) if curriculum_steps is None else
+                                 number_option("curriculum_steps", curriculum_steps, lambda x: x >= 0, "env steps >= 0"))
+        self.success_distance = (self.SUCCESS_DISTANCE if success_distance is None else
+                                 number_option("success_distance", success_distance, lambda x: x > 0, "metres > 0"))
         m = self.mj_model
         self._tcp = m.site("tcp").id
         self._hand = m.body("hand").id
@@ -194,7 +204,8 @@ class _Franka(MjxTask):
         self._arm_range = jnp.asarray(m.jnt_range[:ARM_DOF], dtype=jnp.float32)
 
     def options(self) -> dict[str, Any]:
-        return {**super().options(), "curriculum": self.curriculum, "actuators": self.actuators}
+        return {**super().options(), "curriculum": self.curriculum, "curriculum_steps": self.curriculum_steps,
+                "actuators": self.actuators, "success_distance": self.success_distance}
 
     def _load_model(self) -> mujoco.MjModel:
         """The scene's MJCF with the arm servos of the `actuators` option (ARM_ACTUATORS)."""
@@ -224,10 +235,9 @@ class _Franka(MjxTask):
         return self._q0 + ACTION_SCALE * action[:ARM_DOF]
 
     def curriculum_terms(self, terms: dict[str, jax.Array], info: Mapping[str, Any]) -> dict[str, jax.Array]:
-        """Terms with the curriculum factors applied once total_steps >= CURRICULUM_STEPS."""
-        if not self.curriculum:
-            return terms
-        active = info.get("total_steps", 0.0) >= self.CURRICULUM_STEPS
+        """Terms with the curriculum factors applied once curriculum is on and the env's
+        total_steps >= curriculum_steps (both may be traced)."""
+        active = jnp.logical_and(self.curriculum, info.get("total_steps", 0.0) >= self.curriculum_steps)
         return {k: v * jnp.where(active, self.CURRICULUM.get(k, 1.0), 1.0) for k, v in terms.items()}
 
     def _prepare_render(self, mj_data: mujoco.MjData, state: State, index: int) -> None:
@@ -255,8 +265,11 @@ class FrankaReach(_Franka):
     TARGET_LOW = (0.35, -0.2, 0.15)
     TARGET_HIGH = (0.65, 0.2, 0.5)
     RESAMPLE_SECONDS = 4.0
+    SUCCESS_DISTANCE = REACH_SUCCESS[0]
+    TRACED = _Franka.TRACED + ("target_quat_flip_yaw", "success_angle")
 
-    def __init__(self, target_quat_flip_yaw: float = np.pi, observe_pose_error: bool = False, **kwargs: Any):
+    def __init__(self, target_quat_flip_yaw: float = np.pi, observe_pose_error: bool = False,
+                 success_angle: float = REACH_SUCCESS[1], **kwargs: Any):
         """target_quat_flip_yaw (rad, in [-pi, pi]): a target orientation is q or -q alike, and
         the policy observes -quat_from_euler_xyz(0, pi, yaw) for target yaws >= it, so the
         observed quaternion jumps there and nowhere else (not at the wrap from +pi to -pi).
@@ -268,16 +281,20 @@ class FrankaReach(_Franka):
         observe_pose_error: the observation also holds the TCP's pose error, target position
         minus TCP position [3] and the rotation vector turning the hand into the target
         orientation (`quat_error`) [3], both in the base frame (34 in all): the error the
-        reward measures, instead of a policy's own forward kinematics of q."""
+        reward measures, instead of a policy's own forward kinematics of q.
+
+        success_angle (rad): with success_distance, the orientation error under which the
+        hand counts as on target (default REACH_SUCCESS)."""
         flip_yaw = number_option("target_quat_flip_yaw", target_quat_flip_yaw, lambda x: -np.pi <= x <= np.pi,
                                  "a yaw in [-pi, pi] rad")
         super().__init__(**kwargs)
         self.target_quat_flip_yaw = flip_yaw
-        self.observe_pose_error = bool(observe_pose_error)
+        self.observe_pose_error = bool_option("observe_pose_error", observe_pose_error)
+        self.success_angle = number_option("success_angle", success_angle, lambda x: x > 0, "radians > 0")
 
     def options(self) -> dict[str, Any]:
         return {**super().options(), "target_quat_flip_yaw": self.target_quat_flip_yaw,
-                "observe_pose_error": self.observe_pose_error}
+                "observe_pose_error": self.observe_pose_error, "success_angle": self.success_angle}
 
     @property
     def action_size(self) -> int:
@@ -351,7 +368,7 @@ class FrankaReach(_Franka):
         metrics = {
             "pos_error": pos_err,
             "orient_error": orient_err,
-            "success": ((pos_err < REACH_SUCCESS[0]) & (orient_err < REACH_SUCCESS[1])).astype(jnp.float32),
+            "success": ((pos_err < self.success_distance) & (orient_err < self.success_angle)).astype(jnp.float32),
         }
         reward = self.reward(self.curriculum_terms(terms, info), scale=self.dt)
 
@@ -396,6 +413,8 @@ class FrankaLift(_Franka):
     TARGET_LOW = (0.4, -0.25, 0.25)
     TARGET_HIGH = (0.6, 0.25, 0.5)
     FALL_Z = -0.05  # cube z below this (table top minus 5 cm) terminates
+    SUCCESS_DISTANCE = 0.05
+    TRACED = _Franka.TRACED + ("lift_height",)
 
     def __init__(self, lift_height: float = 0.04, **kwargs: Any):
         super().__init__(**kwargs)
@@ -464,7 +483,7 @@ class FrankaLift(_Franka):
         metrics = {
             "lifted": terms["lifting_object"],
             "cube_target_dist": goal_dist,
-            "success": (goal_dist < 0.05).astype(jnp.float32),
+            "success": (goal_dist < self.success_distance).astype(jnp.float32),
         }
         done = (data.qpos[self._cube_qpos + 2] < self.FALL_Z).astype(jnp.float32)
         info = {**info, "last_action": action}

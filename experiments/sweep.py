@@ -3,7 +3,13 @@ trains as one compiled, vmapped program (sharded across devices when there are s
 
     python -m experiments.sweep gamma --env pendulum --seeds 4 --out runs/gamma
     python -m experiments.sweep scheduler_preprocessor --preset reach_skrl --seeds 5
-    python -m experiments.sweep --list
+    python -m experiments.sweep reward_weights.lifting_object --values 5,15,30 --env franka_lift
+    python -m experiments.sweep --grid reward_weights.lifting_object=5,15 entropy_coef=0.001,0.006 --env franka_lift
+    python -m experiments.sweep --list [--env NAME]
+
+A parameter is a PPOConfig field (or alias) or an env option of the env (`--list --env
+NAME`): reward weights, thresholds and physical parameters are traced like the config's
+traced fields, so a grid mixing them is still one program.
 
 Writes to --out: config.json (every grid point's config), metrics.csv (per point, seed
 and update), learning_curve.png (mean +- std over seeds), tb/<point>/ (TensorBoard),
@@ -24,8 +30,8 @@ from scipy import stats as scipy_stats
 
 import envs
 from experiments.stats import welch_p
-from ppo_mjx import checkpoint, cli, logs, runner
-from ppo_mjx.config import SCHEDULES, PPOConfig
+from ppo_mjx import checkpoint, cli, logs, presets, runner
+from ppo_mjx.config import ALIASES, SCHEDULES, PPOConfig
 
 # Default grids spanning the reports' ranges (Unity report's "typical range" appendix).
 DEFAULT_GRIDS: dict[str, list] = {
@@ -59,34 +65,95 @@ STUDIES: dict[str, dict[str, list]] = {
 WORDS = {"gamma": "γ", "gae_lambda": "λ", "learning_rate": "η", "clip_ratio": "ε", "entropy_coef": "entropy"}
 
 
-def grid_for(param: str, values: list | None) -> dict[str, list]:
-    """{field: [value per point]} for a parameter name/alias or a named study."""
-    if param in STUDIES:
-        fields = STUDIES[param]
-        names = list(fields)
-        mesh = np.array(np.meshgrid(*[np.arange(len(fields[n])) for n in names], indexing="ij")).reshape(len(names), -1)
-        return {n: [fields[n][i] for i in mesh[k]] for k, n in enumerate(names)}
+def product_grid(axes: dict[str, list]) -> dict[str, list]:
+    """{field: [values]} per axis -> {field: [value per point]} over their product, the last
+    axis fastest."""
+    names = list(axes)
+    mesh = np.array(np.meshgrid(*[np.arange(len(axes[n])) for n in names], indexing="ij")).reshape(len(names), -1)
+    return {n: [axes[n][i] for i in mesh[k]] for k, n in enumerate(names)}
+
+
+def resolve_axis(param: str, env: str | None = None) -> str:
+    """A grid axis' key: the PPOConfig field of a name or alias, or an env option of `env`
+    ("lift_height", "mass", "reward_weights.TERM"). Unknown names raise listing the valid ones."""
     try:
-        field = PPOConfig.resolve(param)
+        return PPOConfig.resolve(param)
     except ValueError:
-        raise ValueError(
-            f"unknown sweep parameter {param!r}; valid: {sorted(DEFAULT_GRIDS)} + studies {sorted(STUDIES)} "
-            f"(aliases: lambda, lr, clip, entropy, grad_norm, scheduler, ...)"
-        ) from None
+        pass
+    if env is not None:
+        cls = envs.get_class(env)
+        if param.startswith("reward_weights."):
+            term = param.split(".", 1)[1]
+            if term in cls.REWARD_WEIGHTS:
+                return param
+            raise ValueError(f"unknown reward term {term!r} of env {env!r}; terms: {sorted(cls.REWARD_WEIGHTS)}")
+        if param in envs.option_names(env) and param != "reward_weights":
+            return param
+    env_names = (f"; env options of {env!r}: {sorted(envs.option_names(env) - {'reward_weights'})} and "
+                 f"reward_weights.TERM for TERM in {sorted(envs.get_class(env).REWARD_WEIGHTS)}") if env else ""
+    raise ValueError(
+        f"unknown sweep parameter {param!r}; config fields: {sorted(PPOConfig.traced_fields() + PPOConfig.static_fields())} "
+        f"(aliases: {sorted(ALIASES)}), studies: {sorted(STUDIES)}{env_names}"
+    )
+
+
+def is_static(key: str, env: str) -> bool:
+    """Whether grid key `key` (resolved) fixes the program's structure: one program per value."""
+    return key in PPOConfig.static_fields() if runner.is_config_field(key) else not envs.get_class(env).is_traced(key)
+
+
+def grid_for(param: str, values: list | None, env: str | None = None) -> dict[str, list]:
+    """{key: [value per point]} for a config field/alias, an env option of `env`, or a named study."""
+    if param in STUDIES:
+        return product_grid(STUDIES[param])
+    field = resolve_axis(param, env)
     if values is None:
         if field not in DEFAULT_GRIDS:
             raise ValueError(f"no default grid for {field!r}; pass --values")
         values = DEFAULT_GRIDS[field]
+    if not values:
+        raise ValueError(f"the grid of {field!r} is empty; pass --values V1,V2,...")
     return {field: list(values)}
 
 
-def list_text() -> str:
+def parse_axes(texts: list[str], env: str) -> dict[str, list]:
+    """--grid KEY=V1,V2 ... -> their product grid {key: [value per point]}."""
+    axes = {}
+    for text in texts:
+        key, sep, values = text.partition("=")
+        if not sep or not values:
+            raise ValueError(f"--grid expects KEY=V1,V2,..., got {text!r}")
+        field = resolve_axis(key, env)
+        if field in axes:
+            raise ValueError(f"--grid names {field!r} twice")
+        axes[field] = parse_values(field, values)
+    return product_grid(axes)
+
+
+def parse_values(field: str, text: str) -> list:
+    """Comma-separated grid values (";"-separated for the hidden sizes, whose values hold commas)."""
+    if field in ("policy_hidden", "value_hidden"):
+        return [v.replace("x", ",") for v in text.split(";") if v]
+    return [cli.parse_value(v) for v in text.split(",") if v]
+
+
+def list_text(env: str | None = None) -> str:
+    """Every sweepable config field with its kind and default grid; with `env`, also every
+    option of that env with its kind and default."""
     lines = ["parameter            kind    default grid"]
     for field, values in DEFAULT_GRIDS.items():
         kind = "static" if field in PPOConfig.static_fields() else "traced"
         lines.append(f"{field:20s} {kind:7s} {', '.join(map(str, values))}")
     for name, fields in STUDIES.items():
         lines.append(f"{name:20s} study   " + " x ".join(f"{k} {v}" for k, v in fields.items()))
+    if env is None:
+        lines += ["", "env options: --list --env NAME (envs: " + ", ".join(envs.names()) + ")"]
+        return "\n".join(lines)
+    rows = envs.describe_options(env)
+    width = max(len(r[0]) for r in rows)
+    lines += ["", f"env options of {env} (traced: swept inside one program; static: one program per value)",
+              f"{'option':{width}s} kind    default"]
+    lines += [f"{name:{width}s} {kind:7s} {runner.format_value(default)}" for name, kind, default in rows]
     return "\n".join(lines)
 
 
@@ -115,8 +182,11 @@ def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int
     A grid of traced fields can be trained in parts: `max_seconds` stops it with a checkpoint
     (returning None), and `resume=True` continues the run in `out`, which must hold the same
     experiment; the metrics then come from its metrics.csv, all updates included."""
-    configs = [base.with_overrides({f: grid[f][i] for f in grid}) for i in range(len(next(iter(grid.values()))))]
-    static = [f for f in grid if f in PPOConfig.static_fields()]
+    configs = grid_configs(base, grid)
+    static = [f for f in grid if is_static(f, env)]
+    # every point's env options are checked before anything compiles
+    runner.Experiment(env=env, configs=configs, seeds=seeds, env_options=env_options or {}, grid=grid).make_envs(
+        one_program=not static)
     if static and (max_seconds is not None or resume):
         raise PartsError(f"a time budget and --resume need a grid of traced fields; {static} are static")
     if static:
@@ -146,6 +216,12 @@ def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int
         results = [result]
     metrics = {k: np.concatenate([r.metrics[k] for r in results], 0) for k in results[0].metrics}
     return metrics, [r.split for r in results], bool(static)
+
+
+def grid_configs(base: PPOConfig, grid: dict[str, list]) -> list[PPOConfig]:
+    """One config per grid point: `base` with the point's config fields (env options left out)."""
+    fields = [f for f in grid if runner.is_config_field(f)]
+    return [base.with_overrides({f: grid[f][i] for f in fields}) for i in range(len(next(iter(grid.values()))))]
 
 
 def write_outputs(out: str, env: str, grid: dict[str, list], seeds: list[int], metrics: dict[str, np.ndarray],
@@ -181,8 +257,12 @@ def write_outputs(out: str, env: str, grid: dict[str, list], seeds: list[int], m
         run_dir, index = trained_in[0], trained_in[1][best] * len(seeds)
     else:
         run_dir, index = out, best * len(seeds)
+    trained = runner.Experiment.load(run_dir)
+    trained_point = index // len(trained.seeds)
     with open(os.path.join(out, "best.json"), "w") as f:
         json.dump({"point": best, "values": {k: v[best] for k, v in grid.items()}, "run_dir": run_dir, "index": index,
+                   "config": trained.configs[trained_point].to_dict(),
+                   "env_options": trained.point_env_options(trained_point),
                    "load": f"ppo_mjx.load_policy({run_dir!r}, index={index})"}, f, indent=2)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write(summary_markdown(name or env, grid, summary, len(seeds)))
@@ -351,36 +431,43 @@ def summary_markdown(title: str, grid: dict[str, list], summary: dict, num_seeds
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m experiments.sweep", description=__doc__.split("\n\n")[0])
-    parser.add_argument("param", nargs="?", help="traced hyperparameter, static field, or study name")
+    parser.add_argument("param", nargs="?", help="config field, env option (--list --env NAME), or study name")
     parser.add_argument("--values", default=None, help="comma-separated grid values")
+    parser.add_argument("--grid", nargs="+", default=None, metavar="KEY=V1,V2",
+                        help="several axes, trained over their product: config fields and env options")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0, help="first seed")
     parser.add_argument("--threshold", type=float, default=None, help="return threshold for 'steps to threshold'")
-    parser.add_argument("--list", action="store_true", help="print every sweepable parameter with its default grid")
+    parser.add_argument("--list", action="store_true",
+                        help="print every sweepable parameter with its default grid (with --env: the env's options)")
     cli.add_common(parser)
     cli.add_time_budget(parser)
     args = parser.parse_args(argv)
-    if args.list or not args.param:
-        print(list_text())
-        return
     try:
-        values = [cli.parse_value(v) for v in args.values.split(",")] if args.values else None
-        if values and args.param in ("policy_hidden", "value_hidden"):
-            values = [v.replace("x", ",") for v in args.values.split(";")]
-        grid = grid_for(args.param, values)
+        if args.list or not (args.param or args.grid):
+            print(list_text(args.env or (presets.get(args.preset).env if args.preset else None)))
+            return
+        if args.param and args.grid:
+            raise ValueError("give one PARAM (with --values) or --grid KEY=V1,V2 ..., not both")
         env, base, env_options = cli.build(args)
-        out = args.out or os.path.join("runs", f"sweep-{args.param}-{env}")
+        if args.grid:
+            grid = parse_axes(args.grid, env)
+        else:
+            key = args.param if args.param in STUDIES else resolve_axis(args.param, env)
+            grid = grid_for(args.param, None if args.values is None else parse_values(key, args.values), env)
+        what = args.param or " x ".join(grid)
+        out = args.out or os.path.join("runs", f"sweep-{args.param or '-'.join(grid)}-{env}")
         seeds = [args.seed + i for i in range(args.seeds)]
-        for i in range(len(next(iter(grid.values())))):  # validate every point before compiling
-            base.with_overrides({f: grid[f][i] for f in grid}).validate()
+        for cfg in grid_configs(base, grid):  # validate every point before compiling
+            cfg.validate()
         budget = cli.time_budget(args)
     except ValueError as e:
         sys.exit(f"error: {e}")
     try:
-        summary = sweep(env, base, grid, seeds, out, env_options, name=f"{args.param} on {env}", threshold=args.threshold,
+        summary = sweep(env, base, grid, seeds, out, env_options, name=f"{what} on {env}", threshold=args.threshold,
                         max_parallel=args.max_parallel, progress=not args.no_progress, max_seconds=budget,
                         resume=args.resume)
-    except PartsError as e:
+    except (PartsError, ValueError) as e:
         sys.exit(f"error: {e}")
     if summary is None:
         return

@@ -30,8 +30,7 @@ def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
     `reward_weights.TERM=w` sets one reward term's weight (the env checks the term); others
     are errors."""
     cfg, env_opts = {}, {}
-    env_cls = envs_lib.get_class(env_name)
-    env_keys = set(env_cls.PARAMS) | {"reward_weights", "observe_params", "episode_seconds"} | _init_kwargs(env_cls)
+    env_keys = envs_lib.option_names(env_name)
     for pair in pairs:
         if "=" not in pair:
             raise ValueError(f"--set expects key=value, got {pair!r}")
@@ -40,7 +39,7 @@ def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
             weight = parse_value(text)
             if not isinstance(weight, (int, float)) or isinstance(weight, bool):
                 raise ValueError(f"--set {key!r}: a reward weight is a number, got {text!r}")
-            env_opts.setdefault("reward_weights", {})[key.split(".", 1)[1]] = float(weight)
+            env_opts = envs_lib.merge_options(env_opts, envs_lib.option_override(key, float(weight)))
             continue
         try:
             PPOConfig.resolve(key)
@@ -54,16 +53,6 @@ def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
                 ) from None
             env_opts[key] = parse_value(text)
     return cfg, env_opts
-
-
-def _init_kwargs(cls) -> set[str]:
-    import inspect
-
-    names = set()
-    for klass in cls.__mro__:
-        if "__init__" in vars(klass):
-            names |= {p for p in inspect.signature(klass.__init__).parameters if p not in ("self", "kwargs", "params")}
-    return names
 
 
 def add_common(parser: argparse.ArgumentParser) -> None:

@@ -38,21 +38,32 @@ class Policy:
 
 
 def _select_index(exp_json: dict, index, value) -> int:
+    """Flat run index (point * seeds + seed) of `index` (flat, or (point, seed)) or of the first
+    seed of the grid point whose swept values are `value`: a value of a one-field grid, or a
+    dict {field: value} naming any of the grid's fields."""
     num_seeds = len(exp_json["seeds"])
     num_points = len(exp_json["configs"])
     if value is not None:
         grid = exp_json.get("grid") or {}
         if index is not None:
             raise ValueError("select a run by index or by value, not both")
-        if len(grid) != 1:
-            raise ValueError("this run is not a sweep; select by index instead of value" if not grid else
-                             f"this sweep varies {sorted(grid)} together; select by index (point * seeds + seed)")
-        (field, values), = grid.items()
-        same = lambda v: (str(v) == str(value) if isinstance(v, str) or isinstance(value, str)
-                          else bool(np.isclose(float(v), float(value))))
-        matches = [i for i, v in enumerate(values) if same(v)]
+        if not grid:
+            raise ValueError("this run is not a sweep; select by index instead of value")
+        if isinstance(value, dict):
+            wanted = value
+        elif len(grid) == 1:
+            wanted = {next(iter(grid)): value}
+        else:
+            raise ValueError(f"this sweep varies {sorted(grid)} together; select by index (point * seeds + seed) "
+                             "or by a dict of values, e.g. value={field: v, ...}")
+        unknown = sorted(set(wanted) - set(grid))
+        if unknown:
+            raise ValueError(f"{unknown} not swept in this run; its grid fields are {sorted(grid)}")
+        same = lambda v, w: (str(v) == str(w) if isinstance(v, str) or isinstance(w, str)
+                             else bool(np.isclose(float(v), float(w))))
+        matches = [p for p in range(num_points) if all(same(grid[f][p], w) for f, w in wanted.items())]
         if not matches:
-            raise ValueError(f"no grid point with {field}={value}; values are {values}")
+            raise ValueError(f"no grid point with {wanted}; the grid is {grid}")
         return matches[0] * num_seeds
     if index is None:
         return 0
@@ -64,19 +75,22 @@ def _select_index(exp_json: dict, index, value) -> int:
     return int(index)
 
 
-def load_policy(run_dir: str, index: int | tuple[int, int] | None = None, value: float | None = None,
+def load_policy(run_dir: str, index: int | tuple[int, int] | None = None, value: Any = None,
                 env_overrides: dict | None = None, step: int | None = None) -> Policy:
     """Rebuild the env and policy of a run (or one grid point of a sweep: `index` as a flat
-    index or (point, seed), or `value` of the swept field) from its latest checkpoint.
-    `env_overrides` pin env parameters for evaluation, e.g. {"mass": 1.0}."""
-    batch = load_policies(run_dir, step=step)  # every run of the directory, [points * seeds]
-    with open(os.path.join(run_dir, "config.json")) as f:
-        exp = json.load(f)
-    b = _select_index(exp, index, value)
-    config = PPOConfig.from_dict(exp["configs"][b // len(exp["seeds"])])
-    env = envs_lib.make(exp["env"], **envs_lib.merge_options(exp.get("env_options", {}), env_overrides)) if env_overrides else batch.env
-    params = jax.tree.map(lambda x: jnp.asarray(x[b]), batch.params)
-    obs_stats = jax.tree.map(lambda x: jnp.asarray(x[b]), batch.obs_stats)
+    index or (point, seed), or `value` of the swept field, or {field: value} of several)
+    from its latest checkpoint (or `step`). The env has that point's options (a sweep over
+    env options gives each point its own); `env_overrides` pin env options on top for
+    evaluation, e.g. {"mass": 1.0}."""
+    exp = _experiment(run_dir)
+    b = _select_index(exp.to_json(), index, value)
+    point, seed = divmod(b, len(exp.seeds))
+    batch = load_policies(run_dir, point=point, step=step)  # the point's seeds [S]
+    config = exp.configs[point]
+    env = envs_lib.make(exp.env, **envs_lib.merge_options(exp.point_env_options(point), env_overrides)) \
+        if env_overrides else batch.env
+    params = jax.tree.map(lambda x: jnp.asarray(x[seed]), batch.params)
+    obs_stats = jax.tree.map(lambda x: jnp.asarray(x[seed]), batch.obs_stats)
     policy_net, _ = networks.make_networks(config, env.action_size)
     normalize_obs = bool(config.normalize_obs)
 
@@ -86,6 +100,15 @@ def load_policy(run_dir: str, index: int | tuple[int, int] | None = None, value:
         return mean if key is None else networks.sample(key, mean, log_std)
 
     return Policy(env, config, params, obs_stats, act, b, run_dir)
+
+
+def _experiment(run_dir: str):
+    """The runner.Experiment saved in `run_dir` (a CheckpointError if it is not a run directory)."""
+    from ppo_mjx import runner
+
+    if not os.path.exists(os.path.join(run_dir, "config.json")):
+        raise checkpoint.CheckpointError(f"{run_dir!r} is not a run directory (no config.json)")
+    return runner.Experiment.load(run_dir)
 
 
 def run_episodes(env, act, key, steps: int, num_envs: int, record: bool = False):
@@ -176,7 +199,8 @@ def main(argv=None) -> None:
     parser.add_argument("--episodes", type=int, default=1, help="parallel instances")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="pin env options, e.g. mass=1.0")
     parser.add_argument("--index", type=int, default=None, help="flat run index of a sweep (point * seeds + seed)")
-    parser.add_argument("--value", type=float, default=None, help="select the sweep's grid point by value")
+    parser.add_argument("--value", action="append", default=None, metavar="V | FIELD=V",
+                        help="select the sweep's grid point by its value (FIELD=V, repeated, for a grid of several fields)")
     parser.add_argument("--stochastic", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--video", default=None, metavar="MP4")
@@ -186,12 +210,25 @@ def main(argv=None) -> None:
     config_over, env_over = cli.split_overrides(args.set, env_name)
     if config_over:
         parser.error(f"--set {sorted(config_over)}: config fields are the training run's; evaluation pins env options only")
-    policy = load_policy(args.run_dir, index=args.index, value=args.value, env_overrides=env_over)
+    policy = load_policy(args.run_dir, index=args.index, value=_grid_value(args.value), env_overrides=env_over)
     report = evaluate(policy, args.steps, args.episodes, not args.stochastic, args.seed, args.video)
     print(format_table(report))
     if args.video:
         print(f"video: {args.video}")
 
+
+def _grid_value(texts: list[str] | None):
+    """--value texts -> a value ("0.99") or {field: value} ("gamma=0.99", repeated)."""
+    from ppo_mjx import cli
+
+    if not texts:
+        return None
+    if len(texts) == 1 and "=" not in texts[0]:
+        return cli.parse_value(texts[0])
+    pairs = [t.split("=", 1) for t in texts]
+    if any(len(p) != 2 for p in pairs):
+        raise SystemExit(f"error: --value: give one value, or FIELD=V for each field; got {texts}")
+    return {k: cli.parse_value(v) for k, v in pairs}
 
 
 # ------------------------------------------------------ evaluation at pinned parameters
@@ -286,7 +323,7 @@ def stack_policies(result, point: int = 0) -> PolicyBatch:
     states = [result.state_of(point, s) for s in range(len(exp.seeds))]
     params = jax.tree.map(lambda *xs: np.stack(xs), *[s.params["policy"] for s in states])
     stats = jax.tree.map(lambda *xs: np.stack(xs), *[s.obs_stats for s in states])
-    env = envs_lib.make(exp.env, **exp.env_options)
+    env = envs_lib.make(exp.env, **exp.point_env_options(point))
     return PolicyBatch(env, exp.configs[point], params, stats, int(np.asarray(states[0].update)))
 
 
@@ -298,20 +335,19 @@ def checkpoint_steps(run_dir: str) -> list[int]:
 def load_policies(run_dir: str, point: int | None = None, step: int | None = None) -> PolicyBatch:
     """The policies of a run directory from its checkpoint (latest, or `step`), stacked on the
     flat run axis (point * seeds + seed); with `point`, only that grid point's seeds [S]."""
-    cfg_path = os.path.join(run_dir, "config.json")
-    if not os.path.exists(cfg_path):
-        raise checkpoint.CheckpointError(f"{run_dir!r} is not a run directory (no config.json)")
-    with open(cfg_path) as f:
-        exp = json.load(f)
-    num_seeds, num_points = len(exp["seeds"]), len(exp["configs"])
-    config = PPOConfig.from_dict(exp["configs"][point or 0])
-    env = envs_lib.make(exp["env"], **exp.get("env_options", {}))
+    exp = _experiment(run_dir)
+    num_seeds, num_points = len(exp.seeds), len(exp.configs)
+    if point is None and exp.env_grid and num_points > 1:
+        raise ValueError(f"{run_dir!r} varies env options {sorted(exp.env_grid)} across its points, so its "
+                         "policies have different envs; load one point at a time (point=...)")
+    config = exp.configs[point or 0]
+    env = envs_lib.make(exp.env, **exp.point_env_options(point or 0))
     obs_size = env.observation_size
     policy_net, value_net = networks.make_networks(config, env.action_size)
     one = jax.eval_shape(lambda: {"params": networks.init_params(policy_net, value_net, jax.random.PRNGKey(0), obs_size),
                                   "obs_stats": normalize.init(obs_size)})
     target = jax.tree.map(lambda x: jax.ShapeDtypeStruct((num_points * num_seeds,) + x.shape, x.dtype), one)
-    meta = {"env": exp["env"], "obs_size": obs_size, "action_size": env.action_size}
+    meta = {"env": exp.env, "obs_size": obs_size, "action_size": env.action_size}
     step, tree, _ = checkpoint.restore(os.path.join(run_dir, "checkpoints"), "policy", target, meta, step=step)
     if point is not None:
         tree = jax.tree.map(lambda x: x[point * num_seeds:(point + 1) * num_seeds], tree)

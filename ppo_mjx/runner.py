@@ -26,7 +26,13 @@ from ppo_mjx.train import make_learner
 
 @dataclasses.dataclass
 class Experiment:
-    """What to train: an env, one config per grid point (same static fields), and seeds."""
+    """What to train: an env, one config per grid point (same static fields), and seeds.
+
+    `grid` names what varies, {key: [value per point]}: config fields (already applied to
+    `configs`) and env options ("lift_height", "mass", "reward_weights.lifting_object"),
+    which `point_env_options` puts on top of the shared `env_options`. Traced env options
+    vary inside the one program; static ones must be equal at every point (`make_envs`).
+    """
 
     env: str
     configs: list[PPOConfig]
@@ -40,6 +46,44 @@ class Experiment:
         if not self.grid:
             return [""] * len(self.configs)
         return [",".join(f"{k}={format_value(v[i])}" for k, v in self.grid.items()) for i in range(len(self.configs))]
+
+    @property
+    def env_grid(self) -> dict[str, list]:
+        """The grid's env options, {key: [value per point]} (the rest are config fields)."""
+        return {k: v for k, v in self.grid.items() if not is_config_field(k)}
+
+    def point_env_options(self, point: int) -> dict[str, Any]:
+        """Every env option of grid point `point`: the shared ones with the point's on top."""
+        options = self.env_options
+        for key, values in self.env_grid.items():
+            options = envs_lib.merge_options(options, envs_lib.option_override(key, values[point]))
+        return options
+
+    def make_envs(self, one_program: bool = True) -> list:
+        """One env per grid point, built with its options (invalid ones raise here, before any
+        compile). In `one_program`, every point must share the static options, which fix the
+        program's structure."""
+        built: dict[str, Any] = {}
+        point_envs = []
+        for p in range(len(self.configs)):
+            options = self.point_env_options(p)
+            key = json.dumps(options, sort_keys=True, default=str)
+            if key not in built:
+                built[key] = envs_lib.make(self.env, **options)
+            point_envs.append(built[key])
+        if not one_program:
+            return point_envs
+        first = point_envs[0].static_options()
+        for p, e in enumerate(point_envs[1:], 1):
+            for k, v in e.static_options().items():
+                if v != first[k]:
+                    raise ValueError(
+                        f"env option {k!r} is static ({first[k]!r} at point 0, {v!r} at point {p}): it fixes the "
+                        "compiled program's structure and cannot vary inside one; run one program per value "
+                        "(experiments.sweep does this). Traced env options: "
+                        f"{sorted(n for n in envs_lib.option_names(self.env) if envs_lib.get_class(self.env).is_traced(n))}"
+                    )
+        return point_envs
 
     def to_json(self) -> dict:
         return {
@@ -101,9 +145,19 @@ def format_value(v) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def stack_configs(configs: Sequence[PPOConfig]) -> PPOConfig:
-    """Configs with equal static fields -> one config whose traced leaves have a leading axis."""
-    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *configs)
+def is_config_field(key: str) -> bool:
+    """Whether a grid key names a PPOConfig field (or alias) rather than an env option."""
+    try:
+        PPOConfig.resolve(key)
+        return True
+    except ValueError:
+        return False
+
+
+def stack_trees(trees: Sequence[Any]) -> Any:
+    """Pytrees of one structure (configs with equal static fields, `task_params()` of one
+    env) -> one pytree whose leaves have a leading axis."""
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *trees)
 
 
 def _put_global(tree, sharding):
@@ -194,7 +248,8 @@ def run(
         if v is not None and not v >= low:
             raise ValueError(f"{name} = {v!r} is invalid; allowed: a number >= {low}, or None")
     cfg0 = exp.configs[0]
-    env = envs_lib.make(exp.env, **exp.env_options)
+    point_envs = exp.make_envs()
+    env = point_envs[0]
     learner = make_learner(env, cfg0)
     P, S = len(exp.configs), len(exp.seeds)
     B, U = P * S, cfg0.num_updates
@@ -213,11 +268,13 @@ def run(
     if out_dir:
         _prepare_out_dir(out_dir, exp, meta, resume)
 
-    flat_cfg = [exp.configs[b // S] for b in range(B)]
+    # each run's setting: its config and its env's traced options
+    flat_setting = [(exp.configs[b // S], point_envs[b // S].task_params()) for b in range(B)]
     flat_keys = [jax.random.PRNGKey(exp.seeds[b % S]) for b in range(B)]
-    init_b = jax.jit(jax.vmap(learner.init))
+    init_b = jax.jit(jax.vmap(lambda setting, key: learner.init(setting[0], key, setting[1])))
     # the chunk length is static, the updates kept of it (`active`) are not: one program per run
-    chunk_b = jax.jit(jax.vmap(learner.updates, in_axes=(0, 0, None, None)), static_argnums=2, donate_argnums=1)
+    chunk_b = jax.jit(jax.vmap(lambda setting, state, n, active: learner.updates(setting[0], state, n, active, setting[1]),
+                               in_axes=(0, 0, None, None)), static_argnums=2, donate_argnums=1)
 
     per_batch = min(B, max_parallel or B)
     if resume:  # continue with the checkpoint's split so the saved shapes match
@@ -232,7 +289,8 @@ def run(
         mesh = jax.sharding.Mesh(np.array(devices[:n_dev]), ("batch",))
         sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
         put = lambda tree: _put_global(tree, sharding)
-        batch_cfgs = [put(stack_configs([flat_cfg[i] for i in slots[k * per_batch:(k + 1) * per_batch]])) for k in range(num_batches)]
+        batch_cfgs = [put(stack_trees([flat_setting[i] for i in slots[k * per_batch:(k + 1) * per_batch]]))
+                      for k in range(num_batches)]
         split = {"runs": B, "devices": n_dev, "memory_batches": num_batches, "runs_per_batch": per_batch,
                  "padded_runs": int(len(slots) - B)}
         try:
@@ -302,6 +360,7 @@ def _prepare_out_dir(out_dir: str, exp: Experiment, meta: dict, resume: bool) ->
     os.makedirs(out_dir, exist_ok=True)
     with open(cfg_path, "w") as f:
         json.dump({**exp.to_json(), "meta": meta, "labels": exp.labels,
+                   "point_env_options": [exp.point_env_options(p) for p in range(len(exp.configs))],
                    "num_updates": exp.configs[0].num_updates, "jax": jax.__version__}, f, indent=2)
 
 

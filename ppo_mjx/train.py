@@ -4,6 +4,10 @@
     state = learner.init(config, key)              # TrainState
     state, metrics = learner.updates(config, state, 10)   # lax.scan over 10 updates
 
+Every function also takes `task`, the env's traced options (`env.task_params()`: reward
+weights, thresholds, physical ranges...; default: the env's own), so a grid vmaps env
+options beside the config's traced fields.
+
 `make_train(env, config)` returns PureJaxRL's `train(config, key)`: the whole run
 (rollout, GAE, epochs x mini-batches, schedule, normalisers) as one program, which
 `jax.vmap` turns into a grid. The host loop in `ppo_mjx.runner` only steps over chunks.
@@ -40,9 +44,9 @@ class TrainState:
 
 
 class Learner(NamedTuple):
-    init: Callable  # (config, key) -> TrainState
-    update: Callable  # (config, state) -> (state, metrics of one update)
-    updates: Callable  # (config, state, n: static int[, active: traced int]) -> (state, metrics [n])
+    init: Callable  # (config, key[, task]) -> TrainState
+    update: Callable  # (config, state[, task]) -> (state, metrics of one update)
+    updates: Callable  # (config, state, n: static int[, active: traced int, task]) -> (state, metrics [n])
     env: Any  # the batched env (envs.TrainingWrapper)
     policy: Any
     value: Any
@@ -122,12 +126,16 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
                     "it cannot vary inside one compiled program; run separate programs instead"
                 )
 
-    def init(cfg: PPOConfig, key: jax.Array) -> TrainState:
+    def env_for(task) -> envs_lib.TrainingWrapper:
+        """The batched env with `task`'s traced options (None: the env's own)."""
+        return batched_env if task is None else envs_lib.wrap(env.bind(task), static.num_envs)
+
+    def init(cfg: PPOConfig, key: jax.Array, task=None) -> TrainState:
         check_static(cfg)
         key = jax.random.fold_in(key, cfg.seed)
         k_params, k_env, key = jax.random.split(key, 3)
         params = networks.init_params(policy, value, k_params, obs_size)
-        env_state = batched_env.reset(k_env)
+        env_state = env_for(task).reset(k_env)
         # NaN until the first episode finishes, then carried forward between finishes.
         # (strongly typed f32, like the values that replace it, so the program compiles once)
         episode_stats = {k: jnp.full((), jnp.nan, jnp.float32) for k in env_state.info["episode"]}
@@ -143,11 +151,11 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
             episode_stats=episode_stats,
         )
 
-    def update(cfg: PPOConfig, state: TrainState):
+    def update(cfg: PPOConfig, state: TrainState, task=None):
         key, k_roll, k_sgd = jax.random.split(state.key, 3)
         lr = schedules.lr_for_update(cfg, state.lr, state.update, static.num_updates)
         env_state, tr = rollout.rollout(
-            batched_env, policy, value, cfg, state.params, state.obs_stats, state.value_stats, state.env_state, k_roll
+            env_for(task), policy, value, cfg, state.params, state.obs_stats, state.value_stats, state.env_state, k_roll
         )
         with jax.named_scope("update"):  # GAE, scalers and SGD (a profile's "update")
             last_value = rollout.policy_value(
@@ -194,17 +202,17 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
         }
         return new_state, metrics
 
-    def updates(cfg: PPOConfig, state: TrainState, n: int, active=None):
+    def updates(cfg: PPOConfig, state: TrainState, n: int, active=None, task=None):
         """`n` updates as one lax.scan -> (state, metrics [n]). With `active` (a traced int, the
         same for every run of a grid) only the first `active` are kept: the state after the
         others is discarded by a select (not a branch, which costs a host sync per update on a
         GPU) and the caller drops their metrics, so one program compiled for `n` also serves a
         shorter chunk (a static length per chunk compiled a run's last chunk again)."""
         if active is None:
-            return jax.lax.scan(lambda s, _: update(cfg, s), state, None, length=n)
+            return jax.lax.scan(lambda s, _: update(cfg, s, task), state, None, length=n)
 
         def step(s, i):
-            new, metrics = update(cfg, s)
+            new, metrics = update(cfg, s, task)
             return _tree_where(i < active, new, s), metrics
 
         return jax.lax.scan(step, state, jnp.arange(n))
@@ -213,12 +221,13 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
 
 
 def make_train(env: envs_lib.MjxTask, config: PPOConfig) -> Callable:
-    """PureJaxRL-style `train(config, key) -> (TrainState, metrics [num_updates])`.
-    Pure and jittable; `jax.vmap` it over stacked configs/keys for grids."""
+    """PureJaxRL-style `train(config, key[, task]) -> (TrainState, metrics [num_updates])`.
+    Pure and jittable; `jax.vmap` it over stacked configs/keys (and `env.task_params()`
+    pytrees) for grids."""
     learner = make_learner(env, config)
 
-    def train(cfg: PPOConfig, key: jax.Array):
-        return learner.updates(cfg, learner.init(cfg, key), config.num_updates)
+    def train(cfg: PPOConfig, key: jax.Array, task=None):
+        return learner.updates(cfg, learner.init(cfg, key, task), config.num_updates, task=task)
 
     return train
 

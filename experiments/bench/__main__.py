@@ -202,7 +202,7 @@ def sweep_scaling(env_name: str, points: int, seeds: int, num_envs: int, updates
     learner = make_learner(env, base)
     flat = [c for c in configs for _ in range(seeds)]
     keys = jnp.stack([jax.random.PRNGKey(s) for _ in configs for s in range(seeds)])
-    cfg_b = runner.stack_configs(flat)
+    cfg_b = runner.stack_trees(flat)
     init_b = jax.jit(jax.vmap(learner.init))
     run_b = jax.jit(jax.vmap(learner.updates, in_axes=(0, 0, None)), static_argnums=2)
     state_b = init_b(cfg_b, keys)
