@@ -61,6 +61,10 @@ FrankaLift, 0.01 s physics x 2 substeps (50 Hz), 5 s episodes.
     (10,000 steps): both x1000 (-> -0.1).
   Terminates when the cube falls off the table (cube z < -0.05).
   Metrics: lifted, cube_target_dist (m), success (cube within 5 cm of the target).
+  grasp_gate (m, default 0 = off): lifting_object and the goal terms pay only once the TCP
+    has been within this distance of the cube centre in the episode (Playground's 0.012 m latch).
+  pregrasp_fraction (default 0): that share of episodes starts at the pre-grasp pose (TCP at
+    the cube centre, hand down, fingers open; IK table `pregrasp_table`), a CPU proxy.
   lift_height (m, default 0.04): lifted means the cube is raised more than this above its
     resting height, as the task's table defines it. Isaac Lab's object_is_lifted compares
     the cube centre's world z with minimal_height = 0.04 on a table at z = 0, i.e. its
@@ -68,6 +72,8 @@ FrankaLift, 0.01 s physics x 2 substeps (50 Hz), 5 s episodes.
 """
 from __future__ import annotations
 
+import functools
+import os
 from typing import Any, Mapping, NamedTuple
 
 import jax
@@ -77,7 +83,7 @@ import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
-from envs.base import MjxTask, bool_option, number_option
+from envs.base import ASSETS, MjxTask, bool_option, number_option
 
 ARM_DOF = 7
 ACTION_SCALE = 0.5
@@ -166,6 +172,35 @@ def solve_ik(m: mujoco.MjModel, qpos: np.ndarray, pos: np.ndarray, quat: np.ndar
     mujoco.mj_kinematics(m, d)
     mujoco.mju_subQuat(rot, quat, d.xquat[hand])
     return d.qpos[:ARM_DOF].copy(), float(np.linalg.norm(pos - d.site_xpos[tcp])), float(np.linalg.norm(rot))
+
+
+@functools.lru_cache(maxsize=None)
+def pregrasp_table(xml: str, cells: tuple[int, int] = (9, 21)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pre-grasp arm poses over the lift cube's spawn range: (xs [X], ys [Y], q [X, Y, 7]), where
+    q puts the TCP at the resting cube's centre (x, y) with the hand pointing down and its
+    fingers closing along y (the yaw, 0 or pi, nearer the default pose). IK (`solve_ik`) is
+    warm-started from the neighbouring cell along a serpentine path, so the table stays on
+    one IK branch and interpolates smoothly. Cached per MJCF: about 0.5 s of MuJoCo C."""
+    m = mujoco.MjModel.from_xml_path(os.path.join(ASSETS, xml))
+    home = m.key("home").qpos.copy()
+    z = float(m.geom("cube").size[2])
+    xs = np.linspace(FrankaLift.CUBE_LOW[0], FrankaLift.CUBE_HIGH[0], cells[0])
+    ys = np.linspace(FrankaLift.CUBE_LOW[1], FrankaLift.CUBE_HIGH[1], cells[1])
+    centre = np.array([xs[len(xs) // 2], ys[0], z])
+    down = [np.asarray(quat_from_euler_xyz(0.0, np.pi, yaw)) for yaw in (0.0, np.pi)]
+    first = [solve_ik(m, home, centre, quat) for quat in down]
+    quat = down[int(np.argmin([np.abs(q - home[:ARM_DOF]).sum() + 1e3 * (pe + oe) for q, pe, oe in first]))]
+    q = np.zeros((len(xs), len(ys), ARM_DOF))
+    qpos = home.copy()
+    for j, y in enumerate(ys):
+        order = range(len(xs)) if j % 2 == 0 else reversed(range(len(xs)))
+        for i in order:
+            arm, pos_err, orient_err = solve_ik(m, qpos, np.array([xs[i], y, z]), quat)
+            if pos_err > 1e-4 or orient_err > 1e-3:
+                raise RuntimeError(f"pre-grasp IK failed at cube ({xs[i]:.3f}, {y:.3f}): {pos_err:.2g} m, {orient_err:.2g} rad")
+            q[i, j] = arm
+            qpos[:ARM_DOF] = arm
+    return xs, ys, q
 
 
 def _uniform(key: jax.Array, low: tuple[float, ...], high: tuple[float, ...]) -> jax.Array:
@@ -414,10 +449,22 @@ class FrankaLift(_Franka):
     TARGET_HIGH = (0.6, 0.25, 0.5)
     FALL_Z = -0.05  # cube z below this (table top minus 5 cm) terminates
     SUCCESS_DISTANCE = 0.05
-    TRACED = _Franka.TRACED + ("lift_height",)
+    TRACED = _Franka.TRACED + ("lift_height", "grasp_gate", "pregrasp_fraction")
 
-    def __init__(self, lift_height: float = 0.04, **kwargs: Any):
+    def __init__(self, lift_height: float = 0.04, grasp_gate: float = 0.0, pregrasp_fraction: float = 0.0,
+                 **kwargs: Any):
+        """grasp_gate (m; 0, the default, is off): the lifting and goal terms pay only once the
+        TCP has come within this distance of the cube centre in the episode (a latch, as
+        MuJoCo Playground's PandaPickCube gates its lift reward with 0.012 m), so a cube batted
+        into the air without a grasp earns nothing. pregrasp_fraction (default 0): the fraction
+        of episodes that start at the pre-grasp pose instead of the default pose: the hand
+        pointing down with the open fingers around the cube (TCP at the cube centre, by IK,
+        `pregrasp_table`). A CPU proxy that asks only whether grasp and lift are learnable."""
         super().__init__(**kwargs)
+        self.grasp_gate = number_option("grasp_gate", grasp_gate, lambda x: x >= 0, "metres >= 0 (0: off)")
+        self.pregrasp_fraction = number_option("pregrasp_fraction", pregrasp_fraction, lambda x: 0 <= x <= 1,
+                                               "a fraction in [0, 1]")
+        self._pregrasp_q = jnp.asarray(pregrasp_table(self.XML)[2], jnp.float32)
         m = self.mj_model
         self.cube_rest_z = float(m.geom("cube").size[2])  # half size above the table top
         highest = self.TARGET_LOW[2] - self.cube_rest_z  # lifted must hold at the lowest target
@@ -428,7 +475,8 @@ class FrankaLift(_Franka):
         self._cube_qpos = int(m.jnt_qposadr[m.joint("cube").id])
 
     def options(self) -> dict[str, Any]:
-        return {**super().options(), "lift_height": self.lift_height}
+        return {**super().options(), "lift_height": self.lift_height, "grasp_gate": self.grasp_gate,
+                "pregrasp_fraction": self.pregrasp_fraction}
 
     def sample_cube(self, key: jax.Array) -> jax.Array:
         """Cube spawn position [3] resting on the table."""
@@ -446,19 +494,46 @@ class FrankaLift(_Franka):
             info["target_pos"], info["last_action"],
         ])
 
+    def pregrasp_arm(self, cube_xy: jax.Array) -> jax.Array:
+        """Arm joints [7] of the pre-grasp pose over a cube at `cube_xy` [2] (in the spawn
+        range): bilinear interpolation of `pregrasp_table`'s IK solutions."""
+        q = self._pregrasp_q  # [X, Y, 7] over CUBE_LOW..CUBE_HIGH
+        low, high = jnp.array(self.CUBE_LOW), jnp.array(self.CUBE_HIGH)
+        cells = jnp.array(q.shape[:2]) - 1
+        u = jnp.clip((cube_xy - low) / (high - low), 0.0, 1.0) * cells
+        i = jnp.minimum(jnp.floor(u).astype(jnp.int32), cells - 1)
+        f = u - i
+        (i0, j0), (i1, j1) = i, i + 1
+        return ((1 - f[0]) * ((1 - f[1]) * q[i0, j0] + f[1] * q[i0, j1])
+                + f[0] * ((1 - f[1]) * q[i1, j0] + f[1] * q[i1, j1]))
+
     def _reset(self, key, model, params) -> State:
-        k_cube, k_target = jax.random.split(key)
+        k_cube, k_target, k_pre = jax.random.split(key, 3)
         c = self._cube_qpos
-        qpos = self._qpos0.at[c:c + 3].set(self.sample_cube(k_cube))
+        cube = self.sample_cube(k_cube)
+        pregrasp = jax.random.uniform(k_pre) < self.pregrasp_fraction
+        arm = jnp.where(pregrasp, self.pregrasp_arm(cube[:2]), self._q0)
+        qpos = self._qpos0.at[c:c + 3].set(cube).at[:ARM_DOF].set(arm)
         data = mjx.make_data(model).replace(qpos=qpos)
-        info = {"target_pos": self.sample_target(k_target), "last_action": jnp.zeros(self.action_size)}
+        info = {"target_pos": self.sample_target(k_target), "last_action": jnp.zeros(self.action_size),
+                "reached": jnp.zeros(())}
         zero = jnp.zeros(())
         metrics = {"lifted": zero, "cube_target_dist": zero, "success": zero}
         return State(data, self._obs(data, info), zero, zero, metrics, info)
 
-    def reward_terms(self, tcp_pos, cube_pos, target_pos, action, last_action, qvel) -> dict[str, jax.Array]:
-        """Unweighted terms from TCP [3], cube [3], target [3], actions [8] and robot qdot [9]."""
-        lifted = (cube_pos[2] > self.cube_rest_z + self.lift_height).astype(jnp.float32)
+    def is_lifted(self, cube_pos: jax.Array) -> jax.Array:
+        """1.0 where the cube [3] is raised more than lift_height above its resting height."""
+        return (cube_pos[2] > self.cube_rest_z + self.lift_height).astype(jnp.float32)
+
+    def reach_latch(self, reached: jax.Array, tcp_pos: jax.Array, cube_pos: jax.Array) -> jax.Array:
+        """The grasp gate's latch []: 1.0 once the TCP [3] has been within grasp_gate of the cube [3]."""
+        return jnp.maximum(reached, (jnp.linalg.norm(tcp_pos - cube_pos) < self.grasp_gate).astype(jnp.float32))
+
+    def reward_terms(self, tcp_pos, cube_pos, target_pos, action, last_action, qvel, reached=1.0) -> dict[str, jax.Array]:
+        """Unweighted terms from TCP [3], cube [3], target [3], actions [8], robot qdot [9] and
+        the grasp gate's latch `reached` [] (the lifting and goal terms pay only where it is 1
+        or the gate is off)."""
+        lifted = self.is_lifted(cube_pos) * jnp.where(self.grasp_gate > 0, reached, 1.0)
         goal_dist = jnp.linalg.norm(cube_pos - target_pos)
         return {
             "reaching_object": 1.0 - jnp.tanh(jnp.linalg.norm(tcp_pos - cube_pos) / 0.1),
@@ -474,19 +549,19 @@ class FrankaLift(_Franka):
         ctrl = jnp.concatenate([self.arm_targets(action), gripper[None]])
         data = self.physics_step(model, state.pipeline_state, ctrl)
         info = state.info
-        cube_pos = data.xpos[self._cube]
+        cube_pos, tcp_pos = data.xpos[self._cube], data.site_xpos[self._tcp]
+        reached = self.reach_latch(info["reached"], tcp_pos, cube_pos)
         terms = self.reward_terms(
-            data.site_xpos[self._tcp], cube_pos, info["target_pos"], action, info["last_action"],
-            data.qvel[:self.ROBOT_DOF],
+            tcp_pos, cube_pos, info["target_pos"], action, info["last_action"], data.qvel[:self.ROBOT_DOF], reached,
         )
         goal_dist = jnp.linalg.norm(cube_pos - info["target_pos"])
         metrics = {
-            "lifted": terms["lifting_object"],
+            "lifted": self.is_lifted(cube_pos),
             "cube_target_dist": goal_dist,
             "success": (goal_dist < self.success_distance).astype(jnp.float32),
         }
         done = (data.qpos[self._cube_qpos + 2] < self.FALL_Z).astype(jnp.float32)
-        info = {**info, "last_action": action}
+        info = {**info, "last_action": action, "reached": reached}
         return state.replace(
             pipeline_state=data, obs=self._obs(data, info),
             reward=self.reward(self.curriculum_terms(terms, info), scale=self.dt),

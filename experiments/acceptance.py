@@ -173,7 +173,7 @@ def main(argv=None) -> None:
     p.add_argument("--resume", action="store_true", help="continue the stopped run in --out")
     p.add_argument("--eval-only", action="store_true", help="only evaluate the checkpoints of --out")
     p.add_argument("--note", default="", help="free text for the report (e.g. what else shared the GPU)")
-    args = p.parse_args(argv)
+    args = cli.parse_args(p, argv)
     target = TARGETS[args.task]
     args.preset = args.preset or target.preset
     args.checkpoint_every = args.checkpoint_every or 100

@@ -492,7 +492,7 @@ def main(argv=None) -> None:
                        "pendulum_gpu / biped_gpu with the study's sizing")
     parser.add_argument("--values", default=None, help="comma-separated masses for the generalization curve")
     parser.add_argument("--no-extra", action="store_true", help="skip the extra setting (5)")
-    args = parser.parse_args(argv)
+    args = cli.parse_args(parser, argv)
     tiny = is_tiny(True if args.tiny else None)
     try:
         cfg_over, env_opts = cli.config_overrides(args, args.env)

@@ -266,7 +266,7 @@ def main(argv=None) -> None:
     parser.add_argument("--metric", default="distance", choices=sorted(METRICS))
     parser.add_argument("--snapshots", type=int, default=None, help="evaluated snapshots per run")
     parser.add_argument("--keep-checkpoints", action="store_true", help="keep every snapshot's checkpoint")
-    args = parser.parse_args(argv)
+    args = cli.parse_args(parser, argv)
     tiny = is_tiny(True if args.tiny else None)
     try:
         cfg_over, env_opts = cli.config_overrides(args, "biped")

@@ -23,6 +23,7 @@ import numpy as np
 
 import envs
 from envs import franka
+from ppo_mjx import cli
 
 
 def _succeeds(pos_err: float, orient_err: float) -> bool:
@@ -171,7 +172,7 @@ def main(argv=None) -> None:
     p.add_argument("--episodes", type=int, default=512, help="with --policy: episodes to evaluate")
     p.add_argument("--flip-scan", action="store_true",
                    help="where the IK branch of the default pose can switch: coverage by target_quat_flip_yaw")
-    args = p.parse_args(argv)
+    args = cli.parse_args(p, argv)
     if args.flip_scan:
         yaws, env = FLIP_SCAN_YAWS, envs.make("franka_reach")
         positions = [np.asarray(env.sample_target(k)[0], np.float64)

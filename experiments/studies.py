@@ -47,7 +47,7 @@ def main(argv=None) -> None:
     p.add_argument("--max-parallel", type=int, default=None)
     p.add_argument("--separate", action="store_true", help="one compiled program per study instead of one for all")
     cli.add_time_budget(p)
-    args = p.parse_args(argv)
+    args = cli.parse_args(p, argv)
     preset = presets.get(TASKS[args.task])
     try:
         over, env_options = cli.config_overrides(args, preset.env)

@@ -442,7 +442,7 @@ def main(argv=None) -> None:
                         help="print every sweepable parameter with its default grid (with --env: the env's options)")
     cli.add_common(parser)
     cli.add_time_budget(parser)
-    args = parser.parse_args(argv)
+    args = cli.parse_args(parser, argv)
     try:
         if args.list or not (args.param or args.grid):
             print(list_text(args.env or (presets.get(args.preset).env if args.preset else None)))

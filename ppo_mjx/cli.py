@@ -55,6 +55,19 @@ def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
     return cfg, env_opts
 
 
+def parse_args(parser: argparse.ArgumentParser, argv=None) -> argparse.Namespace:
+    """Every entry point's parse: adds --compile-cache, parses `argv`, then turns JAX's
+    persistent compilation cache on (`ppo_mjx.compile_cache`), so a rerun loads its programs."""
+    from ppo_mjx import compile_cache
+
+    parser.add_argument("--compile-cache", default=None, metavar="DIR|off",
+                        help=f"persistent compilation cache (default ${compile_cache.ENV_VAR}, else "
+                             f"{compile_cache.default_dir()}; off: none)")
+    args = parser.parse_args(argv)
+    compile_cache.enable(args.compile_cache)
+    return args
+
+
 def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default=None, help=f"named preset: {', '.join(sorted(presets.PRESETS))}")
     parser.add_argument("--env", default=None, help=f"env name: {', '.join(envs_lib.names())}")
@@ -147,7 +160,7 @@ def train_main(argv=None) -> None:
     parser.add_argument("--max-minutes", type=float, default=None,
                         help="stop (with a checkpoint) once the run's wall-clock, compile included, passes this; "
                              "--resume continues")
-    args = parser.parse_args(argv)
+    args = parse_args(parser, argv)
     try:
         budget = time_budget(args)
     except ValueError as e:

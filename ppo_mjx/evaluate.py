@@ -204,7 +204,7 @@ def main(argv=None) -> None:
     parser.add_argument("--stochastic", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--video", default=None, metavar="MP4")
-    args = parser.parse_args(argv)
+    args = cli.parse_args(parser, argv)
     with open(os.path.join(args.run_dir, "config.json")) as f:
         env_name = json.load(f)["env"]
     config_over, env_over = cli.split_overrides(args.set, env_name)

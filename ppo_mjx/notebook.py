@@ -1,5 +1,6 @@
 """Helpers for the notebooks in `notebooks/`: the tiny/full setting, output directories,
-showing the figures the library writes, and stripping outputs before a commit.
+showing the figures the library writes, and stripping outputs before a commit. Importing
+it turns on JAX's persistent compilation cache (`ppo_mjx.compile_cache`), as every command does.
 
 Every notebook reads ONE setting, the environment variable PPO_MJX_TINY=1, which shrinks
 envs, networks and steps so that it runs in about a minute on a CPU (CI runs them so);
@@ -23,6 +24,9 @@ import sys
 from typing import Any, Sequence, TypeVar
 
 import envs  # noqa: F401  (sets MUJOCO_GL and, on CPU-only installs, the XLA flag MJX needs)
+from ppo_mjx import compile_cache
+
+compile_cache.enable()  # a notebook reruns the same programs: load them from the persistent cache
 
 T = TypeVar("T")
 

@@ -279,7 +279,7 @@ def test_isaac_lab_actuators_let_the_arm_sag_under_gravity():
     pose puts it, while Isaac Lab's let it sag more than 12 cm lower within 2 s; with gravity
     off, Isaac Lab's servos reach the same pose, so the sag is gravity's (reach; stepped in C
     MuJoCo, as test_reach_servos_track_ik_pose already checks that MJX holds our servos' poses)."""
-    with pytest.raises(ValueError, match=r"actuators: 'isaac' is not one of \['isaac_lab', 'panda'\]"):
+    with pytest.raises(ValueError, match=r"env option 'actuators' = 'isaac' is invalid; allowed: \['isaac_lab', 'panda'\]"):
         envs.make("franka_lift", actuators="isaac")
     lift = envs.make("franka_lift", actuators="isaac_lab")
     ours = envs.make("franka_lift").mj_model
@@ -346,6 +346,68 @@ def test_lift_height_option_moves_the_lifted_threshold():
     assert envs.make("franka_lift", **isaac.options()).lift_height == 0.015  # rebuilt from a run's config
     with pytest.raises(ValueError, match=r"'lift_height' = 0.23 is invalid; allowed: \(0, 0.225\) m"):
         envs.make("franka_lift", lift_height=0.23)  # rest 0.025 + 0.23 is above the lowest target, 0.25
+
+
+def test_grasp_gate_pays_the_lift_only_once_the_tcp_reached_the_cube():
+    gated = envs.make("franka_lift", grasp_gate=0.012)  # MuJoCo Playground's reached_box latch
+    zeros8, zeros9 = jnp.zeros(8), jnp.zeros(9)
+    cube, target = jnp.array([0.5, 0.0, 0.1]), jnp.array([0.5, 0.0, 0.3])  # raised 7.5 cm
+    batted = gated.reward_terms(cube + jnp.array([0.0, 0.1, 0.0]), cube, target, zeros8, zeros8, zeros9, 0.0)
+    assert float(batted["lifting_object"]) == 0.0 and float(batted["obj_goal_track"]) == 0.0
+    held = gated.reward_terms(cube, cube, target, zeros8, zeros8, zeros9, 1.0)
+    assert float(held["lifting_object"]) == 1.0
+    assert float(held["obj_goal_track"]) == pytest.approx(1 - np.tanh(0.2 / 0.3), rel=1e-5)
+    # the latch: set within 1.2 cm of the cube centre, and kept once set
+    assert float(gated.reach_latch(0.0, cube + jnp.array([0.0, 0.0, 0.011]), cube)) == 1.0
+    assert float(gated.reach_latch(0.0, cube + jnp.array([0.0, 0.0, 0.013]), cube)) == 0.0
+    assert float(gated.reach_latch(1.0, cube + jnp.array([0.0, 0.5, 0.0]), cube)) == 1.0
+    ungated = envs.make("franka_lift")  # grasp_gate 0: off, the latch is ignored
+    assert float(ungated.reward_terms(cube, cube, target, zeros8, zeros8, zeros9, 0.0)["lifting_object"]) == 1.0
+    state = jax.jit(gated.reset)(jax.random.key(0))
+    assert float(state.info["reached"]) == 0.0  # a new episode starts unlatched
+
+
+def test_pregrasp_start_puts_the_open_fingers_around_the_cube(lift):
+    """pregrasp_fraction: that share of episodes starts with the TCP at the cube centre (MuJoCo C
+    kinematics), the hand pointing down; closing the fingers there and raising the hand lifts
+    the cube in MJX, so the start is a grasp a policy can learn to finish."""
+    env, _, reset, rollout = lift
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    pre = envs.make("franka_lift", pregrasp_fraction=1.0)
+    states = jax.jit(jax.vmap(pre.reset))(jax.random.split(jax.random.key(3), 64))
+    for qpos in np.asarray(states.pipeline_state.qpos):
+        d.qpos[:] = qpos
+        mujoco.mj_kinematics(m, d)
+        assert np.linalg.norm(d.site("tcp").xpos - d.body("cube").xpos) < 2e-3
+        np.testing.assert_allclose(d.body("hand").xmat.reshape(3, 3)[:, 2], [0, 0, -1], atol=1e-3)
+        np.testing.assert_allclose(qpos[7:9], franka.FINGER_OPEN)
+    half = envs.make("franka_lift", pregrasp_fraction=0.5)
+    arms = np.asarray(jax.jit(jax.vmap(half.reset))(jax.random.split(jax.random.key(4), 400)).pipeline_state.qpos[:, :7])
+    at_default = np.all(arms == np.asarray(m.key("home").qpos[:7], np.float32), axis=1)
+    assert 160 <= (~at_default).sum() <= 240  # 200 +- 4 binomial std
+    # Close on the cube from the pre-grasp pose, then raise the TCP 10 cm (MJX, the batched wrapper).
+    state = reset(jax.random.key(5))
+    cubes = np.asarray(state.pipeline_state.qpos[:, 9:12])
+    q_pre = np.asarray(jax.vmap(env.pregrasp_arm)(jnp.asarray(cubes[:, :2])))
+    state = state.replace(pipeline_state=state.pipeline_state.replace(
+        qpos=state.pipeline_state.qpos.at[:, :7].set(q_pre)))
+    q0 = np.asarray(m.key("home").qpos)
+    q_up = np.stack([ik(m, np.r_[q, q0[7:]], c + [0, 0, 0.1], _hand_quat(m, q)) for q, c in zip(q_pre, cubes)])
+    close, rise = 15, 40
+    arm = np.concatenate([np.repeat(q_pre[None], close, 0), q_pre + np.linspace(0, 1, rise)[:, None, None] * (q_up - q_pre)])
+    actions = np.concatenate([(arm - q0[:7]) / franka.ACTION_SCALE, -np.ones(arm.shape[:2] + (1,))], -1)
+    _, out = rollout(state, jnp.asarray(actions, jnp.float32))
+    cube_z = np.asarray(out["qpos"])[-1, :, 11]
+    assert (cube_z > 0.025 + 0.08).all(), cube_z
+
+
+def _hand_quat(m: mujoco.MjModel, q_arm: np.ndarray) -> np.ndarray:
+    """The hand's orientation (wxyz) at arm joints `q_arm` (MuJoCo C kinematics)."""
+    d = mujoco.MjData(m)
+    d.qpos[:7] = q_arm
+    mujoco.mj_kinematics(m, d)
+    return d.body("hand").xquat.copy()
 
 
 def test_curriculum_scales_penalties():

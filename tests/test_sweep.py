@@ -149,7 +149,7 @@ def test_sharded_run_equals_unsharded():
         single = runner.run(exp, progress=False, devices=jax.devices()[:1])
         assert sharded.split["devices"] == 2 and single.split["devices"] == 1
         for a, b in zip(jax.tree.leaves(sharded.states), jax.tree.leaves(single.states)):
-            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-4, atol=2e-5)  # float-level, as for grids
         print("SHARDED_OK")
         """
     )

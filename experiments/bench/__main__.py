@@ -41,7 +41,7 @@ import envs
 from experiments.bench import ENV_PRESETS, bench_config, device_info
 from experiments.bench.race import (RACE_OPTIONS, RACE_SIZES, RACE_THRESHOLDS, brax_race, brax_steps_per_s,
                                     race_options, race_threshold)
-from ppo_mjx import rollout, runner
+from ppo_mjx import cli, rollout, runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
 
@@ -271,7 +271,7 @@ def main(argv=None) -> None:
                    help="keep the sections and table rows of an existing --out/benchmarks.json that this run does not measure")
     p.add_argument("--quick", action="store_true", help="tiny CPU smoke run")
     p.add_argument("--out", default="docs")
-    args = p.parse_args(argv)
+    args = cli.parse_args(p, argv)
     sections = args.sections.split(",")
     unknown = sorted(set(sections) - set(SECTIONS))
     if unknown:
