@@ -183,6 +183,17 @@ def show_video(frames: np.ndarray, fps: float) -> None:
     mediapy.show_video(frames, fps=fps)
 
 
+def points_table(rows: list[dict]) -> str:
+    """Markdown table of `evaluate_points` rows: the grid values, then each metric (mean over seeds)."""
+    fields = list(rows[0]["values"])
+    metrics = [k for k in rows[0] if k != "values" and not k.endswith("_per_seed")]
+    lines = ["| " + " | ".join(fields + metrics) + " |", "|" + "---|" * (len(fields) + len(metrics))]
+    for r in rows:
+        cells = [str(r["values"][f]) for f in fields] + [f"{r[m]:.4g}" for m in metrics]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def format_table(report: dict) -> str:
     """Markdown table of an evaluation report."""
     lines = ["| metric | value |", "|---|---|"]
@@ -201,6 +212,8 @@ def main(argv=None) -> None:
     parser.add_argument("--index", type=int, default=None, help="flat run index of a sweep (point * seeds + seed)")
     parser.add_argument("--value", action="append", default=None, metavar="V | FIELD=V",
                         help="select the sweep's grid point by its value (FIELD=V, repeated, for a grid of several fields)")
+    parser.add_argument("--all-points", action="store_true",
+                        help="every point and seed of a sweep, deterministic, --episodes first episodes each, one program")
     parser.add_argument("--stochastic", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--video", default=None, metavar="MP4")
@@ -210,6 +223,11 @@ def main(argv=None) -> None:
     config_over, env_over = cli.split_overrides(args.set, env_name)
     if config_over:
         parser.error(f"--set {sorted(config_over)}: config fields are the training run's; evaluation pins env options only")
+    if args.all_points:
+        if args.index is not None or args.value or args.video or args.stochastic:
+            parser.error("--all-points evaluates every point deterministically; drop --index, --value, --video, --stochastic")
+        print(points_table(evaluate_points(args.run_dir, args.episodes, env_over, args.seed)))
+        return
     policy = load_policy(args.run_dir, index=args.index, value=_grid_value(args.value), env_overrides=env_over)
     report = evaluate(policy, args.steps, args.episodes, not args.stochastic, args.seed, args.video)
     print(format_table(report))
@@ -251,7 +269,7 @@ class PinnedParams(_Wrapper):
 
 
 def evaluate_at_params(env, config: PPOConfig, policy_params, obs_stats, param_values: dict, key: jax.Array,
-                       num_envs: int, steps: int | None = None) -> dict:
+                       num_envs: int, steps: int | None = None, tasks=None) -> dict:
     """First-episode statistics of every (policy, pinned parameter value) pair; pure and jittable.
 
     env: the task (unbatched) with the same `observe_params` as the policies' training env.
@@ -263,6 +281,9 @@ def evaluate_at_params(env, config: PPOConfig, policy_params, obs_stats, param_v
       sampled from `env`'s configured ranges ({} pins nothing: V = 1).
     key: PRNG key; every (policy, value) pair sees the same initial states (common random
       numbers), derived as `run_episodes(env, act, key, ...)` derives them.
+    tasks: optional traced env options per policy (`env.task_params()` of each policy's env,
+      stacked [S]), bound to `env` for that policy: a sweep over env options evaluates every
+      point in this one program. None: `env`'s own options for every policy.
     Runs `num_envs` envs for `steps` (default `env.episode_length`) control steps with the
     deterministic (mean) action and records each env's FIRST episode (return, length and the
     task metrics at its final step, as `state.info["episode"]`), so the wrapper's auto-reset
@@ -274,8 +295,8 @@ def evaluate_at_params(env, config: PPOConfig, policy_params, obs_stats, param_v
     policy_net, _ = networks.make_networks(config, env.action_size)
     k_reset, _ = jax.random.split(key)
 
-    def one(params, stats, values):
-        batched = envs_lib.wrap(PinnedParams(env, values), num_envs)
+    def one(params, stats, values, task):
+        batched = envs_lib.wrap(PinnedParams(env if task is None else env.bind(task), values), num_envs)
 
         def act(obs):
             mean, _ = policy_net.apply(params, normalize.normalize(stats, obs, config.normalize_obs))
@@ -295,11 +316,11 @@ def evaluate_at_params(env, config: PPOConfig, policy_params, obs_stats, param_v
         return {**first, "finished": seen.astype(jnp.float32)}
 
     if param_values:
-        per_value = jax.vmap(one, in_axes=(None, None, 0))
+        per_value = jax.vmap(one, in_axes=(None, None, 0, None))
     else:  # nothing pinned: one "value" (V = 1), parameters sampled as the env configures them
-        per_value = lambda p, s, v: jax.tree.map(lambda x: x[None], one(p, s, {}))
+        per_value = lambda p, s, v, t: jax.tree.map(lambda x: x[None], one(p, s, {}, t))
     values = {k: jnp.asarray(v, jnp.float32) for k, v in param_values.items()}
-    return jax.vmap(per_value, in_axes=(0, 0, None))(policy_params, obs_stats, values)
+    return jax.vmap(per_value, in_axes=(0, 0, None, None if tasks is None else 0))(policy_params, obs_stats, values, tasks)
 
 
 # env, num_envs and steps are static; config, policies, values and key are traced.
@@ -327,6 +348,37 @@ def stack_policies(result, point: int = 0) -> PolicyBatch:
     return PolicyBatch(env, exp.configs[point], params, stats, int(np.asarray(states[0].update)))
 
 
+def evaluate_points(run_dir: str, num_envs: int, env_overrides: dict | None = None, seed: int = 0,
+                    step: int | None = None) -> list[dict]:
+    """Every (point, seed) policy of a run, deterministic, on `num_envs` first episodes each (the
+    same initial states for all), in one program: each point on its own env options, with
+    `env_overrides` on top (e.g. {"pregrasp_fraction": 0.0} to score a start-state aid on the
+    task's own resets). Returns per point {"values" (its grid values), **metric means over
+    seeds and envs, "<metric>_per_seed": [S]}."""
+    exp = _experiment(run_dir)
+    P, S = len(exp.configs), len(exp.seeds)
+    point_envs = [envs_lib.make(exp.env, **envs_lib.merge_options(exp.point_env_options(p), env_overrides or {}))
+                  for p in range(P)]
+    static = {json.dumps(e.static_options(), sort_keys=True) for e in point_envs}
+    if len(static) > 1:
+        raise ValueError(f"{run_dir!r}: its points differ in static env options; evaluate them one at a time")
+    from ppo_mjx import runner
+
+    tasks = runner.stack_trees([point_envs[b // S].task_params() for b in range(P * S)])
+    _, policies = _load_all(run_dir, exp, point_envs[0], step)
+    out = jax.device_get(evaluate_at_params_jit(point_envs[0], exp.configs[0], policies["params"]["policy"],
+                                                policies["obs_stats"], {}, jax.random.PRNGKey(seed), num_envs,
+                                                None, tasks))  # each [P * S, 1, num_envs]
+    rows = []
+    for p in range(P):
+        row = {"values": {k: v[p] for k, v in exp.grid.items()}}
+        for name, values in out.items():
+            per_seed = np.nanmean(values[p * S:(p + 1) * S].reshape(S, -1), 1)
+            row[name], row[f"{name}_per_seed"] = float(np.nanmean(per_seed)), [float(v) for v in per_seed]
+        rows.append(row)
+    return rows
+
+
 def checkpoint_steps(run_dir: str) -> list[int]:
     """Steps (updates done) of the complete checkpoints in run_dir/checkpoints, ascending."""
     return checkpoint.all_steps(os.path.join(run_dir, "checkpoints"))
@@ -342,16 +394,24 @@ def load_policies(run_dir: str, point: int | None = None, step: int | None = Non
                          "policies have different envs; load one point at a time (point=...)")
     config = exp.configs[point or 0]
     env = envs_lib.make(exp.env, **exp.point_env_options(point or 0))
-    obs_size = env.observation_size
-    policy_net, value_net = networks.make_networks(config, env.action_size)
-    one = jax.eval_shape(lambda: {"params": networks.init_params(policy_net, value_net, jax.random.PRNGKey(0), obs_size),
-                                  "obs_stats": normalize.init(obs_size)})
-    target = jax.tree.map(lambda x: jax.ShapeDtypeStruct((num_points * num_seeds,) + x.shape, x.dtype), one)
-    meta = {"env": exp.env, "obs_size": obs_size, "action_size": env.action_size}
-    step, tree, _ = checkpoint.restore(os.path.join(run_dir, "checkpoints"), "policy", target, meta, step=step)
+    step, tree = _load_all(run_dir, exp, env, step)
     if point is not None:
         tree = jax.tree.map(lambda x: x[point * num_seeds:(point + 1) * num_seeds], tree)
     return PolicyBatch(env, config, tree["params"]["policy"], tree["obs_stats"], step)
+
+
+def _load_all(run_dir: str, exp, env, step: int | None) -> tuple[int, dict]:
+    """(step, {"params", "obs_stats"}) of every run of `run_dir`'s checkpoint (latest, or
+    `step`), on the flat run axis; `env` gives the observation and action sizes."""
+    obs_size = env.observation_size
+    policy_net, value_net = networks.make_networks(exp.configs[0], env.action_size)
+    one = jax.eval_shape(lambda: {"params": networks.init_params(policy_net, value_net, jax.random.PRNGKey(0), obs_size),
+                                  "obs_stats": normalize.init(obs_size)})
+    runs = len(exp.configs) * len(exp.seeds)
+    target = jax.tree.map(lambda x: jax.ShapeDtypeStruct((runs,) + x.shape, x.dtype), one)
+    meta = {"env": exp.env, "obs_size": obs_size, "action_size": env.action_size}
+    step, tree, _ = checkpoint.restore(os.path.join(run_dir, "checkpoints"), "policy", target, meta, step=step)
+    return step, tree
 
 
 if __name__ == "__main__":
