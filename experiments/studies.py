@@ -114,4 +114,4 @@ def merge_grids(base: PPOConfig, grids: dict[str, dict[str, list]]) -> tuple[dic
     return union, members
 
 if __name__ == "__main__":
-    main()
+    cli.command(main)

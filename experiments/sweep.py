@@ -163,11 +163,12 @@ class PartsError(ValueError):
 
 def sweep(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], out: str, env_options=None,
           name: str = "", threshold: float | None = None, max_parallel: int | None = None, progress: bool = True,
-          devices=None, max_seconds: float | None = None, resume: bool = False) -> dict | None:
+          devices=None, max_seconds: float | None = None, resume: bool = False, checkpoint_every: int | None = None,
+          keep: int = 3) -> dict | None:
     """Train the grid and write all outputs; returns the summary dict, or None when
     `max_seconds` stopped the training first (`resume=True` continues it)."""
     trained = train_grid(env, base, grid, seeds, out, env_options, name, max_parallel, progress, devices,
-                         max_seconds=max_seconds, resume=resume)
+                         max_seconds=max_seconds, resume=resume, checkpoint_every=checkpoint_every, keep=keep)
     if trained is None:
         return None
     metrics, splits, static = trained
@@ -176,12 +177,17 @@ def sweep(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], ou
 
 def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], out: str, env_options=None,
                name: str = "", max_parallel: int | None = None, progress: bool = True, devices=None,
-               max_seconds: float | None = None, resume: bool = False):
+               max_seconds: float | None = None, resume: bool = False, checkpoint_every: int | None = None,
+               keep: int = 3):
     """Train the grid into `out` -> (metrics {name: [P, S, U]}, execution splits, static?).
 
     A grid of traced fields can be trained in parts: `max_seconds` stops it with a checkpoint
     (returning None), and `resume=True` continues the run in `out`, which must hold the same
-    experiment; the metrics then come from its metrics.csv, all updates included."""
+    experiment; the metrics then come from its metrics.csv, all updates included. Checkpoints
+    come every `checkpoint_every` updates and by the runner's wall-clock cadence, so a killed
+    or interrupted sweep resumes too. An `out` that holds another run is refused."""
+    if not resume:
+        runner.refuse_existing(out)
     configs = grid_configs(base, grid)
     static = [f for f in grid if is_static(f, env)]
     # every point's env options are checked before anything compiles
@@ -196,7 +202,7 @@ def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int
             sub = {f: [grid[f][i]] for f in grid}
             exp = runner.Experiment(env=env, configs=[cfg], seeds=seeds, env_options=env_options or {}, grid=sub, name=name)
             results.append(runner.run(exp, os.path.join(out, exp.labels[0]), max_parallel=max_parallel,
-                                      progress=progress, devices=devices))
+                                      progress=progress, devices=devices, checkpoint_every=checkpoint_every, keep=keep))
     else:
         exp = runner.Experiment(env=env, configs=configs, seeds=seeds, env_options=env_options or {}, grid=grid, name=name)
         if resume and runner.Experiment.load(out).to_json() != json.loads(json.dumps(exp.to_json())):
@@ -204,7 +210,7 @@ def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int
                              "resume with the same arguments, or start a new --out")
         print(f"[sweep] {len(configs)} points x {len(seeds)} seeds = {len(configs) * len(seeds)} runs in one program")
         result = runner.run(exp, out, max_parallel=max_parallel, progress=progress, devices=devices,
-                            max_seconds=max_seconds, resume=resume)
+                            max_seconds=max_seconds, resume=resume, checkpoint_every=checkpoint_every, keep=keep)
         done, total = checkpoint.latest_step(os.path.join(out, "checkpoints")), configs[0].num_updates
         if done < total:
             print(f"[sweep] stopped at update {done}/{total} (time budget); --resume continues it")
@@ -466,8 +472,8 @@ def main(argv=None) -> None:
     try:
         summary = sweep(env, base, grid, seeds, out, env_options, name=f"{what} on {env}", threshold=args.threshold,
                         max_parallel=args.max_parallel, progress=not args.no_progress, max_seconds=budget,
-                        resume=args.resume)
-    except (PartsError, ValueError) as e:
+                        resume=args.resume, checkpoint_every=args.checkpoint_every, keep=args.keep)
+    except (PartsError, ValueError, FileExistsError) as e:
         sys.exit(f"error: {e}")
     if summary is None:
         return
@@ -476,4 +482,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    cli.command(main)

@@ -23,6 +23,10 @@ class CheckpointError(ValueError):
     """Missing, corrupt or incompatible checkpoint."""
 
 
+class IncompatibleCheckpoint(CheckpointError):
+    """A readable checkpoint of another run (an older step would not fit either)."""
+
+
 def _manager(directory: str, keep: int | None = None, create: bool = False) -> ocp.CheckpointManager:
     options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=create, enable_async_checkpointing=False)
     return ocp.CheckpointManager(os.path.abspath(directory), options=options)
@@ -61,13 +65,41 @@ def latest_step(directory: str) -> int:
 
 
 def load_meta(directory: str, step: int | None = None) -> tuple[int, dict]:
-    step = latest_step(directory) if step is None else step
+    """(step, meta) of checkpoint `step`, or of the newest checkpoint whose meta reads."""
+    return _newest_readable(directory, step, lambda s: _read(directory, s, "meta", ocp.args.JsonRestore()))
+
+
+def _read(directory: str, step: int, item: str, args):
+    """One item of checkpoint `step`; an unreadable one is a one-line CheckpointError."""
     try:
         with _manager(directory) as mngr:
-            meta = mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
-    except Exception as e:  # orbax raises many types for unreadable files
-        raise CheckpointError(f"checkpoint step {step} in {directory!r} is corrupt or truncated (meta): {e}") from e
-    return step, meta
+            return mngr.restore(step, args=ocp.args.Composite(**{item: args}))[item]
+    except Exception as e:  # orbax raises many types (and long async tracebacks) for unreadable files
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0][:200]
+        raise CheckpointError(f"checkpoint step {step} in {directory!r} is corrupt or truncated ({item}: {first})") from None
+
+
+def _newest_readable(directory: str, step: int | None, read):
+    """(step, read(step)) for `step`; with step None, for the newest step that reads, saying
+    which corrupt ones it passed over (a save killed midway never leaves one, but a disk can)."""
+    if step is not None:
+        return step, read(step)
+    steps = all_steps(directory) if os.path.isdir(directory) else []
+    if not steps:
+        latest_step(directory)  # raises the missing-checkpoint error
+    errors = []
+    for s in reversed(steps):
+        try:
+            value = read(s)
+        except IncompatibleCheckpoint:
+            raise
+        except CheckpointError as e:
+            errors.append(str(e))
+            continue
+        if errors:
+            print(f"[ppo_mjx] warning: {'; '.join(errors)}; using step {s}, the newest intact checkpoint")
+        return s, value
+    raise CheckpointError(f"no readable checkpoint in {directory!r}: " + "; ".join(errors))
 
 
 def check_compatible(meta: dict, expected: dict, directory: str) -> None:
@@ -78,7 +110,7 @@ def check_compatible(meta: dict, expected: dict, directory: str) -> None:
         if k in expected and meta.get(k) != expected[k]
     ]
     if diffs:
-        raise CheckpointError(f"checkpoint in {directory!r} is incompatible with this run: " + "; ".join(diffs))
+        raise IncompatibleCheckpoint(f"checkpoint in {directory!r} is incompatible with this run: " + "; ".join(diffs))
 
 
 def restore(directory: str, item: str, target: Any, expected_meta: dict | None = None, step: int | None = None):
@@ -87,27 +119,29 @@ def restore(directory: str, item: str, target: Any, expected_meta: dict | None =
     Returns (step, tree, meta). Raises CheckpointError if the checkpoint is missing,
     unreadable, or incompatible with `expected_meta` or with `target`'s leaf shapes.
     """
-    step, meta = load_meta(directory, step)
+    step, (meta, restored) = _newest_readable(directory, step, lambda s: _read_item(directory, s, item, target))
     if expected_meta:
         check_compatible(meta, expected_meta, directory)
     leaves, treedef = jax.tree.flatten(target)
+    values = [np.asarray(restored[f"{i:05d}"]) if f"{i:05d}" in restored else np.zeros(np.shape(x), x.dtype)
+              for i, x in enumerate(leaves)]
+    tree = jax.tree.unflatten(treedef, values)
+    return step, tree, meta
+
+
+def _read_item(directory: str, step: int, item: str, target: Any) -> tuple[dict, dict]:
+    """(meta, leaves by position) of `item` at checkpoint `step`, checked against `target`'s shapes."""
+    meta = _read(directory, step, "meta", ocp.args.JsonRestore())
+    leaves = jax.tree.leaves(target)
     shapes = [list(np.shape(x)) for x in leaves]
     saved = meta.get("leaf_shapes", {}).get(item)
     if saved is None:
         raise CheckpointError(f"checkpoint in {directory!r} has no item {item!r}")
     if saved != shapes:
         mism = [f"leaf {i}: checkpoint {a} vs run {b}" for i, (a, b) in enumerate(zip(saved, shapes)) if a != b][:5]
-        raise CheckpointError(
+        raise IncompatibleCheckpoint(
             f"checkpoint {item!r} in {directory!r} does not match this run's shapes "
             f"({len(saved)} vs {len(shapes)} arrays; {mism})"
         )
     abstract = {f"{i:05d}": jax.ShapeDtypeStruct(np.shape(x), x.dtype) for i, x in enumerate(leaves) if np.prod(np.shape(x))}
-    try:
-        with _manager(directory) as mngr:
-            restored = mngr.restore(step, args=ocp.args.Composite(**{item: ocp.args.StandardRestore(abstract)}))[item]
-    except Exception as e:
-        raise CheckpointError(f"checkpoint step {step} in {directory!r} is corrupt or truncated: {e}") from e
-    values = [np.asarray(restored[f"{i:05d}"]) if f"{i:05d}" in restored else np.zeros(np.shape(x), x.dtype)
-              for i, x in enumerate(leaves)]
-    tree = jax.tree.unflatten(treedef, values)
-    return step, tree, meta
+    return meta, _read(directory, step, item, ocp.args.StandardRestore(abstract))

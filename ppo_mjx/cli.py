@@ -5,6 +5,8 @@ import argparse
 import os
 from typing import Any, Sequence
 
+import numpy as np
+
 import envs as envs_lib
 from ppo_mjx import presets
 from ppo_mjx.config import PPOConfig
@@ -55,6 +57,31 @@ def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
     return cfg, env_opts
 
 
+DEBUG_ENV = "PPO_MJX_DEBUG"
+
+
+def command(main) -> None:
+    """Run an entry point's `main(argv)` as a command: a user error (bad input, a run that
+    exists or is missing, a corrupt or incompatible checkpoint) prints one `error: ...` line
+    and exits 1, a run stopped by Ctrl-C / SIGTERM says how to resume and exits 130; the
+    traceback only with --debug or PPO_MJX_DEBUG=1."""
+    import sys
+
+    from ppo_mjx import checkpoint, runner
+
+    argv = [a for a in sys.argv[1:] if a != "--debug"]
+    debug = len(argv) < len(sys.argv) - 1 or os.environ.get(DEBUG_ENV, "") not in ("", "0")
+    try:
+        main(argv)
+    except runner.Interrupted as e:
+        print(f"[ppo_mjx] {e}", file=sys.stderr)
+        sys.exit(130)
+    except (ValueError, FileExistsError, FileNotFoundError, checkpoint.CheckpointError) as e:
+        if debug:
+            raise
+        sys.exit(f"error: {e}")
+
+
 def parse_args(parser: argparse.ArgumentParser, argv=None) -> argparse.Namespace:
     """Every entry point's parse: adds --compile-cache, parses `argv`, then turns JAX's
     persistent compilation cache on (`ppo_mjx.compile_cache`), so a rerun loads its programs."""
@@ -77,7 +104,7 @@ def add_common(parser: argparse.ArgumentParser) -> None:
                         help="config field (e.g. gamma=0.99, lr_schedule=kl_adaptive) or env option (e.g. mass=0.1,1.0)")
     parser.add_argument("--out", default=None, help="run directory")
     parser.add_argument("--checkpoint-every", type=int, default=None, help="checkpoint every K updates (and at the end)")
-    parser.add_argument("--keep", type=int, default=3, help="checkpoints to keep")
+    parser.add_argument("--keep", type=int, default=None, help="checkpoints to keep (default 3, or the resumed run's)")
     parser.add_argument("--max-parallel", type=int, default=None, help="cap runs per compiled program (memory)")
     parser.add_argument("--no-progress", action="store_true")
 
@@ -148,6 +175,27 @@ def new_experiment(args, seeds: list[int]):
                              name=args.preset or env_name)
 
 
+def check_writable(path: str) -> None:
+    """Refuse, before training, an output file whose directory cannot be created or written."""
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"--video {path!r}: cannot create {folder!r} ({e.strerror})") from None
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"--video {path!r}: {folder!r} is not writable")
+
+
+def final_metrics(result) -> dict:
+    """The last update's mean return and success over runs; a run whose loss went non-finite
+    makes them "diverged" (its last finished episodes' stats would otherwise pass for a result)."""
+    finite = np.isfinite(result.metrics["value_loss"]) & np.isfinite(result.metrics["policy_loss"])
+    keys = [k for k in ("episode_return", "success") if k in result.metrics]
+    if not finite.all():
+        return {k: "diverged" for k in keys}
+    return {k: float(result.metrics[k][..., -1].mean()) for k in keys}
+
+
 def train_main(argv=None) -> None:
     from ppo_mjx import runner
 
@@ -178,13 +226,14 @@ def train_main(argv=None) -> None:
         exp = new_experiment(args, [args.seed + i for i in range(args.seeds)])
         out = args.out or os.path.join("runs", f"{exp.env}-{args.seed}")
     cfg = exp.configs[0]
+    if args.video:
+        check_writable(args.video)
     print(f"[ppo_mjx] {exp.env}: {cfg.num_envs} envs x {cfg.rollout_length} steps, {cfg.num_updates} updates "
           f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}")
     result = runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=args.keep, resume=bool(args.resume),
                         max_parallel=args.max_parallel, progress=not args.no_progress,
                         max_seconds=budget)
-    final = {k: float(result.metrics[k][..., -1].mean()) for k in ("episode_return", "success") if k in result.metrics}
-    print(f"[ppo_mjx] done in {result.wall_s:.1f} s; final {final}")
+    print(f"[ppo_mjx] done in {result.wall_s:.1f} s; final {final_metrics(result)}")
     print(f"[ppo_mjx] wrote {out}/config.json, metrics.csv, learning_curve.png, tb/, checkpoints/")
     if args.video:
         from ppo_mjx import evaluate

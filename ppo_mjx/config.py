@@ -17,6 +17,7 @@ import numpy as np
 from flax import struct
 
 SCHEDULES = {"constant": 0, "linear": 1, "kl_adaptive": 2}
+MAX_UPDATES = 2**31 - 1  # the update counter is int32
 ACTIVATIONS = ("tanh", "elu", "relu", "silu")
 
 # Short names used on the command line and in sweeps -> field names.
@@ -129,6 +130,8 @@ class PPOConfig:
                 bad = v[~ok(v)] if v.ndim else v
                 raise ValueError(f"config field {field!r} = {np.asarray(bad).tolist()} is invalid; allowed: {allowed}")
 
+        for f in PPOConfig.traced_fields():
+            check(f, np.isfinite, "a finite number")
         check("gamma", lambda v: (v > 0) & (v <= 1), "0 < gamma <= 1")
         check("gae_lambda", lambda v: (v >= 0) & (v <= 1), "0 <= gae_lambda <= 1")
         check("learning_rate", lambda v: v > 0, "learning_rate > 0")
@@ -143,6 +146,11 @@ class PPOConfig:
             v = getattr(self, f)
             if not isinstance(v, int) or v < lo:
                 raise ValueError(f"config field {f!r} = {v!r} is invalid; allowed: integer >= {lo}")
+        if not self.batch_size <= self.total_steps <= self.batch_size * MAX_UPDATES:
+            raise ValueError(
+                f"config field 'total_steps' = {self.total_steps} is invalid; allowed: from one update, "
+                f"num_envs * rollout_length = {self.batch_size}, to {MAX_UPDATES} updates"
+            )
         if self.batch_size % self.num_minibatches:
             raise ValueError(
                 f"config field 'num_minibatches' = {self.num_minibatches} does not divide "

@@ -216,8 +216,15 @@ def main(argv=None) -> None:
                         help="every point and seed of a sweep, deterministic, --episodes first episodes each, one program")
     parser.add_argument("--stochastic", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--step", type=int, default=None,
+                        help="the checkpoint to load, by its update count (default: the newest intact one)")
     parser.add_argument("--video", default=None, metavar="MP4")
     args = cli.parse_args(parser, argv)
+    for flag, value in (("--steps", args.steps), ("--episodes", args.episodes)):
+        if value < 1:
+            parser.error(f"{flag} = {value} is invalid; allowed: an integer >= 1")
+    if args.video:
+        cli.check_writable(args.video)
     with open(os.path.join(args.run_dir, "config.json")) as f:
         env_name = json.load(f)["env"]
     config_over, env_over = cli.split_overrides(args.set, env_name)
@@ -226,9 +233,10 @@ def main(argv=None) -> None:
     if args.all_points:
         if args.index is not None or args.value or args.video or args.stochastic:
             parser.error("--all-points evaluates every point deterministically; drop --index, --value, --video, --stochastic")
-        print(points_table(evaluate_points(args.run_dir, args.episodes, env_over, args.seed)))
+        print(points_table(evaluate_points(args.run_dir, args.episodes, env_over, args.seed, args.step)))
         return
-    policy = load_policy(args.run_dir, index=args.index, value=_grid_value(args.value), env_overrides=env_over)
+    policy = load_policy(args.run_dir, index=args.index, value=_grid_value(args.value), env_overrides=env_over,
+                         step=args.step)
     report = evaluate(policy, args.steps, args.episodes, not args.stochastic, args.seed, args.video)
     print(format_table(report))
     if args.video:
@@ -415,4 +423,6 @@ def _load_all(run_dir: str, exp, env, step: int | None) -> tuple[int, dict]:
 
 
 if __name__ == "__main__":
-    main()
+    from ppo_mjx import cli
+
+    cli.command(main)

@@ -58,8 +58,14 @@ def write_rows(path: str, rows: Sequence[Mapping], append: bool = True) -> None:
 
 
 def read_rows(path: str) -> list[dict]:
+    """The rows of a metrics CSV. A last line without its newline, cut by a kill in the middle
+    of an append, is dropped (its run resumes from a checkpoint before it anyway)."""
     with open(path, newline="") as f:
-        return [{k: _num(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        lines = f.read().splitlines(keepends=True)
+    if lines and not lines[-1].endswith(("\n", "\r")):
+        lines = lines[:-1]
+    rows = csv.DictReader(lines)
+    return [{k: _num(v) for k, v in r.items()} for r in rows if None not in r and None not in r.values()]
 
 
 def truncate_rows(path: str, max_update: int) -> None:
@@ -141,16 +147,52 @@ class TensorBoard:
             if np.isfinite(v):
                 self.writers[point].add_scalar(k, float(v), step)
 
+    def flush(self) -> None:
+        for w in self.writers:
+            w.flush()
+
     def close(self) -> None:
         for w in self.writers:
             w.close()
 
 
+def _records(data: bytes):
+    """(step, raw record bytes) of each TFRecord-framed event in `data` (a partial last one is left out)."""
+    import struct as _struct
+
+    from tensorboardX.proto import event_pb2
+
+    pos = 0
+    while pos + 12 <= len(data):
+        (length,) = _struct.unpack("<Q", data[pos:pos + 8])
+        end = pos + 12 + length + 4
+        if end > len(data):
+            return
+        yield int(event_pb2.Event.FromString(data[pos + 12:pos + 12 + length]).step), data[pos:end]
+        pos = end
+
+
+def truncate_events(root: str, max_step: int) -> None:
+    """Drop the TensorBoard events past `max_step` (env steps) from every event file under
+    `root`, as a resume truncates metrics.csv to its checkpoint, so the resumed run's events
+    neither repeat nor skip steps. Kept records are copied byte for byte (CRCs included)."""
+    for folder, _, files in os.walk(root):
+        for name in files:
+            if "tfevents" not in name:
+                continue
+            path = os.path.join(folder, name)
+            with open(path, "rb") as f:
+                data = f.read()
+            kept = b"".join(raw for step, raw in _records(data) if step <= max_step)
+            if kept != data:
+                with open(path + ".tmp", "wb") as f:
+                    f.write(kept)
+                os.replace(path + ".tmp", path)
+
+
 def read_scalars(run_dir: str) -> dict[str, list[tuple[int, float]]]:
     """Scalars of every TensorBoard event file under `run_dir`: {tag: [(step, value), ...]}.
     Reads the TFRecord framing directly, so TensorBoard itself need not be installed."""
-    import struct as _struct
-
     from tensorboardX.proto import event_pb2
 
     out: dict[str, list[tuple[int, float]]] = {}
@@ -158,12 +200,8 @@ def read_scalars(run_dir: str) -> dict[str, list[tuple[int, float]]]:
         for name in sorted(f for f in files if "tfevents" in f):
             with open(os.path.join(root, name), "rb") as f:
                 data = f.read()
-            pos = 0
-            while pos + 12 <= len(data):
-                (length,) = _struct.unpack("<Q", data[pos:pos + 8])
-                record = data[pos + 12:pos + 12 + length]
-                pos += 12 + length + 4
-                event = event_pb2.Event.FromString(record)
+            for _, raw in _records(data):
+                event = event_pb2.Event.FromString(raw[12:-4])
                 for v in event.summary.value:
                     out.setdefault(v.tag, []).append((int(event.step), float(v.simple_value)))
     return out

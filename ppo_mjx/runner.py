@@ -190,6 +190,7 @@ class _Outputs:
     tensorboard: bool
     progress: bool
     curve_metrics: tuple[str, ...]
+    checkpoint_minutes: float | None = None
 
     @property
     def ckpt_dir(self) -> str | None:
@@ -201,6 +202,53 @@ def _is_oom(e: Exception) -> bool:
 
 
 MAX_DEFAULT_CHUNK = 100
+DEFAULT_CHECKPOINT_MINUTES = 10.0  # a run with an out_dir checkpoints at least this often
+DEFAULT_KEEP = 3  # checkpoints kept
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM stopped a run after checkpointing it; `resume` continues it."""
+
+    def __init__(self, out_dir: str, update: int, total: int, signal_name: str):
+        self.out_dir, self.update = out_dir, update
+        super().__init__(f"{signal_name}: stopped at update {update}/{total} with a checkpoint in {out_dir!r}; "
+                         "resume to continue")
+
+
+class _StopRequest:
+    """While active, SIGINT / SIGTERM set `.signal` instead of killing the run, so the loop can
+    finish its chunk and checkpoint; a second SIGINT raises KeyboardInterrupt at once. Only
+    in the main thread (signal handlers cannot be set elsewhere); otherwise inert."""
+
+    def __init__(self, active: bool):
+        import threading
+
+        self.active = active and threading.current_thread() is threading.main_thread()
+        self.signal: str | None = None
+        self._old: dict = {}
+
+    def __enter__(self):
+        import signal
+
+        if self.active:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        import signal
+
+        if self.signal is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.signal = signal.Signals(signum).name
+        print(f"\n[ppo_mjx] {self.signal}: finishing this chunk, then checkpointing (Ctrl-C again stops at once)")
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
+        return False
 
 
 def default_chunk(num_updates: int) -> int:
@@ -220,7 +268,7 @@ def run(
     *,
     chunk_updates: int | None = None,
     checkpoint_every: int | None = None,
-    keep: int = 3,
+    keep: int | None = None,
     resume: bool = False,
     max_parallel: int | None = None,
     progress: bool = True,
@@ -228,11 +276,16 @@ def run(
     devices: Sequence[jax.Device] | None = None,
     stop_after_chunks: int | None = None,
     max_seconds: float | None = None,
+    checkpoint_minutes: float | None = DEFAULT_CHECKPOINT_MINUTES,
 ) -> Result:
     """Train `exp`; with `out_dir`, write config.json, metrics.csv, TensorBoard events,
-    learning_curve.png and checkpoints/ (every `checkpoint_every` updates and at the end).
+    learning_curve.png and checkpoints/: every `checkpoint_every` updates, after the chunk
+    that ends `checkpoint_minutes` of wall-clock since the last one (None: no such cadence),
+    at the end, and when SIGINT (Ctrl-C) or SIGTERM asks the run to stop: it finishes the
+    chunk, checkpoints and raises `Interrupted` (a second Ctrl-C stops at once).
 
-    `resume=True` continues from the latest checkpoint in out_dir/checkpoints.
+    `resume=True` continues from the latest intact checkpoint in out_dir/checkpoints, with
+    the run's saved checkpoint_every / keep / checkpoint_minutes unless given.
     `max_parallel` caps how many (point, seed) runs share one program; more are run as
     sequential memory batches (also chosen automatically after an out-of-memory error).
     `stop_after_chunks` stops early (as a kill would), for tests of resumption.
@@ -242,9 +295,14 @@ def run(
     """
     t_entry = time.time()
     exp.validate()
+    if resume and out_dir:  # the cadence the run was started with, unless given now
+        saved = _run_options(out_dir)
+        checkpoint_every = saved.get("checkpoint_every") if checkpoint_every is None else checkpoint_every
+        keep = saved.get("keep") if keep is None else keep
+    keep = DEFAULT_KEEP if keep is None else keep
     for name, v, low in (("chunk_updates", chunk_updates, 1), ("checkpoint_every", checkpoint_every, 1), ("keep", keep, 1),
                          ("max_parallel", max_parallel, 1), ("stop_after_chunks", stop_after_chunks, 1),
-                         ("max_seconds", max_seconds, 0)):
+                         ("max_seconds", max_seconds, 0), ("checkpoint_minutes", checkpoint_minutes, 0)):
         if v is not None and not v >= low:
             raise ValueError(f"{name} = {v!r} is invalid; allowed: a number >= {low}, or None")
     cfg0 = exp.configs[0]
@@ -261,12 +319,14 @@ def run(
         "num_points": P,
         "num_seeds": S,
         "static_config": {f: list(v) if isinstance(v := getattr(cfg0, f), tuple) else v for f in PPOConfig.static_fields()},
+        "experiment": json.loads(json.dumps(exp.to_json())),  # every point's config and env options
     }
     outputs = _Outputs(out_dir, meta, checkpoint_every, keep, tensorboard, progress,
-                       ("episode_return",) + tuple(env.CURVE_METRICS))
+                       ("episode_return",) + tuple(env.CURVE_METRICS), checkpoint_minutes)
     ckpt_dir = outputs.ckpt_dir
     if out_dir:
-        _prepare_out_dir(out_dir, exp, meta, resume)
+        _prepare_out_dir(out_dir, exp, meta, resume, {"checkpoint_every": checkpoint_every, "keep": keep,
+                                                        "checkpoint_minutes": checkpoint_minutes})
 
     # each run's setting: its config and its env's traced options
     flat_setting = [(exp.configs[b // S], point_envs[b // S].task_params()) for b in range(B)]
@@ -296,7 +356,8 @@ def run(
         try:
             if resume:
                 target = [jax.eval_shape(init_b, c, jnp.stack(flat_keys[:per_batch])) for c in batch_cfgs]
-                _, states, _ = checkpoint.restore(ckpt_dir, "state", target, expected_meta=meta)
+                _, states, saved = checkpoint.restore(ckpt_dir, "state", target, expected_meta=meta)
+                _check_same_experiment(saved.get("experiment"), meta["experiment"], ckpt_dir)
                 states = [put(s) for s in states]
             else:
                 states = [init_b(batch_cfgs[k], put(jnp.stack([flat_keys[i] for i in slots[k * per_batch:(k + 1) * per_batch]])))
@@ -312,6 +373,27 @@ def run(
                 raise
             per_batch = max(n_dev, per_batch // 2)
             print(f"[ppo_mjx] out of device memory: retrying with {per_batch} runs per program")
+
+
+def _differences(saved: Any, current: Any, path: str = "") -> list[str]:
+    """Where two JSON trees differ, as "path: checkpoint X, this run Y" lines."""
+    if isinstance(saved, dict) and isinstance(current, dict):
+        return [d for k in sorted(set(saved) | set(current), key=str)
+                for d in _differences(saved.get(k), current.get(k), f"{path}.{k}" if path else str(k))]
+    if isinstance(saved, list) and isinstance(current, list) and len(saved) == len(current):
+        return [d for i, (a, b) in enumerate(zip(saved, current)) for d in _differences(a, b, f"{path}[{i}]")]
+    return [] if saved == current else [f"{path}: checkpoint {saved!r}, this run {current!r}"]
+
+
+def _check_same_experiment(saved: dict | None, current: dict, ckpt_dir: str) -> None:
+    """A resume must continue the checkpoint's own experiment: refuse, naming each field, a
+    config.json edited since (checkpoints written before the experiment was stored pass)."""
+    diffs = _differences(saved, current) if saved is not None else []
+    if diffs:
+        more = f" (and {len(diffs) - 8} more)" if len(diffs) > 8 else ""
+        raise checkpoint.CheckpointError(
+            f"the experiment to resume differs from the one checkpointed in {ckpt_dir!r}: "
+            + "; ".join(diffs[:8]) + more + ". Resume it unchanged, or start a new --out")
 
 
 @dataclasses.dataclass
@@ -345,7 +427,32 @@ def _wall_at(out_dir: str | None, update: int) -> float:
     return float(max(walls)) if walls else 0.0
 
 
-def _prepare_out_dir(out_dir: str, exp: Experiment, meta: dict, resume: bool) -> None:
+RUN_FILES = ("config.json", "checkpoints", "metrics.csv", "summary.json")
+
+
+def holds_run(out_dir: str) -> bool:
+    """Whether `out_dir` holds a run or a sweep's outputs (which no new run may overwrite)."""
+    return any(os.path.exists(os.path.join(out_dir, f)) for f in RUN_FILES)
+
+
+def refuse_existing(out_dir: str) -> None:
+    """FileExistsError if `out_dir` holds a run: nothing already written is replaced."""
+    if holds_run(out_dir):
+        raise FileExistsError(
+            f"{out_dir!r} already holds a run; continue it with --resume, or choose another --out"
+        )
+
+
+def _run_options(out_dir: str) -> dict:
+    """The checkpoint cadence a run in `out_dir` was started with ({} if it predates them)."""
+    path = os.path.join(out_dir, "config.json")
+    if not os.path.exists(path):
+        return {}
+    with open(path) as f:
+        return json.load(f).get("run_options", {})
+
+
+def _prepare_out_dir(out_dir: str, exp: Experiment, meta: dict, resume: bool, run_options: dict) -> None:
     cfg_path = os.path.join(out_dir, "config.json")
     has_run = os.path.exists(cfg_path) or os.path.isdir(os.path.join(out_dir, "checkpoints"))
     if resume:
@@ -353,15 +460,13 @@ def _prepare_out_dir(out_dir: str, exp: Experiment, meta: dict, resume: bool) ->
             raise checkpoint.CheckpointError(f"nothing to resume in {out_dir!r}: no config.json or checkpoints/")
         checkpoint.latest_step(os.path.join(out_dir, "checkpoints"))
         return
-    if has_run:
-        raise FileExistsError(
-            f"{out_dir!r} already holds a run; pass --resume {out_dir} to continue it, or choose another --out"
-        )
+    refuse_existing(out_dir)
     os.makedirs(out_dir, exist_ok=True)
     with open(cfg_path, "w") as f:
         json.dump({**exp.to_json(), "meta": meta, "labels": exp.labels,
                    "point_env_options": [exp.point_env_options(p) for p in range(len(exp.configs))],
-                   "num_updates": exp.configs[0].num_updates, "jax": jax.__version__}, f, indent=2)
+                   "num_updates": exp.configs[0].num_updates, "run_options": run_options, "jax": jax.__version__},
+                  f, indent=2)
 
 
 def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, chunk: int, outputs: _Outputs,
@@ -375,7 +480,10 @@ def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, 
     csv_path = os.path.join(out_dir, "metrics.csv") if out_dir else None
     if csv_path:
         logs.truncate_rows(csv_path, done)
-    tb = logs.TensorBoard(os.path.join(out_dir, "tb"), labels) if (out_dir and outputs.tensorboard) else None
+    tb = None
+    if out_dir and outputs.tensorboard:
+        logs.truncate_events(os.path.join(out_dir, "tb"), done * batch_size)  # events past the checkpoint
+        tb = logs.TensorBoard(os.path.join(out_dir, "tb"), labels)
     history: dict[str, list] = {}
     bar = tqdm(total=U, initial=done, disable=not outputs.progress, desc=exp.name or exp.env, unit="upd", dynamic_ncols=True)
     t_start = time.time()
@@ -383,54 +491,83 @@ def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, 
     spent = done < U and clock.offset > 0 and clock.out_of_time()  # resumed under a budget already spent
     if spent:
         print(f"[ppo_mjx] no time left ({clock.now():.0f} s >= max_seconds={clock.max_seconds:g}); nothing trained")
-    while done < U and not spent:
-        n = min(chunk, U - done)
-        t0 = time.time()
-        out = []
-        for k in range(len(states)):
-            states[k], m = chunk_b(batch_cfgs[k], states[k], chunk, np.int32(n))
-            out.append(m)
-        metrics = [{key: v[:, :n] for key, v in m.items()} for m in _gather(out)]  # skipped updates dropped
-        wall = time.time() - t0
-        wall_end = clock.now()
-        # [padded B, n] -> [P, S, n]
-        flat = {key: np.concatenate([m[key] for m in metrics], 0) for key in metrics[0]}
-        grid = {key: v[:B].reshape(P, S, n) for key, v in flat.items()}
-        steps_per_s = n * batch_size * B / wall
-        grid["steps_per_s"] = np.full((P, S, n), steps_per_s)
-        # seconds since the run started, compile included; spread linearly over the chunk's updates
-        grid["wall_s"] = np.broadcast_to(wall_end - wall * (n - 1 - np.arange(n)) / n, (P, S, n))
-        for key, v in grid.items():
-            history.setdefault(key, []).append(v)
-        if csv_path:
-            logs.write_rows(csv_path, _rows(grid, exp, done, n))
-        if tb:
-            for p in range(P):
-                for i in range(n):
-                    tb.write(p, int(grid["env_steps"][p, 0, i]), {k: float(logs.nanmean(v[p, :, i])) for k, v in grid.items()})
-        done += n
-        chunks_run += 1
-        bar.update(n)
-        bar.set_postfix(ret=f"{logs.nanmean(grid['episode_return'][..., -1]):.3g}", sps=f"{steps_per_s:.3g}")
-        every = outputs.checkpoint_every
-        timed_out = clock.out_of_time() and done < U
-        if ckpt_dir and ((every and done % every == 0) or done >= U or timed_out):
-            checkpoint.save(ckpt_dir, done, {"state": states, "policy": policy_tree(states, B)},
-                            dict(outputs.meta, split=split, update=done), keep=outputs.keep)
-        if stop_after_chunks and chunks_run >= stop_after_chunks and done < U:
-            break
-        if timed_out:
-            print(f"[ppo_mjx] stopped after {clock.now():.0f} s (max_seconds={clock.max_seconds:g}) at update "
-                  f"{done}/{U}; resume to continue")
-            break
+    last_save, diverged = clock.now(), np.zeros((P, S), bool)
+    with _StopRequest(ckpt_dir is not None) as stop:
+        while done < U and not spent:
+            done = _chunk(exp, chunk_b, batch_cfgs, states, done, chunk, clock, csv_path, tb, history, bar, diverged)
+            chunks_run += 1
+            timed_out = clock.out_of_time() and done < U
+            every, minutes = outputs.checkpoint_every, outputs.checkpoint_minutes
+            if ckpt_dir and ((every and done % every == 0) or done >= U or timed_out or stop.signal
+                             or (minutes is not None and clock.now() - last_save >= minutes * 60)):
+                checkpoint.save(ckpt_dir, done, {"state": states, "policy": policy_tree(states, B)},
+                                dict(outputs.meta, split=split, update=done), keep=outputs.keep)
+                last_save = clock.now()
+                if tb:
+                    tb.flush()
+            if stop.signal or (stop_after_chunks and chunks_run >= stop_after_chunks and done < U):
+                break
+            if timed_out:
+                print(f"[ppo_mjx] stopped after {clock.now():.0f} s (max_seconds={clock.max_seconds:g}) at update "
+                      f"{done}/{U}; resume to continue")
+                break
     bar.close()
     if tb:
         tb.close()
+    if stop.signal:
+        raise Interrupted(out_dir, done, U, stop.signal)
     if csv_path and os.path.exists(csv_path):
         logs.plot_curves(logs.read_rows(csv_path), os.path.join(out_dir, "learning_curve.png"), labels, S,
                          outputs.curve_metrics, title=exp.name or exp.env)
     metrics = {k: np.concatenate(v, -1) for k, v in history.items()}
     return Result(exp, metrics, _gather(states), split, time.time() - t_start)
+
+
+def _chunk(exp, chunk_b, batch_cfgs, states, done, chunk, clock, csv_path, tb, history, bar, diverged) -> int:
+    """One chunk of updates for every memory batch (states updated in place) and its logs
+    (CSV, TensorBoard, progress, divergence warnings). Returns the updates done after it."""
+    P, S = len(exp.configs), len(exp.seeds)
+    B, U, batch_size = P * S, exp.configs[0].num_updates, exp.configs[0].batch_size
+    n = min(chunk, U - done)
+    t0 = time.time()
+    out = []
+    for k in range(len(states)):
+        states[k], m = chunk_b(batch_cfgs[k], states[k], chunk, np.int32(n))
+        out.append(m)
+    metrics = [{key: v[:, :n] for key, v in m.items()} for m in _gather(out)]  # skipped updates dropped
+    wall = time.time() - t0
+    wall_end = clock.now()
+    # [padded B, n] -> [P, S, n]
+    flat = {key: np.concatenate([m[key] for m in metrics], 0) for key in metrics[0]}
+    grid = {key: v[:B].reshape(P, S, n) for key, v in flat.items()}
+    steps_per_s = n * batch_size * B / wall
+    grid["steps_per_s"] = np.full((P, S, n), steps_per_s)
+    # seconds since the run started, compile included; spread linearly over the chunk's updates
+    grid["wall_s"] = np.broadcast_to(wall_end - wall * (n - 1 - np.arange(n)) / n, (P, S, n))
+    for key, v in grid.items():
+        history.setdefault(key, []).append(v)
+    if csv_path:
+        logs.write_rows(csv_path, _rows(grid, exp, done, n))
+    if tb:
+        for p in range(P):
+            for i in range(n):
+                tb.write(p, int(grid["env_steps"][p, 0, i]), {k: float(logs.nanmean(v[p, :, i])) for k, v in grid.items()})
+    _warn_divergence(grid, exp, done, diverged)
+    done += n
+    bar.update(n)
+    bar.set_postfix(ret=f"{logs.nanmean(grid['episode_return'][..., -1]):.3g}", sps=f"{steps_per_s:.3g}")
+    return done
+
+
+def _warn_divergence(grid: dict[str, np.ndarray], exp: Experiment, done: int, diverged: np.ndarray) -> None:
+    """Say at once which runs' losses went non-finite in this chunk (grid leaves [P, S, n]),
+    once per run; `diverged` [P, S] records them."""
+    bad = ~(np.isfinite(grid["value_loss"]) & np.isfinite(grid["policy_loss"]))
+    for p, s_, i in zip(*np.nonzero(bad)):
+        if not diverged[p, s_]:
+            diverged[p, s_] = True
+            label = f"point {p} ({exp.labels[p]}) " if exp.grid else ""
+            print(f"[ppo_mjx] warning: {label}seed {exp.seeds[s_]} diverged: non-finite loss at update {done + i + 1}")
 
 
 def policy_tree(states, num_runs: int) -> dict:

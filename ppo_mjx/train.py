@@ -245,4 +245,6 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from ppo_mjx import cli
+
+    cli.command(main)

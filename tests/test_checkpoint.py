@@ -95,7 +95,7 @@ def test_missing_corrupt_and_incompatible_checkpoints(uninterrupted, tmp_path):
             with open(os.path.join(root, f), "r+b") as fh:
                 fh.truncate(3)
     with pytest.raises(checkpoint.CheckpointError, match="corrupt or truncated"):
-        evaluate.load_policy(bad)
+        evaluate.load_policy(bad, step=4)  # by name; the latest falls back (test_reliability)
 
 
 def test_load_policy_evaluate_and_video(uninterrupted, tmp_path):

@@ -1,0 +1,217 @@
+"""Nothing lost, nothing misleading: runs that refuse to overwrite, stop cleanly on a signal,
+resume what they checkpointed (and only that), and report a divergence as one."""
+import json
+import os
+import re
+import signal
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from experiments import sweep
+from ppo_mjx import checkpoint, cli, evaluate, logs, runner
+from tests.common import TINY
+
+LONGER = TINY.replace(total_steps=TINY.batch_size * 6)
+GRID = {"gamma": [0.9, 0.99]}
+
+
+def _grid_exp(cfg=LONGER):
+    return runner.Experiment(env="pendulum", configs=sweep.grid_configs(cfg, GRID), seeds=[0, 1], grid=GRID)
+
+
+def _signal_after_first_chunk(monkeypatch, signum):
+    """The run receives `signum` while its second chunk trains (deterministic: sent from the loop)."""
+    chunk, calls = runner._chunk, []
+
+    def chunk_then_signal(*args, **kwargs):
+        done = chunk(*args, **kwargs)
+        calls.append(done)
+        if len(calls) == 2:
+            signal.raise_signal(signum)
+        return done
+
+    monkeypatch.setattr(runner, "_chunk", chunk_then_signal)
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("rel") / "whole")
+    return out, runner.run(_grid_exp(), out, chunk_updates=1, checkpoint_every=2, progress=False)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_checkpoints_the_chunk_and_resume_equals_the_uninterrupted_run(whole, tmp_path, monkeypatch,
+                                                                                 capsys, signum):
+    out = str(tmp_path / "cut")
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    _signal_after_first_chunk(monkeypatch, signum)
+    with pytest.raises(runner.Interrupted, match=rf"{signal.Signals(signum).name}: stopped at update 2/6"):
+        runner.run(_grid_exp(), out, chunk_updates=1, progress=False)
+    assert "finishing this chunk, then checkpointing" in capsys.readouterr().out
+    assert checkpoint.latest_step(os.path.join(out, "checkpoints")) == 2
+    monkeypatch.undo()
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == handlers  # given back
+    resumed = runner.run(runner.Experiment.load(out), out, chunk_updates=1, resume=True, progress=False)
+    for a, b in zip(jax.tree.leaves(whole[1].states), jax.tree.leaves(resumed.states)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_command_line_says_how_to_resume_an_interrupted_run(monkeypatch, capsys):
+    def interrupted(argv):
+        raise runner.Interrupted("runs/x", 300, 2000, "SIGINT")
+
+    monkeypatch.setattr(sys, "argv", ["train"])
+    with pytest.raises(SystemExit) as e:
+        cli.command(interrupted)
+    assert e.value.code == 130
+    assert "SIGINT: stopped at update 300/2000 with a checkpoint in 'runs/x'; resume" in capsys.readouterr().err
+
+
+def test_an_interrupted_sweep_resumes_to_the_same_summary(tmp_path, monkeypatch):
+    whole = sweep.sweep("pendulum", LONGER, GRID, [0], str(tmp_path / "whole"), progress=False, checkpoint_every=1)
+    out = str(tmp_path / "cut")
+    _signal_after_first_chunk(monkeypatch, signal.SIGINT)
+    with pytest.raises(runner.Interrupted):
+        sweep.sweep("pendulum", LONGER, GRID, [0], out, progress=False, checkpoint_every=1)
+    monkeypatch.undo()
+    resumed = sweep.sweep("pendulum", LONGER, GRID, [0], out, progress=False, checkpoint_every=1, resume=True)
+    assert [p["final_return_mean"] for p in resumed["points"]] == [p["final_return_mean"] for p in whole["points"]]
+
+
+def test_checkpoints_come_by_wall_clock_and_a_resume_keeps_the_runs_cadence(tmp_path):
+    out = str(tmp_path / "clock")
+    runner.run(_grid_exp(), out, chunk_updates=1, checkpoint_minutes=0.0, keep=10, stop_after_chunks=3, progress=False)
+    assert checkpoint.all_steps(os.path.join(out, "checkpoints")) == [1, 2, 3]  # due after every chunk
+    every = str(tmp_path / "every")
+    runner.run(_grid_exp(), every, checkpoint_every=2, keep=10, checkpoint_minutes=None, stop_after_chunks=1,
+               progress=False)
+    runner.run(runner.Experiment.load(every), every, resume=True, checkpoint_minutes=None, progress=False)
+    assert checkpoint.all_steps(os.path.join(every, "checkpoints")) == [2, 4, 6]  # its every-2 and keep 10
+
+
+def test_no_run_or_sweep_writes_into_a_directory_holding_another(whole, tmp_path):
+    out, _ = whole
+    before = {f: open(os.path.join(out, f), "rb").read() for f in ("metrics.csv", "config.json")}
+    with pytest.raises(FileExistsError, match="already holds a run"):
+        sweep.sweep("pendulum", TINY, {"num_minibatches": [1, 2]}, [0], out, progress=False)  # static
+    with pytest.raises(FileExistsError, match="already holds a run"):
+        sweep.sweep("pendulum", TINY, GRID, [0], out, progress=False)  # traced
+    assert {f: open(os.path.join(out, f), "rb").read() for f in before} == before
+    static = str(tmp_path / "static")
+    sweep.sweep("pendulum", TINY, {"num_minibatches": [1, 2]}, [0], static, progress=False)
+    summary = open(os.path.join(static, "summary.json")).read()
+    with pytest.raises(FileExistsError):
+        sweep.sweep("pendulum", TINY, GRID, [0], static, progress=False)
+    assert open(os.path.join(static, "summary.json")).read() == summary
+
+
+def test_resume_refuses_an_edited_experiment_naming_the_field(tmp_path):
+    out = str(tmp_path / "edited")
+    runner.run(_grid_exp(), out, chunk_updates=1, stop_after_chunks=2, checkpoint_every=1, progress=False)
+    path = os.path.join(out, "config.json")
+    saved = json.load(open(path))
+    for edit, field in ((lambda d: d["configs"][0].update(gamma=0.5), r"configs\[0\]\.gamma: checkpoint 0.9"),
+                        (lambda d: d["env_options"].update(mass=0.3), r"env_options\.mass: checkpoint None")):
+        edited = json.loads(json.dumps(saved))
+        edit(edited)
+        json.dump(edited, open(path, "w"))
+        with pytest.raises(checkpoint.CheckpointError, match=field):
+            runner.run(runner.Experiment.load(out), out, resume=True, progress=False)
+    json.dump(saved, open(path, "w"))
+    runner.run(runner.Experiment.load(out), out, resume=True, progress=False)  # unedited: it resumes
+
+
+def test_a_corrupt_latest_checkpoint_falls_back_to_the_newest_intact_one(tmp_path, capsys):
+    out = str(tmp_path / "corrupt")
+    runner.run(_grid_exp(), out, chunk_updates=1, checkpoint_every=2, progress=False)
+    for root, _, files in os.walk(os.path.join(out, "checkpoints", "6", "policy")):
+        for f in files:
+            with open(os.path.join(root, f), "r+b") as fh:
+                fh.truncate(3)
+    policy = evaluate.load_policy(out)
+    said = capsys.readouterr().out
+    assert "checkpoint step 6" in said and "is corrupt or truncated" in said and "using step 4" in said
+    assert policy.index == 0
+    with pytest.raises(checkpoint.CheckpointError) as e:
+        evaluate.load_policy(out, step=6)  # asked for by name: no fallback
+    assert "\n" not in str(e.value) and e.value.__cause__ is None  # one line, no buried async traceback
+
+
+def test_a_row_cut_by_a_kill_mid_append_is_dropped_on_resume(tmp_path):
+    out = str(tmp_path / "cut_row")
+    runner.run(_grid_exp(), out, chunk_updates=1, checkpoint_every=2, stop_after_chunks=3, progress=False)
+    csv_path = os.path.join(out, "metrics.csv")
+    with open(csv_path, "a") as f:
+        f.write("0,0,4,0.12")  # a partial row, no newline
+    assert max(r["update"] for r in logs.read_rows(csv_path)) == 3
+    runner.run(runner.Experiment.load(out), out, resume=True, progress=False)
+    rows = logs.read_rows(csv_path)
+    assert sorted((r["point"], r["seed"], r["update"]) for r in rows) == [
+        (p, s, u) for p in range(2) for s in range(2) for u in range(1, 7)]
+
+
+def test_tensorboard_after_a_resume_has_each_step_once(tmp_path):
+    out = str(tmp_path / "tb")
+    runner.run(_grid_exp(), out, chunk_updates=1, checkpoint_every=2, stop_after_chunks=3, progress=False)
+    runner.run(runner.Experiment.load(out), out, resume=True, progress=False)
+    steps = [s for s, _ in logs.read_scalars(os.path.join(out, "tb", "gamma=0.9"))["value_loss"]]
+    assert sorted(steps) == [TINY.batch_size * u for u in range(1, 7)]
+
+
+def test_a_diverged_run_says_so_at_once_and_in_its_final_line(tmp_path, capsys):
+    cli.train_main(["--env", "pendulum", "--num-envs", "8", "--total-steps", "512", "--set", "rollout_length=16",
+                    "--set", "num_minibatches=2", "--set", "num_epochs=2", "--set", "policy_hidden=16",
+                    "--set", "value_hidden=16", "--set", "lr=1e30", "--no-progress", "--out", str(tmp_path / "nan")])
+    out = capsys.readouterr().out
+    assert re.search(r"warning: seed 0 diverged: non-finite loss at update \d+\n", out)
+    assert "final {'episode_return': 'diverged', 'success': 'diverged'}" in out
+
+
+@pytest.mark.parametrize("field, value, allowed", [
+    ("learning_rate", float("inf"), "a finite number"),
+    ("gamma", float("nan"), "a finite number"),
+    ("total_steps", 100, "from one update, num_envs \\* rollout_length = 128"),
+    ("total_steps", 10**20, "from one update.*to 2147483647 updates"),
+])
+def test_config_values_outside_their_range_are_refused(field, value, allowed):
+    with pytest.raises(ValueError, match=f"config field '{field}' = .* is invalid; allowed: {allowed}"):
+        TINY.replace(**{field: value}).validate()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["ppo_mjx.train", "--env", "pendulum", "--set", "observe_params=maybe"],
+     "env option 'observe_params' = 'maybe' is invalid; allowed: true or false"),
+    (["ppo_mjx.train", "--env", "pendulum", "--video", "/proc/nope/v.mp4"], "--video '/proc/nope/v.mp4': cannot create"),
+    (["ppo_mjx.train", "--env", "pendulum", "--set", "lr=inf"], "config field 'learning_rate' = inf is invalid"),
+])
+def test_command_line_errors_are_one_line_before_anything_compiles(argv, message, monkeypatch, tmp_path):
+    from ppo_mjx import train
+
+    monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
+    monkeypatch.setattr(sys, "argv", argv + ["--out", str(tmp_path / "x")])
+    with pytest.raises(SystemExit) as e:
+        cli.command(train.main)
+    assert str(e.value.code).startswith("error: ") and message in str(e.value.code) and "\n" not in str(e.value.code)
+    monkeypatch.setenv(cli.DEBUG_ENV, "1")  # the traceback, for a developer
+    with pytest.raises(ValueError, match=message.split(" is invalid")[0].replace("(", r"\(")):
+        cli.command(train.main)
+
+
+def test_evaluate_refuses_empty_evaluations(whole):
+    for flag in ("--steps", "--episodes"):
+        for value in ("0", "-5"):
+            with pytest.raises(SystemExit):
+                evaluate.main([whole[0], flag, value])
+
+
+def test_evaluate_loads_a_checkpoint_by_step(whole):
+    out, _ = whole
+    steps = evaluate.checkpoint_steps(out)
+    assert len(steps) >= 2
+    first, last = (evaluate.load_policy(out, step=s) for s in (steps[0], steps[-1]))
+    assert not np.allclose(jax.tree.leaves(first.params)[0], jax.tree.leaves(last.params)[0])
+    with pytest.raises(checkpoint.CheckpointError, match="999"):
+        evaluate.main([out, "--step", "999"])
