@@ -14,7 +14,8 @@ from brax.envs.base import Env, State, Wrapper
 WRAPPER_KEYS = ("steps", "total_steps", "truncation", "episode_return", "episode", "final_obs", "reset_key")
 
 
-def _tree_where(mask: jax.Array, on_true, on_false):
+def tree_where(mask: jax.Array, on_true, on_false):
+    """Leafwise where(mask, a, b); `mask` [N] (or []) broadcasts over each leaf's trailing axes."""
     def select(x, y):
         m = mask.reshape(mask.shape + (1,) * (x.ndim - mask.ndim))
         return jnp.where(m, x, y)
@@ -69,7 +70,7 @@ class TrainingWrapper(Wrapper):
 
         keys = jax.vmap(jax.random.split)(state.info["reset_key"])
         fresh = jax.vmap(self.env.reset)(keys[:, 0])
-        merged = _tree_where(done, _task_state(fresh), _task_state(nstate))
+        merged = tree_where(done, _task_state(fresh), _task_state(nstate))
         merged.info.update(
             steps=jnp.where(done, 0.0, steps),
             total_steps=state.info["total_steps"] + 1,

@@ -58,7 +58,8 @@ import jax
 import numpy as np
 
 import envs
-from experiments.stats import ci95, welch_p
+from experiments import claims as claims_lib
+from experiments.stats import ci95
 from ppo_mjx import cli, evaluate, logs, presets, runner
 from ppo_mjx.config import PPOConfig
 
@@ -131,15 +132,13 @@ def setting_options(env_name: str, setting: str, env_options: dict | None = None
 
 # ----------------------------------------------------------------- statistics
 def compare(a: dict, b: dict, better: str) -> dict:
-    """Is `a` better than `b` (per-seed dicts with mean/ci/per_seed)? Verdict, CI overlap, p."""
+    """The claim "`a` does better than `b`" (per-seed dicts with mean/ci/per_seed; the same seeds,
+    so paired by seed): `claims.arms`'s effect, CI and p, and whether the two 95% CIs overlap.
+    Its verdict comes from `claims.decide` over all claims of the study."""
     ma, mb = a["mean"], b["mean"]
-    if not (np.isfinite(ma) and np.isfinite(mb)):
-        verdict = "undetermined"
-    else:
-        verdict = "tie" if ma == mb else ("agrees" if (ma < mb if better == "lower" else ma > mb) else "disagrees")
     lo_a, hi_a, lo_b, hi_b = ma - a["ci"], ma + a["ci"], mb - b["ci"], mb + b["ci"]
     overlap = bool(not (hi_a < lo_b or hi_b < lo_a)) if np.isfinite(a["ci"]) and np.isfinite(b["ci"]) else None
-    return {"verdict": verdict, "ci_overlap": overlap, "welch_p": welch_p(a["per_seed"], b["per_seed"])}
+    return {**claims_lib.arms(a["per_seed"], b["per_seed"], better), "ci_overlap": overlap}
 
 
 def smooth(x: np.ndarray, window: int) -> np.ndarray:
@@ -281,6 +280,9 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
     for name, claim, a, b in claims:
         per_metric = {m: compare(cell(*a, m), cell(*b, m), better) for m, _, better in spec["metrics"]}
         verdicts.append({"name": name, "claim": claim, "a": list(a), "b": list(b), "metrics": per_metric})
+    decided = iter(claims_lib.decide([v["metrics"][m] for v in verdicts for m in v["metrics"]]))  # Holm over all
+    for v in verdicts:
+        v["metrics"] = {m: {**next(decided), "ci_overlap": c["ci_overlap"]} for m, c in v["metrics"].items()}
 
     conv = {key: convergence(results[key]) for key in settings}
     summary = {
@@ -390,8 +392,7 @@ def table_markdown(summary: dict, spec: dict) -> str:
             a = next(r for r in summary["table"] if [r["setting"], r["at"]] == v["a"])["metrics"][m]
             b = next(r for r in summary["table"] if [r["setting"], r["at"]] == v["b"])["metrics"][m]
             overlap = {True: "95% CIs overlap", False: "95% CIs do not overlap", None: "CIs undefined"}[c["ci_overlap"]]
-            p = f", Welch p = {c['welch_p']:.2g}" if np.isfinite(c["welch_p"]) else ""
-            parts.append(f"{label}: **{c['verdict']}** ({fmt(a)} vs {fmt(b)}, {better} is better; {overlap}{p})")
+            parts.append(f"{label}: {claims_lib.describe(c)} ({fmt(a)} vs {fmt(b)}, {better} is better; {overlap})")
         name = "Extra" if v["name"] == "extra" else v["name"]
         lines.append(f"- **{name}** — {v['claim']}. " + "; ".join(parts) + ".")
     lines += ["", "## Convergence", "",

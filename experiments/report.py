@@ -1,8 +1,9 @@
 """`python -m experiments.report DIR...`: collect sweep summaries into docs/results.md.
 
 For each study directory (written by experiments.sweep / experiments.studies) it shows
-the learning-curve plot, our takeaway computed from the data, report 1's takeaway, and
-whether they agree. Plots are copied next to the markdown so the document is portable.
+the learning-curve plot, report 1's takeaway, the verdict of each of its claims tested as
+stated (`experiments.claims`: effect, 95% CI, p, and Holm's adjustment over all claims
+given to one report command), and, beside them, a description of what the data show. Plots are copied next to the markdown so the document is portable.
 A study given again replaces its section; the sections of studies not given are kept, so
 `report runs/studies/lift` adds lift's studies next to reach's.
 """
@@ -10,49 +11,75 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import re
 import shutil
 
-from experiments.studies import ORDER, REPORT_TAKEAWAYS
+import numpy as np
+
+from experiments import claims
+from experiments.studies import CLAIMS, ORDER, REPORT_TAKEAWAYS
 
 BEGIN, END = "<!-- studies -->", "<!-- /studies -->"
 
 
-def agreement(study: str, summary: dict) -> str:
-    if study not in REPORT_TAKEAWAYS:
-        return "n/a"
-    direction, _, best_values = REPORT_TAKEAWAYS[study]
-    if best_values is not None:
-        best = summary["points"][summary["best_point"]]["values"]
-        return "agrees" if all(best.get(k) == v for k, v in best_values.items()) else "disagrees"
-    return "agrees" if summary.get("direction") == direction else "disagrees"
+def study_claims(study: str, summary: dict) -> list[dict]:
+    """Report 1's claims about `study` (studies.CLAIMS), each tested on the per-seed data of its
+    summary.json (`claims.trend` / `claims.arms`); undecided until `claims.decide`."""
+    points = summary["points"]
+    field = next(iter(summary["grid"]))
+    per_seed = lambda key, p: np.array([np.nan if v is None else v for v in points[p][key]], float)
+    out = []
+    for kind, how, level, text in CLAIMS.get(study, []):
+        if kind == "factor":  # one factor's level against the other, averaged over the rest, by seed
+            mine = [p for p, pt in enumerate(points) if pt["values"][how] == level]
+            other = [p for p, pt in enumerate(points) if pt["values"][how] != level]
+            mean = lambda ps: np.mean([per_seed("final_return_per_seed", p) for p in ps], 0)
+            result = claims.arms(mean(mine), mean(other), "higher")
+        else:
+            order = np.argsort([_number(pt["values"][field]) for pt in points])
+            x = [_number(points[p]["values"][field]) for p in order]
+            if kind == "faster":  # env steps to the threshold; a seed that never reached it counts the whole run
+                budget = summary.get("env_steps_total") or np.nan
+                y = np.array([np.nan_to_num(per_seed("steps_to_threshold_per_seed", p), nan=budget) for p in order])
+                result = claims.trend(x, -y, how)  # fewer steps is better
+                result["unit"] = "env steps fewer per grid step"
+            elif kind == "trend":
+                result = claims.trend(x, np.array([per_seed("final_return_per_seed", p) for p in order]), how)
+                result["unit"] = "final return per grid step"
+            else:  # "ends": the claimed end against the other end
+                lo, hi = order[0], order[-1]
+                good, bad = (lo, hi) if how == "lower" else (hi, lo)
+                result = claims.arms(per_seed("final_return_per_seed", good), per_seed("final_return_per_seed", bad))
+                result["unit"] = "final return"
+        out.append({**result, "claim": text, "study": study})
+    return out
 
 
-def _significance(summary: dict) -> str:
-    """A caveat when the Welch test behind our takeaway (sweep.evidence) is not significant."""
-    test = summary.get("test") or {}
-    if not test.get("kind") or test["p"] < 0.05:
-        return ""
-    if math.isnan(test["p"]):
-        return " (our takeaway is untested: the test needs 2 finite seeds per point, with spread)"
-    what = {"ends": "the grid's two ends differ", "middle": "our best beats both ends"}.get(
-        test["kind"], "our best beats the runner-up")
-    return f" (but not significantly: that {what} has Welch p = {test['p']:.2g})"
+def _number(v) -> float:
+    from experiments.sweep import _as_number
+
+    return _as_number(v)
 
 
-def section(study_dir: str, docs: str) -> str:
+def _study(study_dir: str) -> str | None:
+    return next((s for s in REPORT_TAKEAWAYS if os.path.basename(os.path.normpath(study_dir)) == s), None)
+
+
+def section(study_dir: str, docs: str, verdicts: list[dict]) -> str:
+    """The markdown of one study: plot, our data's takeaway, report 1's claim, and the
+    verdict of each of its claims (decided over all claims of the report)."""
     summary = json.load(open(os.path.join(study_dir, "summary.json")))
-    study = next((s for s in REPORT_TAKEAWAYS if os.path.basename(os.path.normpath(study_dir)) == s), None)
+    study = _study(study_dir)
     tag = os.path.basename(os.path.dirname(os.path.normpath(study_dir))) + "_" + os.path.basename(os.path.normpath(study_dir))
     plot = os.path.join(docs, "figures", f"{tag}.png")
     os.makedirs(os.path.dirname(plot), exist_ok=True)
     shutil.copy(os.path.join(study_dir, "learning_curve.png"), plot)
     theirs = REPORT_TAKEAWAYS[study][1] if study else "–"
     lines = [f"### {summary['name']} ({len(summary['seeds'])} seeds)", "", f"![{tag}](figures/{tag}.png)", "",
-             f"- **Ours:** {summary['takeaway']}", f"- **Report 1:** {theirs}",
-             f"- **Agreement:** {agreement(study, summary) if study else 'n/a'}{_significance(summary)}", ""]
+             f"- **Report 1:** {theirs}"]
+    lines += [f"- **Claim \"{v['claim']}\":** {claims.describe(v)}" for v in verdicts] or ["- **Claim:** n/a"]
+    lines += [f"- **What the data show (descriptive):** {summary['takeaway']}", ""]
     md = open(os.path.join(study_dir, "summary.md")).read().split("\n")
     table = [l for l in md if l.startswith("|")]
     execution = [l for l in md if l.startswith(("Trained inside", "Execution"))]
@@ -92,8 +119,11 @@ def main(argv=None) -> None:
     text = open(args.out).read() if os.path.exists(args.out) else "# Results\n\n"
     # a study reported before and not given now keeps its section; one given again is replaced in place
     sections = _sections(text[text.index(BEGIN): text.index(END)]) if BEGIN in text else {}
-    for d in study_dirs:
-        new = section(d, docs)
+    tested = [study_claims(_study(d), json.load(open(os.path.join(d, "summary.json")))) if _study(d) else []
+              for d in study_dirs]
+    decided = iter(claims.decide([c for group in tested for c in group]))  # Holm over the report's claims
+    for d, group in zip(study_dirs, tested):
+        new = section(d, docs, [next(decided) for _ in group])
         sections[_key(new)] = new
     body = "\n".join([BEGIN, "## Hyperparameter studies (report 1)", ""] + list(sections.values()) + [END])
     text = text[: text.index(BEGIN)] + body + text[text.index(END) + len(END):] if BEGIN in text else text + "\n" + body + "\n"

@@ -24,6 +24,18 @@ from ppo_mjx.config import SCHEDULES, PPOConfig
 ORDER = ["scheduler_preprocessor", "gamma", "gae_lambda", "learning_rate", "clip_ratio"]
 TASKS = {"reach": "reach_budget", "lift": "lift_budget"}
 # Report 1's takeaways: the direction that "helped us".
+# Report 1's claims as tests (experiments.claims): a trend over the grid, the grid's ends as
+# named arms, or a factor's level against the other (mean over the other factor, by seed).
+# "converges faster" is tested on each seed's env steps to the study's return threshold.
+CLAIMS = {
+    "scheduler_preprocessor": [("factor", "lr_schedule", "kl_adaptive", "the KL-adaptive η-scheduler helped"),
+                               ("factor", "normalize_obs", True, "the standardising preprocessor helped")],
+    "gamma": [("trend", "higher", None, "higher γ helped")],
+    "gae_lambda": [("trend", "higher", None, "higher λ helped")],
+    "learning_rate": [("trend", "higher", None, "higher η helped"),
+                      ("faster", "higher", None, "higher η converges faster")],
+    "clip_ratio": [("ends", "lower", None, "low ε helped (lowest against highest ε)")],
+}
 REPORT_TAKEAWAYS = {
     "scheduler_preprocessor": ("best", "the KL-adaptive η-scheduler and the standardising preprocessor might have helped",
                                {"lr_schedule": "kl_adaptive", "normalize_obs": True}),

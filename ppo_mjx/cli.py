@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from typing import Any, Sequence
 
@@ -242,3 +243,58 @@ def train_main(argv=None) -> None:
         report = evaluate.evaluate(policy, steps=policy.env.episode_length, video=args.video)
         print(evaluate.format_table(report))
         print(f"[ppo_mjx] video: {args.video}")
+
+
+def evaluate_main(argv=None) -> None:
+    """`python -m ppo_mjx.evaluate RUN_DIR ...`: evaluate a trained run (see ppo_mjx.evaluate)."""
+    from ppo_mjx.evaluate import evaluate, evaluate_points, format_table, load_policy, points_table
+
+    parser = argparse.ArgumentParser(prog="python -m ppo_mjx.evaluate", description="Evaluate a trained run.")
+    parser.add_argument("run_dir")
+    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--episodes", type=int, default=1, help="parallel instances")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="pin env options, e.g. mass=1.0")
+    parser.add_argument("--index", type=int, default=None, help="flat run index of a sweep (point * seeds + seed)")
+    parser.add_argument("--value", action="append", default=None, metavar="V | FIELD=V",
+                        help="select the sweep's grid point by its value (FIELD=V, repeated, for a grid of several fields)")
+    parser.add_argument("--all-points", action="store_true",
+                        help="every point and seed of a sweep, deterministic, --episodes first episodes each, one program")
+    parser.add_argument("--stochastic", action="store_true")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--step", type=int, default=None,
+                        help="the checkpoint to load, by its update count (default: the newest intact one)")
+    parser.add_argument("--video", default=None, metavar="MP4")
+    args = parse_args(parser, argv)
+    for flag, value in (("--steps", args.steps), ("--episodes", args.episodes)):
+        if value < 1:
+            parser.error(f"{flag} = {value} is invalid; allowed: an integer >= 1")
+    if args.video:
+        check_writable(args.video)
+    with open(os.path.join(args.run_dir, "config.json")) as f:
+        env_name = json.load(f)["env"]
+    config_over, env_over = split_overrides(args.set, env_name)
+    if config_over:
+        parser.error(f"--set {sorted(config_over)}: config fields are the training run's; evaluation pins env options only")
+    if args.all_points:
+        if args.index is not None or args.value or args.video or args.stochastic:
+            parser.error("--all-points evaluates every point deterministically; drop --index, --value, --video, --stochastic")
+        print(points_table(evaluate_points(args.run_dir, args.episodes, env_over, args.seed, args.step)))
+        return
+    policy = load_policy(args.run_dir, index=args.index, value=_grid_value(args.value), env_overrides=env_over,
+                         step=args.step)
+    report = evaluate(policy, args.steps, args.episodes, not args.stochastic, args.seed, args.video)
+    print(format_table(report))
+    if args.video:
+        print(f"video: {args.video}")
+
+
+def _grid_value(texts: list[str] | None):
+    """--value texts -> a value ("0.99") or {field: value} ("gamma=0.99", repeated)."""
+    if not texts:
+        return None
+    if len(texts) == 1 and "=" not in texts[0]:
+        return parse_value(texts[0])
+    pairs = [t.split("=", 1) for t in texts]
+    if any(len(p) != 2 for p in pairs):
+        raise SystemExit(f"error: --value: give one value, or FIELD=V for each field; got {texts}")
+    return {k: parse_value(v) for k, v in pairs}

@@ -120,6 +120,16 @@ class PPOConfig:
         values = {k: _coerce(k, v, getattr(base, k)) for k, v in d.items()}
         return cls(**values)
 
+    def check_same_static(self, other: "PPOConfig") -> None:
+        """Raise ValueError naming the first static field where `other` differs: one compiled
+        program (a grid, a learner) takes one value of each."""
+        for f in PPOConfig.static_fields():
+            if getattr(other, f) != getattr(self, f):
+                raise ValueError(
+                    f"config field {f!r} is static ({getattr(self, f)!r} vs {getattr(other, f)!r}): it cannot vary "
+                    "inside one compiled program; run one program per value (experiments.sweep does this)"
+                )
+
     def validate(self) -> "PPOConfig":
         """Raise ValueError naming the field for invalid values. Works on scalars and on
         stacked (grid) values; runs on the host before anything is compiled."""

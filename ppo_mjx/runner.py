@@ -113,15 +113,8 @@ class Experiment:
             raise ValueError("an experiment needs at least one seed")
         for c in self.configs:
             c.validate()
-        first = self.configs[0]
         for c in self.configs[1:]:
-            for f in PPOConfig.static_fields():
-                if getattr(c, f) != getattr(first, f):
-                    raise ValueError(
-                        f"config field {f!r} is static and differs across grid points "
-                        f"({getattr(first, f)!r} vs {getattr(c, f)!r}); static fields cannot be vmapped: "
-                        "run one program per value (experiments.sweep does this)"
-                    )
+            self.configs[0].check_same_static(c)
 
 
 @dataclasses.dataclass
@@ -197,8 +190,9 @@ class _Outputs:
         return os.path.join(self.out_dir, "checkpoints") if self.out_dir else None
 
 
-def _is_oom(e: Exception) -> bool:
-    return "RESOURCE_EXHAUSTED" in str(e) or "Out of memory" in str(e)
+def is_oom(e: Exception) -> bool:
+    """Whether `e` is XLA's out-of-device-memory error."""
+    return "RESOURCE_EXHAUSTED" in str(e) or "out of memory" in str(e).lower()
 
 
 MAX_DEFAULT_CHUNK = 100
@@ -369,7 +363,7 @@ def run(
             clock = _Clock(t_entry, _wall_at(out_dir, done) if resume else 0.0, max_seconds)
             return _loop(exp, chunk_b, batch_cfgs, states, split, done, chunk, outputs, stop_after_chunks, clock)
         except Exception as e:  # noqa: BLE001 - only out-of-memory is handled
-            if not _is_oom(e) or per_batch <= n_dev:
+            if not is_oom(e) or per_batch <= n_dev:
                 raise
             per_batch = max(n_dev, per_batch // 2)
             print(f"[ppo_mjx] out of device memory: retrying with {per_batch} runs per program")

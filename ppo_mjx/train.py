@@ -1,4 +1,4 @@
-"""The PPO learner as pure functions, and the `python -m ppo_mjx.train` CLI.
+"""The PPO learner as pure functions (`python -m ppo_mjx.train` runs `ppo_mjx.cli.train_main`).
 
     learner = make_learner(env, config)
     state = learner.init(config, key)              # TrainState
@@ -23,6 +23,7 @@ import optax
 from flax import struct
 
 import envs as envs_lib
+from envs.wrappers import tree_where
 from ppo_mjx import gae as gae_lib
 from ppo_mjx import losses, networks, normalize, rollout, schedules
 from ppo_mjx.config import PPOConfig
@@ -52,10 +53,6 @@ class Learner(NamedTuple):
     value: Any
 
 
-def _tree_where(cond, on_true, on_false):
-    return jax.tree.map(lambda a, b: jnp.where(cond, a, b), on_true, on_false)
-
-
 def _clip_by_global_norm(grads, max_norm):
     """Scale grads so their global norm is <= max_norm; max_norm = 0 disables."""
     norm = optax.global_norm(grads)
@@ -82,8 +79,8 @@ def sgd_epochs(loss_fn, adam, cfg, num_epochs: int, num_minibatches: int, params
         grads, grad_norm = _clip_by_global_norm(grads, cfg.max_grad_norm)
         updates, new_opt_state = adam.update(grads, opt_state, params)
         new_params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
-        params = _tree_where(skip, params, new_params)
-        opt_state = _tree_where(skip, opt_state, new_opt_state)
+        params = tree_where(skip, params, new_params)
+        opt_state = tree_where(skip, opt_state, new_opt_state)
         return (params, opt_state, skip), ({**aux, "grad_norm": grad_norm}, skip, stopped)
 
     def epoch(carry, key):
@@ -118,20 +115,12 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
     adam = optax.scale_by_adam(eps=ADAM_EPS)
     obs_size = env.observation_size
 
-    def check_static(cfg):
-        for f in PPOConfig.static_fields():
-            if getattr(cfg, f) != getattr(static, f):
-                raise ValueError(
-                    f"config field {f!r} is static ({getattr(cfg, f)!r} != {getattr(static, f)!r}): "
-                    "it cannot vary inside one compiled program; run separate programs instead"
-                )
-
     def env_for(task) -> envs_lib.TrainingWrapper:
         """The batched env with `task`'s traced options (None: the env's own)."""
         return batched_env if task is None else envs_lib.wrap(env.bind(task), static.num_envs)
 
     def init(cfg: PPOConfig, key: jax.Array, task=None) -> TrainState:
-        check_static(cfg)
+        static.check_same_static(cfg)
         key = jax.random.fold_in(key, cfg.seed)
         k_params, k_env, key = jax.random.split(key, 3)
         params = networks.init_params(policy, value, k_params, obs_size)
@@ -213,7 +202,7 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
 
         def step(s, i):
             new, metrics = update(cfg, s, task)
-            return _tree_where(i < active, new, s), metrics
+            return tree_where(i < active, new, s), metrics
 
         return jax.lax.scan(step, state, jnp.arange(n))
 
@@ -238,13 +227,7 @@ def train(env: envs_lib.MjxTask, config: PPOConfig, key: jax.Array):
     return jax.jit(make_train(env, config))(config, key)
 
 
-def main(argv=None) -> None:
-    from ppo_mjx import cli
-
-    cli.train_main(argv)
-
-
 if __name__ == "__main__":
     from ppo_mjx import cli
 
-    cli.command(main)
+    cli.command(cli.train_main)

@@ -49,7 +49,7 @@ def test_study_writes_table_plots_and_results(study):
     for name in ("**A**", "**B**", "**Extra**"):
         line = next(line for line in table.splitlines() if line.startswith(f"- {name}"))
         assert "reset time (s): **" in line and "cumulative reward: **" in line
-        assert any(w in line for w in ("agrees", "disagrees", "tie"))
+        assert any(f"**{w}**" in line for w in ("agrees", "disagrees", "inconclusive")) and "Holm-adjusted" in line
     res = json.load(open(os.path.join(out, "results.json")))
     assert res["values"] == MASSES and len(res["table"]) == 5
     assert [v["name"] for v in res["verdicts"]] == ["A", "B", "extra"]

@@ -188,23 +188,21 @@ def test_config_values_outside_their_range_are_refused(field, value, allowed):
     (["ppo_mjx.train", "--env", "pendulum", "--set", "lr=inf"], "config field 'learning_rate' = inf is invalid"),
 ])
 def test_command_line_errors_are_one_line_before_anything_compiles(argv, message, monkeypatch, tmp_path):
-    from ppo_mjx import train
-
     monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
     monkeypatch.setattr(sys, "argv", argv + ["--out", str(tmp_path / "x")])
     with pytest.raises(SystemExit) as e:
-        cli.command(train.main)
+        cli.command(cli.train_main)
     assert str(e.value.code).startswith("error: ") and message in str(e.value.code) and "\n" not in str(e.value.code)
     monkeypatch.setenv(cli.DEBUG_ENV, "1")  # the traceback, for a developer
     with pytest.raises(ValueError, match=message.split(" is invalid")[0].replace("(", r"\(")):
-        cli.command(train.main)
+        cli.command(cli.train_main)
 
 
 def test_evaluate_refuses_empty_evaluations(whole):
     for flag in ("--steps", "--episodes"):
         for value in ("0", "-5"):
             with pytest.raises(SystemExit):
-                evaluate.main([whole[0], flag, value])
+                cli.evaluate_main([whole[0], flag, value])
 
 
 def test_evaluate_loads_a_checkpoint_by_step(whole):
@@ -214,4 +212,4 @@ def test_evaluate_loads_a_checkpoint_by_step(whole):
     first, last = (evaluate.load_policy(out, step=s) for s in (steps[0], steps[-1]))
     assert not np.allclose(jax.tree.leaves(first.params)[0], jax.tree.leaves(last.params)[0])
     with pytest.raises(checkpoint.CheckpointError, match="999"):
-        evaluate.main([out, "--step", "999"])
+        cli.evaluate_main([out, "--step", "999"])

@@ -84,7 +84,7 @@ def test_summary_names_the_diverged_seeds_and_keeps_the_finite_ones():
     assert pt["diverged_seeds"] == [2] and pt["diverged_from_env_steps"] == 600.0
     assert pt["finite_seeds_return_mean"] == pytest.approx(np.mean([ret[1, 0, -1], ret[1, 1, -1]]))  # last 10% = 1 update
     md = sweep.summary_markdown("t", {"gamma": [0.9, 0.99]}, summary, S)
-    assert "its 2 finite seeds: 44 ± 5" in md and "in 1 of 3 seeds** (seed index 2; from 600 env steps)" in md
+    assert "its 2 finite seeds: 44, sd 7.1" in md  # sample sd (ddof 1) of 39 and 49 and "in 1 of 3 seeds** (seed index 2; from 600 env steps)" in md
 
 
 def _constant_curves(final: list[list[float]], updates: int = 10) -> dict:
@@ -99,8 +99,6 @@ def test_takeaway_states_the_welch_test_behind_it():
     larger p counts); a best over several fields, with the runner-up."""
     from scipy import stats as scipy_stats
 
-    from experiments import report
-
     def welch(a, b):
         return scipy_stats.ttest_ind(a, b, equal_var=False).pvalue
 
@@ -110,12 +108,10 @@ def test_takeaway_states_the_welch_test_behind_it():
     assert middle["test"]["p"] == pytest.approx(welch(best, close))  # the weaker of the two comparisons
     assert middle["takeaway"].endswith(f"Best vs the ends (gamma=0.9: p = {welch(best, weak):.2g}; gamma=0.99: p = 0.9): "
                                        "Welch p = 0.9, not significant with 4 seeds")
-    assert report._significance(middle) == " (but not significantly: that our best beats both ends has Welch p = 0.9)"
     trend = sweep.summarize({"gamma": [0.9, 0.95, 0.99]}, _constant_curves([weak, close, best]))
     assert trend["direction"] == "higher" and trend["test"]["versus"] == [0]
     assert trend["test"]["p"] == pytest.approx(welch(best, weak))
     assert trend["takeaway"].endswith("Ends (gamma=0.99 vs gamma=0.9): Welch p = " + f"{trend['test']['p']:.2g}, significant")
-    assert report._significance(trend) == ""
     grid2 = {"gamma": [0.9, 0.95, 0.99], "gae_lambda": [0.9, 0.95, 0.9]}
     two = sweep.summarize(grid2, _constant_curves([best, weak, close]))
     assert two["direction"] == "best" and two["test"]["kind"] == "runner-up" and two["test"]["versus"] == [2]
@@ -173,9 +169,9 @@ def test_report_collects_summaries(lr_sweep, tmp_path):
     assert "![reach_learning_rate](figures/reach_learning_rate.png)" in text
     assert (tmp_path / "docs" / "figures" / "reach_learning_rate.png").exists()
     assert "high η converges faster" in text and summary["takeaway"] in text
-    # the agreement verdict follows the measured direction
-    expected = "agrees" if summary["direction"] == "higher" else "disagrees"
-    assert f"**Agreement:** {expected}" in text
+    # each claim tested as stated: the diverged lr point leaves no seed finite at every point
+    assert '**Claim "higher η helped":** **inconclusive**' in text
+    assert '**Claim "higher η converges faster":** **' in text and "Holm-adjusted" in text
     report.main([str(tmp_path / "reach"), "--out", str(doc)])  # regenerating replaces, not appends
     assert doc.read_text().count("### ") == 1
     # another task's study is added next to it, and the first one's section is kept as it was
@@ -277,3 +273,8 @@ def test_studies_only_takes_the_five_studies(tmp_path):
     with pytest.raises(SystemExit, match=r"--only: unknown studies \['lr'\]; allowed: scheduler_preprocessor,gamma,"):
         studies.main(["lift", "--only", "gamma,lr", "--out", str(tmp_path)])
     assert not any(tmp_path.iterdir())  # refused before anything was written
+
+
+def test_the_options_doc_is_generated_from_the_code():
+    with open(os.path.join(ROOT, "docs", "options.md")) as f:
+        assert f.read() == sweep.options_markdown(), "regenerate: python -m experiments.sweep --list --markdown > docs/options.md"

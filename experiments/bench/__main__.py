@@ -236,10 +236,6 @@ def sweep_scaling(env_name: str, points: int, seeds: int, num_envs: int, updates
     }
 
 
-def _is_oom(e: Exception) -> bool:
-    return "RESOURCE_EXHAUSTED" in str(e) or "out of memory" in str(e).lower()
-
-
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m experiments.bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--sections", default=",".join(SECTIONS))
@@ -362,7 +358,7 @@ def main(argv=None) -> None:
             try:
                 r = measure_fused(d, e, bench_config(e, n, args.quick), args.updates, args.repeats, raw_speed.get((e, n)))
             except Exception as err:  # noqa: BLE001 - the largest size that fits is the answer
-                if not _is_oom(err):
+                if not runner.is_oom(err):
                     raise
                 r = {"env": e, "num_envs": n, "error": "out of memory"}
             r["preset"] = ENV_PRESETS[e]

@@ -1,0 +1,130 @@
+"""A report's claims, each tested as it is stated, with one verdict rule for all of them.
+
+Two kinds of claim:
+  trend   "higher γ helped": the slope of the per-seed final return on the grid step (the
+          value's rank), each seed's own mean removed first (seeds are blocks: every point
+          shares them); t-test of the slope, df = P·S − S − 1.
+  arms    "low ε helped" (the lowest value against the highest), "the KL-adaptive scheduler
+          helped" (its arm against the other): the difference of means, paired by seed when
+          both arms have the same seeds (paired t-test), else Welch's.
+
+Verdict, over the claims of one report together (Holm's step-down adjustment of their p):
+  agrees        adjusted p < 0.05 and the effect points the claimed way;
+  disagrees     adjusted p < 0.05 and it points the other way;
+  inconclusive  otherwise (also when the test is undefined: fewer than 2 seeds, no spread).
+Every claim carries its effect, the effect's 95% CI, n, p and the adjusted p.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+from scipy import stats
+
+ALPHA = 0.05
+
+
+def _result(effect: float, ci_half: float, p: float, n: int, direction: int, test: str, unit: str) -> dict:
+    """A claim's test: effect (sign per the claim's own direction: > 0 is the claimed way), CI, p."""
+    return {"test": test, "effect": float(effect), "ci": [float(effect - ci_half), float(effect + ci_half)],
+            "p": float(p), "n": int(n), "direction": int(direction), "unit": unit}
+
+
+def trend(x: Sequence[float], y: np.ndarray, direction: str) -> dict:
+    """Claim "higher (or lower) x helped": y [P, S] per point and seed, x [P] the grid values.
+    Effect: the change of y per grid step (x's rank), in the claimed direction's sign."""
+    y = np.asarray(y, float)
+    rank = np.argsort(np.argsort(np.asarray(x, float))).astype(float)
+    keep = np.isfinite(y).all(0)  # seeds finite at every point (a diverged seed drops out)
+    y = y[:, keep]
+    P, S = y.shape
+    sign = 1 if direction == "higher" else -1
+    if S < 2 or P < 2:
+        return _result(float("nan"), float("nan"), float("nan"), S, sign, "trend", "per grid step")
+    yc = (y - y.mean(0, keepdims=True)).ravel()  # seed effects removed
+    xc = np.repeat(rank - rank.mean(), S)
+    sxx = float((xc ** 2).sum())
+    slope = float((xc * yc).sum() / sxx)
+    df = P * S - S - 1
+    resid = yc - slope * xc
+    se = math.sqrt(float((resid ** 2).sum()) / df / sxx) if df > 0 else float("nan")
+    if not se > 0:
+        return _result(sign * slope, float("nan"), float("nan"), S, sign, "trend", "per grid step")
+    t = slope / se
+    p = 2 * stats.t.sf(abs(t), df)
+    return _result(sign * slope, stats.t.ppf(0.975, df) * se, p, S, sign, "trend", "per grid step")
+
+
+def arms(a: Sequence[float], b: Sequence[float], better: str = "higher", paired: bool | None = None) -> dict:
+    """Claim "arm a did better than arm b" (per-seed values; `better` "higher" or "lower").
+    Effect: mean(a) - mean(b), signed so that > 0 is the claimed way. Paired by seed when
+    `paired` (default: when both have the same number of values and pairs are finite)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    sign = 1 if better == "higher" else -1
+    paired = (a.size == b.size) if paired is None else paired
+    if paired:
+        ok = np.isfinite(a) & np.isfinite(b)
+        d = a[ok] - b[ok]
+        n = int(d.size)
+        if n < 2 or d.std() == 0:
+            return _result(sign * (d.mean() if n else float("nan")), float("nan"), float("nan"), n, sign, "paired", "")
+        se = d.std(ddof=1) / math.sqrt(n)
+        p = 2 * stats.t.sf(abs(d.mean() / se), n - 1)
+        return _result(sign * d.mean(), stats.t.ppf(0.975, n - 1) * se, p, n, sign, "paired", "")
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    return from_stats(a.mean(), a.std(ddof=1), a.size, b.mean(), b.std(ddof=1), b.size, better) \
+        if a.size > 1 and b.size > 1 else _result(float("nan"), float("nan"), float("nan"), min(a.size, b.size), sign,
+                                                  "welch", "")
+
+
+def from_stats(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float, n_b: int, better: str = "higher") -> dict:
+    """`arms` from published summaries (mean, sample sd with ddof 1, n per arm): Welch's test
+    and the Welch–Satterthwaite CI of the difference."""
+    sign = 1 if better == "higher" else -1
+    va, vb = sd_a ** 2 / n_a, sd_b ** 2 / n_b
+    se = math.sqrt(va + vb)
+    if not se > 0:
+        return _result(sign * (mean_a - mean_b), float("nan"), float("nan"), min(n_a, n_b), sign, "welch", "")
+    df = (va + vb) ** 2 / (va ** 2 / (n_a - 1) + vb ** 2 / (n_b - 1))
+    diff = mean_a - mean_b
+    p = 2 * stats.t.sf(abs(diff / se), df)
+    return _result(sign * diff, stats.t.ppf(0.975, df) * se, p, min(n_a, n_b), sign, "welch", "")
+
+
+def holm(ps: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values (NaN stays NaN and does not count as a test)."""
+    ps = np.asarray(ps, float)
+    out = np.full(ps.shape, np.nan)
+    idx = [i for i in np.argsort(ps) if np.isfinite(ps[i])]
+    m, running = len(idx), 0.0
+    for k, i in enumerate(idx):
+        running = max(running, min(1.0, (m - k) * ps[i]))
+        out[i] = running
+    return out.tolist()
+
+
+def decide(results: list[dict]) -> list[dict]:
+    """Each claim's verdict from its Holm-adjusted p over `results` (the claims of one report)."""
+    adjusted = holm([r["p"] for r in results])
+    out = []
+    for r, q in zip(results, adjusted):
+        if not np.isfinite(q) or q >= ALPHA:
+            v = "inconclusive"
+        else:
+            v = "agrees" if r["effect"] > 0 else "disagrees"
+        out.append({**r, "p_holm": q, "verdict": v})
+    return out
+
+
+def describe(r: dict) -> str:
+    """One line: verdict, effect with its 95% CI, the test, n, p and the adjusted p."""
+    def num(v):
+        return f"{v:.3g}" if np.isfinite(v) else "–"
+
+    unit = f" {r['unit']}" if r.get("unit") else ""
+    test = {"trend": "slope over the grid, seeds as blocks", "paired": "paired t-test by seed",
+            "welch": "Welch's t-test"}[r["test"]]
+    return (f"**{r['verdict']}**: effect {num(r['effect'])}{unit} in the claimed direction "
+            f"(95% CI {num(r['ci'][0])} to {num(r['ci'][1])}; {test}, n = {r['n']} seeds; "
+            f"p = {num(r['p'])}, Holm-adjusted {num(r['p_holm'])})")
