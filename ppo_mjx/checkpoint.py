@@ -119,9 +119,8 @@ def restore(directory: str, item: str, target: Any, expected_meta: dict | None =
     Returns (step, tree, meta). Raises CheckpointError if the checkpoint is missing,
     unreadable, or incompatible with `expected_meta` or with `target`'s leaf shapes.
     """
-    step, (meta, restored) = _newest_readable(directory, step, lambda s: _read_item(directory, s, item, target))
-    if expected_meta:
-        check_compatible(meta, expected_meta, directory)
+    step, (meta, restored) = _newest_readable(directory, step,
+                                              lambda s: _read_item(directory, s, item, target, expected_meta))
     leaves, treedef = jax.tree.flatten(target)
     values = [np.asarray(restored[f"{i:05d}"]) if f"{i:05d}" in restored else np.zeros(np.shape(x), x.dtype)
               for i, x in enumerate(leaves)]
@@ -129,9 +128,12 @@ def restore(directory: str, item: str, target: Any, expected_meta: dict | None =
     return step, tree, meta
 
 
-def _read_item(directory: str, step: int, item: str, target: Any) -> tuple[dict, dict]:
-    """(meta, leaves by position) of `item` at checkpoint `step`, checked against `target`'s shapes."""
+def _read_item(directory: str, step: int, item: str, target: Any, expected_meta: dict | None) -> tuple[dict, dict]:
+    """(meta, leaves by position) of `item` at checkpoint `step`, checked against `expected_meta`
+    (the run's sizes, by name) and then against `target`'s shapes."""
     meta = _read(directory, step, "meta", ocp.args.JsonRestore())
+    if expected_meta:
+        check_compatible(meta, expected_meta, directory)
     leaves = jax.tree.leaves(target)
     shapes = [list(np.shape(x)) for x in leaves]
     saved = meta.get("leaf_shapes", {}).get(item)
