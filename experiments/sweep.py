@@ -513,7 +513,8 @@ def main(argv=None) -> None:
     try:
         summary = sweep(env, base, grid, seeds, out, env_options, name=f"{what} on {env}", threshold=args.threshold,
                         max_parallel=args.max_parallel, progress=not args.no_progress, max_seconds=budget,
-                        resume=args.resume, checkpoint_every=args.checkpoint_every, keep=args.keep)
+                        resume=args.resume, checkpoint_every=args.checkpoint_every,
+                        keep=runner.DEFAULT_KEEP if args.keep is None else args.keep)
     except (PartsError, ValueError, FileExistsError) as e:
         sys.exit(f"error: {e}")
     if summary is None:

@@ -231,7 +231,8 @@ def train_main(argv=None) -> None:
         check_writable(args.video)
     print(f"[ppo_mjx] {exp.env}: {cfg.num_envs} envs x {cfg.rollout_length} steps, {cfg.num_updates} updates "
           f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}")
-    result = runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=args.keep, resume=bool(args.resume),
+    keep = runner.DEFAULT_KEEP if args.keep is None else args.keep
+    result = runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=keep, resume=bool(args.resume),
                         max_parallel=args.max_parallel, progress=not args.no_progress,
                         max_seconds=budget)
     print(f"[ppo_mjx] done in {result.wall_s:.1f} s; final {final_metrics(result)}")

@@ -262,7 +262,7 @@ def run(
     *,
     chunk_updates: int | None = None,
     checkpoint_every: int | None = None,
-    keep: int | None = None,
+    keep: int | None = DEFAULT_KEEP,
     resume: bool = False,
     max_parallel: int | None = None,
     progress: bool = True,
@@ -278,8 +278,9 @@ def run(
     at the end, and when SIGINT (Ctrl-C) or SIGTERM asks the run to stop: it finishes the
     chunk, checkpoints and raises `Interrupted` (a second Ctrl-C stops at once).
 
-    `resume=True` continues from the latest intact checkpoint in out_dir/checkpoints, with
-    the run's saved checkpoint_every / keep / checkpoint_minutes unless given.
+    `keep` checkpoints are kept (None: all). `resume=True` continues from the latest intact
+    checkpoint in out_dir/checkpoints, with the run's saved checkpoint_every and keep unless
+    others are given.
     `max_parallel` caps how many (point, seed) runs share one program; more are run as
     sequential memory batches (also chosen automatically after an out-of-memory error).
     `stop_after_chunks` stops early (as a kill would), for tests of resumption.
@@ -292,8 +293,7 @@ def run(
     if resume and out_dir:  # the cadence the run was started with, unless given now
         saved = _run_options(out_dir)
         checkpoint_every = saved.get("checkpoint_every") if checkpoint_every is None else checkpoint_every
-        keep = saved.get("keep") if keep is None else keep
-    keep = DEFAULT_KEEP if keep is None else keep
+        keep = saved.get("keep", keep) if keep == DEFAULT_KEEP else keep
     for name, v, low in (("chunk_updates", chunk_updates, 1), ("checkpoint_every", checkpoint_every, 1), ("keep", keep, 1),
                          ("max_parallel", max_parallel, 1), ("stop_after_chunks", stop_after_chunks, 1),
                          ("max_seconds", max_seconds, 0), ("checkpoint_minutes", checkpoint_minutes, 0)):
