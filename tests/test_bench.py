@@ -27,6 +27,15 @@ def test_bench_quick_writes_json_and_markdown(tmp_path):
     assert "(command buffers off, so that every kernel keeps its HLO op in the trace)" in md
 
 
+def test_bench_compile_section_measures_cold_and_warm_starts_in_fresh_processes(tmp_path):
+    main(["--quick", "--envs", "pendulum", "--sections", "compile", "--out", str(tmp_path)])
+    (row,) = json.load(open(tmp_path / "benchmarks_quick.json"))["compile"]
+    assert row["env"] == "pendulum" and row["cold_compile_s"] > 0 and row["cold_first_update_s"] >= row["cold_compile_s"]
+    assert row["warm_cache_hits"] >= 1 and row["warm_compile_s"] < row["cold_compile_s"]  # the rerun loaded its programs
+    md = (tmp_path / "benchmarks_quick.md").read_text()
+    assert "## Compile, per task preset, fresh processes" in md and "cold compile ≤ 30 s" in md
+
+
 def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     main(["--quick", "--envs", "pendulum", "--sections", "raw", "--out", str(tmp_path)])
     main(["--quick", "--envs", "pendulum", "--sections", "brax,race", "--race-threshold", "common", "--merge",

@@ -13,6 +13,8 @@ Sections (all timings after compile, medians over repeats, one process, one devi
            wall-clock (compile included) to a return threshold, the final return, and both
            sides' env steps/s after compile
   sweep    one vmapped 8-value x 4-seed grid vs the same 32 configs run one after another
+  compile  per env's preset, in fresh processes: XLA compile seconds and wall-clock to the
+           first update, with an empty persistent cache (cold) and with it filled (warm)
 
 The programs of a section are lowered one by one, then compiled in parallel threads
 (`--workers`), then run one at a time; their compile times overlap accordingly.
@@ -45,7 +47,7 @@ from ppo_mjx import cli, rollout, runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
 
-SECTIONS = ("raw", "fused", "scaling", "profile", "brax", "race", "sweep")
+SECTIONS = ("raw", "fused", "scaling", "profile", "brax", "race", "sweep", "compile")
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -417,6 +419,14 @@ def main(argv=None) -> None:
             prog.compiled = None
             log("brax", results["brax"][-1])
             save("brax")
+    if "compile" in sections:
+        from experiments.bench.compile import measure_compile
+
+        results["compile"] = []
+        for e in env_names:
+            results["compile"].append(measure_compile(e, ENV_PRESETS[e], counts[-1] if args.quick else 4096, args.quick))
+            log("compile", results["compile"][-1])
+            save("compile")
     if "race" in sections:
         results["race"] = []  # one row per env; --merge keeps the other envs' rows
         for e, (options, threshold) in races.items():

@@ -21,6 +21,12 @@ GOALS = {
              "fails if our return is lower at the same wall-clock; never reaching the threshold counts as infinite time"),
     "sweep": ("vmapped 8 × 4 grid ≥ 8× faster than 32 sequential runs (512 envs per config)",
               "fails if one 512-env config already saturates the GPU, so batching 32 of them gains little"),
+    "compile": ("cold compile ≤ 30 s on every task's preset (4,096 envs)",
+                "fails if XLA's compile of the fused program (unrolled solver iterations, epoch × mini-batch "
+                "scans) takes longer"),
+    "compile_warm": ("warm start ≤ 5 s: a rerun's wall-clock to its first update, with the persistent cache",
+                     "fails if the cache misses (a changed program, flags or versions), or tracing and lowering "
+                     "the program (which no cache skips) take longer"),
 }
 
 
@@ -209,6 +215,16 @@ def markdown(res: dict, previous: str = "") -> str:
                 f"| compile: grid / one run | {_f(s['compile_grid_s'])} / {_f(s['compile_one_s'])} |", "",
                 f"Speedup: **{_f(s['speedup'])}×** (execution only; {_f(s['speedup_incl_compile_per_separate_run'])}× "
                 "counting one compile per separate run).", ""]
+    if "compile" in res:
+        out += [f"## Compile, per task preset, fresh processes{_stamp(res, 'compile')}", "",
+                "| env | preset | envs | cold: compile s | cold: to first update s | warm: compile s | "
+                "warm: to first update s | warm cache hits |", "|---|---|---|---|---|---|---|---|"]
+        for r in res["compile"]:
+            out.append(f"| {r['env']} | {r['preset']} | {r['num_envs']:,} | {_f(r['cold_compile_s'])} | "
+                       f"{_f(r['cold_first_update_s'])} | {_f(r['warm_compile_s'])} | {_f(r['warm_first_update_s'])} | "
+                       f"{r['warm_cache_hits']} |")
+        out += ["", "Compile: the seconds XLA spent compiling (JAX's backend-compile events); to first update: "
+                "wall-clock from `runner.run` to the end of the first update, compile included.", ""]
     out += ["## Goals", "", "| goal | measured | met | what would make it fail |", "|---|---|---|---|"]
     races = res.get("race", [])
     def gap(r, race=False):  # why a measurement does not count: "invalid", "not a race" or None
@@ -220,9 +236,14 @@ def markdown(res: dict, previous: str = "") -> str:
         "brax": [(r["env"], r["speedup"], gap(r)) for r in res.get("brax", []) + races if "speedup" in r],
         "race": [(b["env"], _race_goal_ratio(b), gap(b, race=True)) for b in races],
         "sweep": [("", res["sweep"]["speedup"], None)] if "sweep" in res else [],
+        # lower is better: stored as limit / value, so >= 1 meets it like the other goals
+        "compile": [(r["env"], 30.0 / r["cold_compile_s"] if r["cold_compile_s"] else None, None)
+                    for r in res.get("compile", [])],
+        "compile_warm": [(r["env"], 5.0 / r["warm_first_update_s"], None) for r in res.get("compile", [])],
     }
-    labels = {"fused": ("franka_reach", "franka_lift"), "brax": ENVS, "race": ENVS, "sweep": ("",)}
-    limits = {"fused": 0.8, "brax": 1.5, "race": 1.0, "sweep": 8.0}
+    labels = {"fused": ("franka_reach", "franka_lift"), "brax": ENVS, "race": ENVS, "sweep": ("",), "compile": ENVS,
+              "compile_warm": ENVS}
+    limits = {"fused": 0.8, "brax": 1.5, "race": 1.0, "sweep": 8.0, "compile": 1.0, "compile_warm": 1.0}
     for key, (goal, fail) in GOALS.items():
         valid = {}  # label -> the lowest valid value (every valid measurement must meet the goal)
         for label, v, why in measurements[key]:
