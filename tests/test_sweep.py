@@ -277,4 +277,4 @@ def test_studies_only_takes_the_five_studies(tmp_path):
 
 def test_the_options_doc_is_generated_from_the_code():
     with open(os.path.join(ROOT, "docs", "options.md")) as f:
-        assert f.read() == sweep.options_markdown(), "regenerate: python -m experiments.sweep --list --markdown > docs/options.md"
+        assert f.read() == sweep.options_markdown(), "regenerate: python -m experiments.sweep --list --markdown docs/options.md"
