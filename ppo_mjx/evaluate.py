@@ -91,12 +91,8 @@ def load_policy(run_dir: str, index: int | tuple[int, int] | None = None, value:
     params = jax.tree.map(lambda x: jnp.asarray(x[seed]), batch.params)
     obs_stats = jax.tree.map(lambda x: jnp.asarray(x[seed]), batch.obs_stats)
     policy_net, _ = networks.make_networks(config, env.action_size)
-    normalize_obs = bool(config.normalize_obs)
-
-    @jax.jit
-    def act(obs, key=None):
-        mean, log_std = policy_net.apply(params, normalize.normalize(obs_stats, obs, normalize_obs))
-        return mean if key is None else networks.sample(key, mean, log_std)
+    inference = networks.make_inference_fn(policy_net, bool(config.normalize_obs))
+    act = jax.jit(lambda obs, key=None: inference(params, obs_stats, obs, key))
 
     return Policy(env, config, params, obs_stats, act, b, run_dir)
 
@@ -244,14 +240,12 @@ def evaluate_at_params(env, config: PPOConfig, policy_params, obs_stats, param_v
     """
     steps = int(steps or env.episode_length)
     policy_net, _ = networks.make_networks(config, env.action_size)
+    inference = networks.make_inference_fn(policy_net, config.normalize_obs)
     k_reset, _ = jax.random.split(key)
 
     def one(params, stats, values, task):
         batched = envs_lib.wrap(PinnedParams(env if task is None else env.bind(task), values), num_envs)
-
-        def act(obs):
-            mean, _ = policy_net.apply(params, normalize.normalize(stats, obs, config.normalize_obs))
-            return mean
+        act = lambda obs: inference(params, stats, obs)
 
         def step(carry, _):
             state, first, seen = carry

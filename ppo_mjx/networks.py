@@ -7,6 +7,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from ppo_mjx import normalize
+
 LOG_STD_RANGE = (-20.0, 2.0)
 _ACTIVATIONS = {"tanh": nn.tanh, "elu": nn.elu, "relu": nn.relu, "silu": nn.silu}
 
@@ -86,3 +88,22 @@ def entropy(log_std):
 
 def sample(key, mean, log_std):
     return mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+
+
+def policy_distribution(policy, policy_params, obs_stats, obs, normalize_obs):
+    """Raw obs [..., O] -> (normalised obs [..., O], mean [..., A], log_std [A]): the running
+    observation scaler (where `normalize_obs`), then the policy. Every acting path uses it."""
+    obs_n = normalize.normalize(obs_stats, obs, normalize_obs)
+    mean, log_std = policy.apply(policy_params, obs_n)
+    return obs_n, mean, log_std
+
+
+def make_inference_fn(policy, normalize_obs):
+    """act(policy_params, obs_stats, obs [..., O], key=None) -> action [..., A]: the policy's
+    mean (deterministic) or, with `key`, a sample; for evaluation and reloaded policies."""
+
+    def act(policy_params, obs_stats, obs, key=None):
+        _, mean, log_std = policy_distribution(policy, policy_params, obs_stats, obs, normalize_obs)
+        return mean if key is None else sample(key, mean, log_std)
+
+    return act

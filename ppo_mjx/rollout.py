@@ -11,8 +11,7 @@ from ppo_mjx import networks, normalize
 
 def policy_value(policy, value, params, obs_stats, value_stats, config, obs):
     """Normalise raw obs [N, O] -> (obs_n [N, O], mean [N, A], log_std [A], V [N] in reward units)."""
-    obs_n = normalize.normalize(obs_stats, obs, config.normalize_obs)
-    mean, log_std = policy.apply(params["policy"], obs_n)
+    obs_n, mean, log_std = networks.policy_distribution(policy, params["policy"], obs_stats, obs, config.normalize_obs)
     v = normalize.denormalize(value_stats, value.apply(params["value"], obs_n), config.normalize_value)
     return obs_n, mean, log_std, v
 
