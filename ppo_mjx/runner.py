@@ -347,6 +347,8 @@ def run(
                       for k in range(num_batches)]
         split = {"runs": B, "devices": n_dev, "memory_batches": num_batches, "runs_per_batch": per_batch,
                  "padded_runs": int(len(slots) - B)}
+        _check_state_fits(jax.eval_shape(init_b, batch_cfgs[0], jnp.stack(flat_keys[:per_batch])), num_batches,
+                          devices[:n_dev], cfg0)
         try:
             if resume:
                 target = [jax.eval_shape(init_b, c, jnp.stack(flat_keys[:per_batch])) for c in batch_cfgs]
@@ -367,6 +369,31 @@ def run(
                 raise
             per_batch = max(n_dev, per_batch // 2)
             print(f"[ppo_mjx] out of device memory: retrying with {per_batch} runs per program")
+
+
+def device_memory_bytes(device: jax.Device) -> int | None:
+    """What `device` can hold: an accelerator's allocator limit, the host's RAM for a CPU."""
+    stats = device.memory_stats() if device.platform != "cpu" else None
+    if stats and stats.get("bytes_limit"):
+        return int(stats["bytes_limit"])
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _check_state_fits(abstract_state, num_batches: int, devices: Sequence[jax.Device], cfg: PPOConfig) -> None:
+    """Refuse, before anything is allocated, a run whose training state alone (env states,
+    parameters, optimiser; every memory batch is held at once) exceeds its devices' memory:
+    e.g. --num-envs 1000000000 would otherwise hang in allocation. The program's temporary
+    buffers come on top; running out of those is caught as XLA's out-of-memory error."""
+    need = num_batches * sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(abstract_state))
+    limit = device_memory_bytes(devices[0])
+    if limit is not None and need > limit * len(devices):
+        raise ValueError(
+            f"config field 'num_envs' = {cfg.num_envs} is too large: the training state alone needs "
+            f"{need / 2**30:,.1f} GiB, the {len(devices)} device(s) hold {limit * len(devices) / 2**30:,.1f} GiB; "
+            "allowed: fewer envs or grid points (or more devices)")
 
 
 def _differences(saved: Any, current: Any, path: str = "") -> list[str]:

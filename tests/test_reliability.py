@@ -213,3 +213,63 @@ def test_evaluate_loads_a_checkpoint_by_step(whole):
     assert not np.allclose(jax.tree.leaves(first.params)[0], jax.tree.leaves(last.params)[0])
     with pytest.raises(checkpoint.CheckpointError, match="999"):
         cli.evaluate_main([out, "--step", "999"])
+
+
+def test_a_training_state_larger_than_memory_is_refused_with_its_size():
+    huge = TINY.replace(num_envs=10**9, total_steps=10**9 * 16)
+    with pytest.raises(ValueError, match=r"'num_envs' = 1000000000 is too large: the training state alone needs "
+                                         r"[\d,.]+ GiB, the 1 device\(s\) hold [\d,.]+ GiB"):
+        runner.run(runner.Experiment(env="pendulum", configs=[huge]), progress=False)
+
+
+BAD_INPUTS = [  # (entry point, argv, what the one error line must name)
+    ("train", ["--env", "pendulum", "--set", "gamma=2"], "config field 'gamma' = 2.0 is invalid; allowed: 0 < gamma <= 1"),
+    ("train", ["--env", "pendulum", "--set", "gamma=abc"], "config field 'gamma' = 'abc' is invalid; allowed: a number"),
+    ("train", ["--env", "pendulum", "--set", "lr=-1"], "config field 'learning_rate' = -1.0 is invalid"),
+    ("train", ["--env", "pendulum", "--set", "lr=inf"], "config field 'learning_rate' = inf is invalid"),
+    ("train", ["--env", "pendulum", "--set", "lr_schedule=cosine"], "'lr_schedule' = 'cosine' is invalid; allowed: ['constant'"),
+    ("train", ["--env", "pendulum", "--set", "num_minibatches=7"], "'num_minibatches' = 7 does not divide"),
+    ("train", ["--env", "pendulum", "--set", "activation=gelu"], "'activation' = 'gelu' is invalid; allowed: ('tanh'"),
+    ("train", ["--env", "pendulum", "--set", "policy_hidden=0"], "config field 'policy_hidden' = (0,) is invalid"),
+    ("train", ["--env", "pendulum", "--total-steps", "100"], "config field 'total_steps' = 100 is invalid; allowed: from one update"),
+    ("train", ["--env", "pendulum", "--num-envs", "0"], "config field 'num_envs' = 0 is invalid; allowed: integer >= 1"),
+    ("train", ["--env", "pendulum", "--set", "mass=-1"], "env option 'mass' = -1 is invalid; allowed: a positive number"),
+    ("train", ["--env", "pendulum", "--set", "mass=2,1"], "env parameter 'mass': range low 2.0 > high 1.0"),
+    ("train", ["--env", "pendulum", "--set", "observe_params=maybe"], "env option 'observe_params' = 'maybe' is invalid"),
+    ("train", ["--env", "pendulum", "--set", "masss=1"], "--set 'masss': not a config field or an option of env 'pendulum'"),
+    ("train", ["--env", "pendulum", "--set", "reward_weights.heigth=1"], "unknown reward term 'heigth'; terms are"),
+    ("train", ["--env", "pendulum", "--set", "reward_weights.height=x"], "--set 'reward_weights.height': a reward weight is a number"),
+    ("train", ["--env", "pendulum", "--set", "gamma"], "--set expects key=value, got 'gamma'"),
+    ("train", ["--env", "pendulum", "--set", "cone=round"], "env option 'cone' = 'round' is invalid; allowed: ['elliptic', 'pyramidal']"),
+    ("train", ["--env", "pendulum", "--set", "timestep=0"], "env option 'timestep' = 0 is invalid; allowed: a positive number"),
+    ("train", ["--env", "franka_lift", "--set", "lift_height=1"], "env option 'lift_height' = 1 is invalid"),
+    ("train", ["--env", "franka_lift", "--set", "grasp_gate=-0.1"], "env option 'grasp_gate' = -0.1 is invalid"),
+    ("train", ["--env", "franka_lift", "--set", "pregrasp_fraction=2"], "env option 'pregrasp_fraction' = 2 is invalid"),
+    ("train", ["--env", "franka_reach", "--set", "actuators=isaac"], "env option 'actuators' = 'isaac' is invalid"),
+    ("train", ["--env", "biped", "--set", "fall_height_fraction=1.5"], "env option 'fall_height_fraction' = 1.5 is invalid"),
+    ("train", ["--env", "cartpole"], "unknown env 'cartpole'; registered envs are"),
+    ("train", ["--preset", "reach_gpu", "--env", "franka_lift"], "--preset 'reach_gpu' is for env 'franka_reach'"),
+    ("train", ["--preset", "reach_gpux"], "unknown preset 'reach_gpux'; presets are"),
+    ("sweep", ["gama"], "unknown sweep parameter 'gama'"),
+    ("sweep", ["mass", "--values=", "--env", "pendulum"], "the grid of 'mass' is empty"),
+    ("sweep", ["gamma", "--values", "0.9,2", "--env", "pendulum"], "config field 'gamma' = 2.0 is invalid"),
+    ("sweep", ["--grid", "gamma=0.9", "gamma=0.99", "--env", "pendulum"], "--grid names 'gamma' twice"),
+    ("sweep", ["--grid", "gamma", "--env", "pendulum"], "--grid expects KEY=V1,V2,..., got 'gamma'"),
+    ("sweep", ["gamma", "--grid", "lr=1e-3", "--env", "pendulum"], "give one PARAM (with --values) or --grid"),
+    ("sweep", ["lift_height", "--values", "0.02,0.5", "--env", "franka_lift"], "env option 'lift_height' = 0.5 is invalid"),
+]
+
+
+@pytest.mark.parametrize("entry, argv, message", BAD_INPUTS, ids=[" ".join(a) for _, a, _ in BAD_INPUTS])
+def test_every_bad_input_is_one_error_line_naming_the_field_before_compiling(entry, argv, message, monkeypatch,
+                                                                             tmp_path, capsys):
+    from experiments import sweep as sweep_cli
+
+    main = {"train": cli.train_main, "sweep": sweep_cli.main}[entry]
+    monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
+    monkeypatch.setattr(sys, "argv", [entry] + argv + ["--out", str(tmp_path / "run"), "--no-progress"])
+    with pytest.raises(SystemExit) as e:
+        cli.command(main)
+    said = str(e.value.code) + capsys.readouterr().err
+    assert e.value.code not in (0, None) and message in said, said
+    assert not os.path.exists(tmp_path / "run" / "checkpoints")  # nothing was trained or written
