@@ -173,7 +173,8 @@ class MjxTask(Env):
             opt.cone = self.CONES[cone]
         if impratio is not None:
             opt.impratio = number_option("impratio", impratio, lambda x: x >= 1, "a number >= 1")
-        self.mjx_model = mjx.put_model(self.mj_model)
+        # on this process's own device: jax.devices()[0] is process 0's under jax.distributed
+        self.mjx_model = mjx.put_model(self.mj_model, device=jax.local_devices()[0])
 
     # ----------------------------------------------------------------- model
     def _load_model(self) -> mujoco.MjModel:

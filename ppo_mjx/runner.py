@@ -358,7 +358,7 @@ def run(
             else:
                 states = [init_b(batch_cfgs[k], put(jnp.stack([flat_keys[i] for i in slots[k * per_batch:(k + 1) * per_batch]])))
                           for k in range(num_batches)]
-            done = int(np.asarray(states[0].update).reshape(-1)[0])
+            done = int(np.asarray(states[0].update.addressable_shards[0].data).reshape(-1)[0])  # every run is at it
             chunk = min(chunk_updates or checkpoint_every or default_chunk(U), U)
             if checkpoint_every:
                 chunk = min(chunk, checkpoint_every)

@@ -1,0 +1,56 @@
+"""A grid sharded over two processes on localhost (jax.distributed, CPU, one device each) equals
+the same grid in one process: what a run over several hosts does, without the hosts."""
+import json
+import os
+import socket
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+RUN = textwrap.dedent("""
+    import json, sys
+    import envs  # noqa: F401
+    import jax
+    import numpy as np
+    process, processes, port = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+    if processes > 1:
+        jax.distributed.initialize(coordinator_address=f"127.0.0.1:{port}", num_processes=processes, process_id=process)
+    from ppo_mjx import runner
+    from tests.common import TINY
+    exp = runner.Experiment(env="pendulum", configs=[TINY.replace(gamma=0.9), TINY.replace(gamma=0.99)], seeds=[0],
+                            grid={"gamma": [0.9, 0.99]})
+    res = runner.run(exp, progress=False)
+    print("RESULT", json.dumps({"devices": res.split["devices"], "value_loss": res.metrics["value_loss"].tolist(),
+                                "params": [np.asarray(x).tolist() for x in jax.tree.leaves(res.states[0].params)]}))
+""")
+
+
+def _start(process: int, processes: int, port: int) -> subprocess.Popen:
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT}
+    env.pop("XLA_FLAGS", None)  # one CPU device per process
+    return subprocess.Popen([sys.executable, "-c", RUN, str(process), str(processes), str(port)], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _result(proc: subprocess.Popen) -> dict:
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err[-3000:]
+    return json.loads([line for line in out.splitlines() if line.startswith("RESULT ")][-1][len("RESULT "):])
+
+
+def test_two_processes_train_the_grid_of_one():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    procs = [_start(i, 2, port) for i in range(2)]
+    results = [_result(p) for p in procs]
+    single = _result(_start(0, 1, port))
+    assert [r["devices"] for r in results] == [2, 2] and single["devices"] == 1  # one run per process's device
+    for r in results:  # every process gathers the whole grid, equal to one process's to float tolerance
+        np.testing.assert_allclose(r["value_loss"], single["value_loss"], rtol=2e-4, atol=2e-5)
+        for a, b in zip(r["params"], single["params"]):
+            np.testing.assert_allclose(a, b, rtol=2e-4, atol=2e-5)
