@@ -37,7 +37,17 @@ def test_a_rerun_in_a_fresh_process_loads_its_programs_from_the_cache(tmp_path):
     assert hits == 0 and misses >= 2 and os.listdir(cache)  # init and the training chunk, written
     hits, misses = _train(str(tmp_path / "b"), cache)
     assert hits >= 2 and misses == 0
-    assert _train(str(tmp_path / "c"), "off") == (0, 0)  # off: the cache is not even looked up
+
+
+def test_off_turns_the_cache_off_and_the_default_keeps_a_directory_already_set():
+    import jax
+
+    before = jax.config.jax_enable_compilation_cache, jax.config.jax_compilation_cache_dir
+    try:
+        assert compile_cache.enable() == before[1]  # the tests' own cache directory stays
+        assert compile_cache.enable("off") is None and jax.config.jax_enable_compilation_cache is False
+    finally:
+        jax.config.update("jax_enable_compilation_cache", before[0])
 
 
 def test_the_cache_directory_comes_from_the_flag_the_environment_or_the_default(monkeypatch):

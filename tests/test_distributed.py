@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 
+import jax
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -47,10 +48,15 @@ def test_two_processes_train_the_grid_of_one():
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     procs = [_start(i, 2, port) for i in range(2)]
+    from ppo_mjx import runner
+    from tests.common import TINY
+
+    exp = runner.Experiment(env="pendulum", configs=[TINY.replace(gamma=0.9), TINY.replace(gamma=0.99)], seeds=[0],
+                            grid={"gamma": [0.9, 0.99]})
+    single = runner.run(exp, progress=False, devices=jax.devices()[:1])  # the same grid in this one process
     results = [_result(p) for p in procs]
-    single = _result(_start(0, 1, port))
-    assert [r["devices"] for r in results] == [2, 2] and single["devices"] == 1  # one run per process's device
+    assert [r["devices"] for r in results] == [2, 2]  # one run on each process's device
     for r in results:  # every process gathers the whole grid, equal to one process's to float tolerance
-        np.testing.assert_allclose(r["value_loss"], single["value_loss"], rtol=2e-4, atol=2e-5)
-        for a, b in zip(r["params"], single["params"]):
-            np.testing.assert_allclose(a, b, rtol=2e-4, atol=2e-5)
+        np.testing.assert_allclose(r["value_loss"], single.metrics["value_loss"], rtol=2e-4, atol=2e-5)
+        for a, b in zip(r["params"], jax.tree.leaves(single.states[0].params)):
+            np.testing.assert_allclose(a, np.asarray(b), rtol=2e-4, atol=2e-5)
