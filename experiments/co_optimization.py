@@ -200,9 +200,12 @@ def _value_index(values: Sequence[float], v: float) -> int:
 def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | Sequence[int] | None = None,
               config: PPOConfig | None = None, tiny: bool | None = None, env_options: dict | None = None,
               values: Sequence[float] | None = None, eval_envs: int | None = None, extra: bool = True,
-              progress: bool = True, max_parallel: int | None = None, eval_seed: int = 12345) -> dict:
+              progress: bool = True, max_parallel: int | None = None, eval_seed: int = 12345,
+              resume: bool = False) -> dict:
     """Train the settings, evaluate them at pinned masses, write table.md, generalization.png,
-    training_curves.png and results.json into `out`; returns the results dict."""
+    training_curves.png and results.json into `out`; returns the results dict. `resume`
+    continues each setting's run from its checkpoint (a finished one is only loaded), so an
+    interrupted study ends as the uninterrupted one would."""
     if env_name not in SPECS:
         raise ValueError(f"co-optimization study supports {sorted(SPECS)}, not {env_name!r}")
     tiny = is_tiny(tiny)
@@ -227,7 +230,8 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
         opts = setting_options(env_name, key, env_options)
         exp = runner.Experiment(env=env_name, configs=[config], seeds=seeds, env_options=opts,
                                 name=f"{env_name} {SETTINGS[key][0]} {key}")
-        results[key] = runner.run(exp, os.path.join(out, key), progress=progress, max_parallel=max_parallel)
+        results[key] = runner.resume_or_run(exp, os.path.join(out, key), resume, progress=progress,
+                                            max_parallel=max_parallel)
         sps = results[key].metrics["steps_per_s"][0, 0]
         print(f"[co-opt] trained {SETTINGS[key][0]} {key} in {results[key].wall_s:.1f} s "
               f"({np.median(sps[1:] if sps.size > 1 else sps):,.0f} env steps/s after the first chunk)", flush=True)
@@ -493,6 +497,7 @@ def main(argv=None) -> None:
                        "pendulum_gpu / biped_gpu with the study's sizing")
     parser.add_argument("--values", default=None, help="comma-separated masses for the generalization curve")
     parser.add_argument("--no-extra", action="store_true", help="skip the extra setting (5)")
+    parser.add_argument("--resume", action="store_true", help="continue the stopped study in --out (same arguments)")
     args = cli.parse_args(parser, argv)
     tiny = is_tiny(True if args.tiny else None)
     try:
@@ -506,7 +511,7 @@ def main(argv=None) -> None:
         sys.exit(f"error: {e}")
     out = args.out or os.path.join("runs", f"co_optimization-{args.env}")
     run_study(args.env, out, [args.seed + i for i in range(seeds)], config, tiny, env_opts, values, args.eval_envs,
-              extra=not args.no_extra, progress=not args.no_progress, max_parallel=args.max_parallel)
+              extra=not args.no_extra, progress=not args.no_progress, max_parallel=args.max_parallel, resume=args.resume)
     print(open(os.path.join(out, "table.md")).read())
     print(f"[co-opt] wrote {out}: table.md, generalization.png, training_curves.png, results.json, "
           + ", ".join(f"{k}/" for k in SETTINGS if not (args.no_extra and k == "random_blind")))

@@ -240,9 +240,7 @@ def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int
             print(f"[sweep] stopped at update {done}/{total} (time budget); --resume continues it")
             return None
         if resume:  # this part's history only: the whole run is in metrics.csv
-            rows = logs.read_rows(os.path.join(out, "metrics.csv"))
-            keys = [k for k in rows[0] if k not in ("point", "seed", "update")]
-            return {k: logs.curves(rows, k, len(configs), len(seeds))[1] for k in keys}, [result.split], False
+            return runner.logged_metrics(out, exp), [result.split], False
         results = [result]
     metrics = {k: np.concatenate([r.metrics[k] for r in results], 0) for k in results[0].metrics}
     return metrics, [r.split for r in results], bool(static)

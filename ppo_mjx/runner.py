@@ -591,6 +591,25 @@ def _warn_divergence(grid: dict[str, np.ndarray], exp: Experiment, done: int, di
             print(f"[ppo_mjx] warning: {label}seed {exp.seeds[s_]} diverged: non-finite loss at update {done + i + 1}")
 
 
+def logged_metrics(run_dir: str, exp: Experiment) -> dict[str, np.ndarray]:
+    """Every logged metric of a run directory, {name: [P, S, U]} from its metrics.csv: the whole
+    history of a resumed run, whose `Result.metrics` hold only the part it trained."""
+    rows = logs.read_rows(os.path.join(run_dir, "metrics.csv"))
+    keys = [k for k in rows[0] if k not in logs.INDEX_COLUMNS and k not in exp.grid]
+    return {k: logs.curves(rows, k, len(exp.configs), len(exp.seeds))[1] for k in keys}
+
+
+def resume_or_run(exp: Experiment, run_dir: str, resume: bool, **options) -> Result:
+    """`run(exp, run_dir)`; with `resume` and a run already in `run_dir`, continue it instead (or
+    only load it, when it had finished), the Result then carrying its whole logged history and
+    wall-clock. For drivers that train several runs one after another (co-optimization)."""
+    if not (resume and os.path.exists(os.path.join(run_dir, "config.json"))):
+        return run(exp, run_dir, **options)
+    part = run(exp, run_dir, resume=True, **options)
+    metrics = logged_metrics(run_dir, exp)
+    return dataclasses.replace(part, metrics=metrics, wall_s=float(np.nanmax(metrics["wall_s"])))
+
+
 def policy_tree(states, num_runs: int) -> dict:
     """{"params", "obs_stats"} of every run, leading axis = flat run index (point * seeds + seed)."""
     host = _gather([{"params": s.params, "obs_stats": s.obs_stats} for s in states])

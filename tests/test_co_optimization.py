@@ -124,3 +124,19 @@ def test_fall_detection_study_writes_its_files(tmp_path):
     assert evaluate.checkpoint_steps(os.path.join(out, "with_detection")) == [2]
     policy = evaluate.load_policy(os.path.join(out, "without_detection"), index=1)
     assert policy.env.fall_detection is False and policy.env.episode_seconds == 1.0
+
+
+def test_a_study_stopped_after_its_first_setting_resumes_to_the_same_results(study, tmp_path):
+    import shutil
+
+    out, _ = study
+    cut = str(tmp_path / "cut")
+    shutil.copytree(out, cut, ignore=shutil.ignore_patterns("fixed", "random_blind", "results.json", "table.md"))
+    co.run_study("pendulum", cut, seeds=2, config=TINY, tiny=True, values=MASSES, eval_envs=1, progress=False,
+                 resume=True)
+    whole, resumed = (json.load(open(os.path.join(d, "results.json"))) for d in (out, cut))
+    assert resumed["evaluation"] == whole["evaluation"]  # bit for bit
+    assert [v["metrics"] for v in resumed["verdicts"]] == [v["metrics"] for v in whole["verdicts"]]
+    for key in ("co_opt", "fixed", "random_blind"):
+        steps = lambda conv: {k: v for k, v in conv.items() if "wall" not in k}  # wall-clock differs run to run
+        assert steps(resumed["settings"][key]["convergence"]) == steps(whole["settings"][key]["convergence"])
