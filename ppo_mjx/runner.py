@@ -196,7 +196,7 @@ def is_oom(e: Exception) -> bool:
 
 
 MAX_DEFAULT_CHUNK = 100
-DEFAULT_CHECKPOINT_MINUTES = 10.0  # a run with an out_dir checkpoints at least this often
+DEFAULT_CHECKPOINT_MINUTES = 5.0  # a run with an out_dir checkpoints at least this often
 DEFAULT_KEEP = 3  # checkpoints kept
 
 
