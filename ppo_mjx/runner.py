@@ -596,7 +596,8 @@ def logged_metrics(run_dir: str, exp: Experiment) -> dict[str, np.ndarray]:
     history of a resumed run, whose `Result.metrics` hold only the part it trained."""
     rows = logs.read_rows(os.path.join(run_dir, "metrics.csv"))
     keys = [k for k in rows[0] if k not in logs.INDEX_COLUMNS and k not in exp.grid]
-    return {k: logs.curves(rows, k, len(exp.configs), len(exp.seeds))[1] for k in keys}
+    # float32, as the program logged them, so statistics of a loaded run equal those of the trained one
+    return {k: logs.curves(rows, k, len(exp.configs), len(exp.seeds))[1].astype(np.float32) for k in keys}
 
 
 def resume_or_run(exp: Experiment, run_dir: str, resume: bool, **options) -> Result:

@@ -27,13 +27,20 @@ def test_bench_quick_writes_json_and_markdown(tmp_path):
     assert "(command buffers off, so that every kernel keeps its HLO op in the trace)" in md
 
 
-def test_bench_compile_section_measures_cold_and_warm_starts_in_fresh_processes(tmp_path):
-    main(["--quick", "--envs", "pendulum", "--sections", "compile", "--out", str(tmp_path)])
-    (row,) = json.load(open(tmp_path / "benchmarks_quick.json"))["compile"]
-    assert row["env"] == "pendulum" and row["cold_compile_s"] > 0 and row["cold_first_update_s"] >= row["cold_compile_s"]
-    assert row["warm_cache_hits"] >= 1 and row["warm_compile_s"] < row["cold_compile_s"]  # the rerun loaded its programs
-    md = (tmp_path / "benchmarks_quick.md").read_text()
-    assert "## Compile, per task preset, fresh processes" in md and "cold compile ≤ 30 s" in md
+def test_bench_compile_section_reports_cold_and_warm_starts_against_the_goals():
+    from experiments.bench import device_info
+    from experiments.bench.report import markdown
+
+    rows = [{"env": "franka_lift", "preset": "lift_skrl", "num_envs": 4096, "cold_compile_s": 41.0,
+             "cold_first_update_s": 55.0, "warm_compile_s": 0.0, "warm_first_update_s": 4.0, "warm_cache_hits": 2},
+            {"env": "pendulum", "preset": "pendulum_gpu", "num_envs": 4096, "cold_compile_s": 6.0,
+             "cold_first_update_s": 9.0, "warm_compile_s": 0.0, "warm_first_update_s": 3.0, "warm_cache_hits": 2}]
+    md = markdown({"info": device_info(), "compile": rows})
+    assert "## Compile, per task preset, fresh processes" in md and "| franka_lift | lift_skrl | 4,096 | 41 | 55 |" in md
+    goals = {line.split(" | ")[0]: line for line in md.splitlines() if line.startswith("| cold") or line.startswith("| warm")}
+    assert "**no**" in goals["| cold compile ≤ 30 s on every task's preset (4,096 envs)"]  # lift's 41 s > 30 s
+    warm = next(v for k, v in goals.items() if k.startswith("| warm start"))
+    assert "yes where measured" in warm and "**no**" not in warm  # 4 s and 3 s <= 5 s; biped and reach not measured
 
 
 def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):

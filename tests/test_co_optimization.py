@@ -126,12 +126,12 @@ def test_fall_detection_study_writes_its_files(tmp_path):
     assert policy.env.fall_detection is False and policy.env.episode_seconds == 1.0
 
 
-def test_a_study_stopped_after_its_first_setting_resumes_to_the_same_results(study, tmp_path):
+def test_a_study_stopped_after_its_second_setting_resumes_to_the_same_results(study, tmp_path):
     import shutil
 
     out, _ = study
     cut = str(tmp_path / "cut")
-    shutil.copytree(out, cut, ignore=shutil.ignore_patterns("fixed", "random_blind", "results.json", "table.md"))
+    shutil.copytree(out, cut, ignore=shutil.ignore_patterns("random_blind", "results.json", "table.md"))  # 2 of 3 done
     co.run_study("pendulum", cut, seeds=2, config=TINY, tiny=True, values=MASSES, eval_envs=1, progress=False,
                  resume=True)
     whole, resumed = (json.load(open(os.path.join(d, "results.json"))) for d in (out, cut))

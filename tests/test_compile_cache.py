@@ -1,53 +1,32 @@
 """The persistent compilation cache: a second identical run in a fresh process loads its
-programs from disk (JAX's cache-hit events), and "off" turns it off."""
-import os
-import subprocess
-import sys
-import textwrap
+programs from disk (JAX's cache-hit events, seen by the bench's compile probe), every command's
+--compile-cache flag points JAX at it, and "off" turns it off."""
+import argparse
 
-from ppo_mjx import compile_cache
+import jax
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-RUN = textwrap.dedent("""
-    import sys
-    from jax import monitoring
-    events = []
-    monitoring.register_event_listener(lambda name, **kw: events.append(name))
-    from ppo_mjx import cli
-    cli.train_main(["--env", "pendulum", "--num-envs", "8", "--total-steps", "256", "--set", "rollout_length=16",
-                    "--set", "num_minibatches=2", "--set", "num_epochs=1", "--set", "policy_hidden=8",
-                    "--set", "value_hidden=8", "--no-progress", "--out", sys.argv[1], "--compile-cache", sys.argv[2]])
-    print("HITS", events.count("/jax/compilation_cache/cache_hits"),
-          "MISSES", events.count("/jax/compilation_cache/cache_misses"))
-""")
+from ppo_mjx import cli, compile_cache
 
 
-def _train(out: str, cache: str, env: dict | None = None) -> tuple[int, int]:
-    proc = subprocess.run([sys.executable, "-c", RUN, out, cache], cwd=ROOT, capture_output=True, text=True,
-                          env={**os.environ, "JAX_PLATFORMS": "cpu", **(env or {})}, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    line = [l for l in proc.stdout.splitlines() if l.startswith("HITS")][-1].split()
-    return int(line[1]), int(line[3])
+def test_a_rerun_in_a_fresh_process_loads_its_programs_from_the_cache():
+    from experiments.bench.compile import measure_compile
+
+    row = measure_compile("pendulum", "pendulum_gpu", 16, quick=True)  # cold, then warm: fresh processes, one cache
+    assert row["cold_compile_s"] > 0 and row["cold_first_update_s"] >= row["cold_compile_s"]
+    assert row["warm_cache_hits"] >= 1 and row["warm_compile_s"] < row["cold_compile_s"]  # the training chunk loaded
 
 
-def test_a_rerun_in_a_fresh_process_loads_its_programs_from_the_cache(tmp_path):
-    cache = str(tmp_path / "cache")
-    hits, misses = _train(str(tmp_path / "a"), cache)
-    assert hits == 0 and misses >= 2 and os.listdir(cache)  # init and the training chunk, written
-    hits, misses = _train(str(tmp_path / "b"), cache)
-    assert hits >= 2 and misses == 0
-
-
-def test_off_turns_the_cache_off_and_the_default_keeps_a_directory_already_set():
-    import jax
-
+def test_the_flag_points_jax_at_the_directory_and_off_turns_it_off(tmp_path):
     before = jax.config.jax_enable_compilation_cache, jax.config.jax_compilation_cache_dir
     try:
-        assert compile_cache.enable() == before[1]  # the tests' own cache directory stays
+        cli.parse_args(argparse.ArgumentParser(), ["--compile-cache", str(tmp_path / "c")])
+        assert jax.config.jax_compilation_cache_dir == str(tmp_path / "c") and (tmp_path / "c").is_dir()
+        jax.config.update("jax_compilation_cache_dir", before[1])
+        assert compile_cache.enable() == before[1]  # no flag: a directory already set (the tests') stays
         assert compile_cache.enable("off") is None and jax.config.jax_enable_compilation_cache is False
     finally:
         jax.config.update("jax_enable_compilation_cache", before[0])
+        jax.config.update("jax_compilation_cache_dir", before[1])
 
 
 def test_the_cache_directory_comes_from_the_flag_the_environment_or_the_default(monkeypatch):

@@ -112,10 +112,11 @@ def test_bound_options_change_the_physics_and_the_task():
         stepped = step(task, standing)
         assert float(stepped.metrics["fell"]) == 1.0 and float(stepped.done) == float(detect)
     reach = envs.make("franka_reach")
-    loose = reach.bind({**reach.task_params(), "success_distance": np.float32(10.0), "success_angle": np.float32(4.0)})
+    reach_step = jax.jit(lambda task, s: reach.bind(task).step(s, jnp.zeros(7)))  # one program, both settings
+    loose = {**reach.task_params(), "success_distance": np.float32(10.0), "success_angle": np.float32(4.0)}
     s = reach.reset(jax.random.PRNGKey(1))
-    assert float(jax.jit(reach.step)(s, jnp.zeros(7)).metrics["success"]) == 0.0
-    assert float(jax.jit(loose.step)(s, jnp.zeros(7)).metrics["success"]) == 1.0
+    assert float(reach_step(reach.task_params(), s).metrics["success"]) == 0.0
+    assert float(reach_step(loose, s).metrics["success"]) == 1.0
 
 
 def test_resuming_an_env_option_grid_is_exact(tmp_path):

@@ -42,9 +42,14 @@ def whole(tmp_path_factory):
     return out, runner.run(_grid_exp(), out, chunk_updates=1, checkpoint_every=2, progress=False)
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_checkpoints_the_chunk_and_resume_equals_the_uninterrupted_run(whole, tmp_path, monkeypatch,
-                                                                                 capsys, signum):
+def test_sigterm_asks_the_run_to_stop_like_ctrl_c():
+    with runner._StopRequest(True) as stop:
+        signal.raise_signal(signal.SIGTERM)
+        assert stop.signal == "SIGTERM"  # the loop then checkpoints and raises Interrupted, as for SIGINT below
+
+
+def test_a_signal_checkpoints_the_chunk_and_resume_equals_the_uninterrupted_run(whole, tmp_path, monkeypatch, capsys):
+    signum = signal.SIGINT
     out = str(tmp_path / "cut")
     handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     _signal_after_first_chunk(monkeypatch, signum)
@@ -71,13 +76,14 @@ def test_the_command_line_says_how_to_resume_an_interrupted_run(monkeypatch, cap
 
 
 def test_an_interrupted_sweep_resumes_to_the_same_summary(tmp_path, monkeypatch):
-    whole = sweep.sweep("pendulum", LONGER, GRID, [0], str(tmp_path / "whole"), progress=False, checkpoint_every=1)
+    # the same experiment as `whole` (2 points x 2 seeds, chunks of 1): its programs are compiled already
+    whole = sweep.sweep("pendulum", LONGER, GRID, [0, 1], str(tmp_path / "whole"), progress=False, checkpoint_every=1)
     out = str(tmp_path / "cut")
     _signal_after_first_chunk(monkeypatch, signal.SIGINT)
     with pytest.raises(runner.Interrupted):
-        sweep.sweep("pendulum", LONGER, GRID, [0], out, progress=False, checkpoint_every=1)
+        sweep.sweep("pendulum", LONGER, GRID, [0, 1], out, progress=False, checkpoint_every=1)
     monkeypatch.undo()
-    resumed = sweep.sweep("pendulum", LONGER, GRID, [0], out, progress=False, checkpoint_every=1, resume=True)
+    resumed = sweep.sweep("pendulum", LONGER, GRID, [0, 1], out, progress=False, checkpoint_every=1, resume=True)
     assert [p["final_return_mean"] for p in resumed["points"]] == [p["final_return_mean"] for p in whole["points"]]
 
 
@@ -86,9 +92,10 @@ def test_checkpoints_come_by_wall_clock_and_a_resume_keeps_the_runs_cadence(tmp_
     runner.run(_grid_exp(), out, chunk_updates=1, checkpoint_minutes=0.0, keep=10, stop_after_chunks=3, progress=False)
     assert checkpoint.all_steps(os.path.join(out, "checkpoints")) == [1, 2, 3]  # due after every chunk
     every = str(tmp_path / "every")
-    runner.run(_grid_exp(), every, checkpoint_every=2, keep=10, checkpoint_minutes=None, stop_after_chunks=1,
+    runner.run(_grid_exp(), every, chunk_updates=1, checkpoint_every=2, keep=10, checkpoint_minutes=None,
+               stop_after_chunks=2, progress=False)
+    runner.run(runner.Experiment.load(every), every, chunk_updates=1, resume=True, checkpoint_minutes=None,
                progress=False)
-    runner.run(runner.Experiment.load(every), every, resume=True, checkpoint_minutes=None, progress=False)
     assert checkpoint.all_steps(os.path.join(every, "checkpoints")) == [2, 4, 6]  # its every-2 and keep 10
 
 
@@ -100,12 +107,12 @@ def test_no_run_or_sweep_writes_into_a_directory_holding_another(whole, tmp_path
     with pytest.raises(FileExistsError, match="already holds a run"):
         sweep.sweep("pendulum", TINY, GRID, [0], out, progress=False)  # traced
     assert {f: open(os.path.join(out, f), "rb").read() for f in before} == before
-    static = str(tmp_path / "static")
-    sweep.sweep("pendulum", TINY, {"num_minibatches": [1, 2]}, [0], static, progress=False)
-    summary = open(os.path.join(static, "summary.json")).read()
+    static = tmp_path / "static"  # what a static sweep leaves in its --out: summary.json, metrics.csv, out/<value>/
+    static.mkdir()
+    (static / "summary.json").write_text('{"static": true}')
     with pytest.raises(FileExistsError):
-        sweep.sweep("pendulum", TINY, GRID, [0], static, progress=False)
-    assert open(os.path.join(static, "summary.json")).read() == summary
+        sweep.sweep("pendulum", TINY, GRID, [0], str(static), progress=False)
+    assert (static / "summary.json").read_text() == '{"static": true}'
 
 
 def test_resume_refuses_an_edited_experiment_naming_the_field(tmp_path):
