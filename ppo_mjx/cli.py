@@ -92,8 +92,27 @@ def parse_args(parser: argparse.ArgumentParser, argv=None) -> argparse.Namespace
                         help=f"persistent compilation cache (default ${compile_cache.ENV_VAR}, else "
                              f"{compile_cache.default_dir()}; off: none)")
     args = parser.parse_args(argv)
+    init_distributed()
     compile_cache.enable(args.compile_cache)
     return args
+
+
+def init_distributed() -> bool:
+    """With $JAX_COORDINATOR_ADDRESS set, join a run over several hosts (jax.distributed) as
+    process $JAX_PROCESS_ID of $JAX_NUM_PROCESSES, before JAX starts its backend; every
+    command does this, so one command per host starts a sharded sweep. Returns whether it did."""
+    address = os.environ.get("JAX_COORDINATOR_ADDRESS")
+    if not address:
+        return False
+    import jax
+
+    try:
+        processes, process = int(os.environ["JAX_NUM_PROCESSES"]), int(os.environ["JAX_PROCESS_ID"])
+    except (KeyError, ValueError):
+        raise ValueError("JAX_COORDINATOR_ADDRESS is set: JAX_NUM_PROCESSES and JAX_PROCESS_ID must be integers too, "
+                         f"got {os.environ.get('JAX_NUM_PROCESSES')!r} and {os.environ.get('JAX_PROCESS_ID')!r}") from None
+    jax.distributed.initialize(coordinator_address=address, num_processes=processes, process_id=process)
+    return True
 
 
 def add_common(parser: argparse.ArgumentParser) -> None:

@@ -17,10 +17,8 @@ RUN = textwrap.dedent("""
     import envs  # noqa: F401
     import jax
     import numpy as np
-    process, processes, port = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
-    if processes > 1:
-        jax.distributed.initialize(coordinator_address=f"127.0.0.1:{port}", num_processes=processes, process_id=process)
-    from ppo_mjx import runner
+    from ppo_mjx import cli, runner
+    assert cli.init_distributed()  # what every command does with JAX_COORDINATOR_ADDRESS set
     from tests.common import TINY
     exp = runner.Experiment(env="pendulum", configs=[TINY.replace(gamma=0.9), TINY.replace(gamma=0.99)], seeds=[0],
                             grid={"gamma": [0.9, 0.99]})
@@ -31,9 +29,10 @@ RUN = textwrap.dedent("""
 
 
 def _start(process: int, processes: int, port: int) -> subprocess.Popen:
-    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT}
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT, "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
+           "JAX_NUM_PROCESSES": str(processes), "JAX_PROCESS_ID": str(process)}
     env.pop("XLA_FLAGS", None)  # one CPU device per process
-    return subprocess.Popen([sys.executable, "-c", RUN, str(process), str(processes), str(port)], cwd=ROOT, env=env,
+    return subprocess.Popen([sys.executable, "-c", RUN], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
