@@ -183,7 +183,7 @@ def main(argv=None) -> None:
         p.error(f"--minutes must be > 0, got {budget}")
     if not args.eval_only:
         exp = runner.Experiment.load(out) if args.resume else cli.new_experiment(args, [args.seed])
-        runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=None, resume=args.resume,
+        runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=0, resume=args.resume,
                    progress=not args.no_progress, max_seconds=budget * 60)
     rows = evaluate_checkpoints(out, args.eval_envs, args.seed)
     by_yaw = None

@@ -188,7 +188,7 @@ class PartsError(ValueError):
 def sweep(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], out: str, env_options=None,
           name: str = "", threshold: float | None = None, max_parallel: int | None = None, progress: bool = True,
           devices=None, max_seconds: float | None = None, resume: bool = False, checkpoint_every: int | None = None,
-          keep: int = 3) -> dict | None:
+          keep: int | None = None) -> dict | None:
     """Train the grid and write all outputs; returns the summary dict, or None when
     `max_seconds` stopped the training first (`resume=True` continues it)."""
     trained = train_grid(env, base, grid, seeds, out, env_options, name, max_parallel, progress, devices,
@@ -202,7 +202,7 @@ def sweep(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], ou
 def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int], out: str, env_options=None,
                name: str = "", max_parallel: int | None = None, progress: bool = True, devices=None,
                max_seconds: float | None = None, resume: bool = False, checkpoint_every: int | None = None,
-               keep: int = 3):
+               keep: int | None = None):
     """Train the grid into `out` -> (metrics {name: [P, S, U]}, execution splits, static?).
 
     A grid of traced fields can be trained in parts: `max_seconds` stops it with a checkpoint
@@ -214,12 +214,12 @@ def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int
         runner.refuse_existing(out)
     configs = grid_configs(base, grid)
     static = [f for f in grid if is_static(f, env)]
-    # every point's env options are checked before anything compiles
-    runner.Experiment(env=env, configs=configs, seeds=seeds, env_options=env_options or {}, grid=grid).make_envs(
-        one_program=not static)
     if static and (max_seconds is not None or resume):
         raise PartsError(f"a time budget and --resume need a grid of traced fields; {static} are static")
     if static:
+        # every point's env options are checked before the first program compiles
+        runner.Experiment(env=env, configs=configs, seeds=seeds, env_options=env_options or {}, grid=grid).make_envs(
+            one_program=False)
         print(f"[sweep] {static} static: {len(configs)} separate compiled programs, run one after another")
         results = []
         for i, cfg in enumerate(configs):
@@ -515,7 +515,7 @@ def main(argv=None) -> None:
         summary = sweep(env, base, grid, seeds, out, env_options, name=f"{what} on {env}", threshold=args.threshold,
                         max_parallel=args.max_parallel, progress=not args.no_progress, max_seconds=budget,
                         resume=args.resume, checkpoint_every=args.checkpoint_every,
-                        keep=runner.DEFAULT_KEEP if args.keep is None else args.keep)
+                        keep=args.keep)
     except (PartsError, ValueError, FileExistsError) as e:
         sys.exit(f"error: {e}")
     if summary is None:

@@ -39,10 +39,10 @@ def _leaves_dict(tree) -> dict[str, np.ndarray]:
 
 
 def save(directory: str, step: int, items: dict[str, Any], meta: dict, keep: int = 3) -> None:
-    """Write named pytrees of arrays (`items`) and `meta` as checkpoint `step`; keep the last `keep`."""
+    """Write named pytrees of arrays (`items`) and `meta` as checkpoint `step`; keep the last `keep` (0: all)."""
     meta = dict(meta, leaf_shapes={name: [list(np.shape(x)) for x in jax.tree.leaves(t)] for name, t in items.items()})
     args = {name: ocp.args.StandardSave(_leaves_dict(t)) for name, t in items.items()}
-    with _manager(directory, keep=keep, create=True) as mngr:
+    with _manager(directory, keep=keep or None, create=True) as mngr:
         mngr.save(step, args=ocp.args.Composite(meta=ocp.args.JsonSave(meta), **args))
         mngr.wait_until_finished()
 

@@ -124,7 +124,7 @@ def add_common(parser: argparse.ArgumentParser) -> None:
                         help="config field (e.g. gamma=0.99, lr_schedule=kl_adaptive) or env option (e.g. mass=0.1,1.0)")
     parser.add_argument("--out", default=None, help="run directory")
     parser.add_argument("--checkpoint-every", type=int, default=None, help="checkpoint every K updates (and at the end)")
-    parser.add_argument("--keep", type=int, default=None, help="checkpoints to keep (default 3, or the resumed run's)")
+    parser.add_argument("--keep", type=int, default=None, help="checkpoints to keep, 0 = all (default 3, or the resumed run's)")
     parser.add_argument("--max-parallel", type=int, default=None, help="cap runs per compiled program (memory)")
     parser.add_argument("--no-progress", action="store_true")
 
@@ -250,8 +250,7 @@ def train_main(argv=None) -> None:
         check_writable(args.video)
     print(f"[ppo_mjx] {exp.env}: {cfg.num_envs} envs x {cfg.rollout_length} steps, {cfg.num_updates} updates "
           f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}")
-    keep = runner.DEFAULT_KEEP if args.keep is None else args.keep
-    result = runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=keep, resume=bool(args.resume),
+    result = runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=args.keep, resume=bool(args.resume),
                         max_parallel=args.max_parallel, progress=not args.no_progress,
                         max_seconds=budget)
     print(f"[ppo_mjx] done in {result.wall_s:.1f} s; final {final_metrics(result)}")

@@ -9,7 +9,6 @@ CLI (`ppo_mjx.cli.evaluate_main`): python -m ppo_mjx.evaluate RUN_DIR [--steps 2
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import shutil
 from typing import Any, Callable
@@ -302,12 +301,9 @@ def evaluate_points(run_dir: str, num_envs: int, env_overrides: dict | None = No
     seeds and envs, "<metric>_per_seed": [S]}."""
     exp = _experiment(run_dir)
     P, S = len(exp.configs), len(exp.seeds)
-    point_envs = [envs_lib.make(exp.env, **envs_lib.merge_options(exp.point_env_options(p), env_overrides or {}))
-                  for p in range(P)]
-    static = {json.dumps(e.static_options(), sort_keys=True) for e in point_envs}
-    if len(static) > 1:
-        raise ValueError(f"{run_dir!r}: its points differ in static env options; evaluate them one at a time")
     from ppo_mjx import runner
+
+    point_envs = exp.make_envs(overrides=env_overrides)  # one program: the points share static options
 
     tasks = runner.stack_trees([point_envs[b // S].task_params() for b in range(P * S)])
     _, policies = _load_all(run_dir, exp, point_envs[0], step)

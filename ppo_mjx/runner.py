@@ -59,14 +59,14 @@ class Experiment:
             options = envs_lib.merge_options(options, envs_lib.option_override(key, values[point]))
         return options
 
-    def make_envs(self, one_program: bool = True) -> list:
-        """One env per grid point, built with its options (invalid ones raise here, before any
-        compile). In `one_program`, every point must share the static options, which fix the
-        program's structure."""
+    def make_envs(self, one_program: bool = True, overrides: dict | None = None) -> list:
+        """One env per grid point, built with its options and `overrides` on top (invalid ones
+        raise here, before any compile). In `one_program`, every point must share the static
+        options, which fix the program's structure."""
         built: dict[str, Any] = {}
         point_envs = []
         for p in range(len(self.configs)):
-            options = self.point_env_options(p)
+            options = envs_lib.merge_options(self.point_env_options(p), overrides or {})
             key = json.dumps(options, sort_keys=True, default=str)
             if key not in built:
                 built[key] = envs_lib.make(self.env, **options)
@@ -262,7 +262,7 @@ def run(
     *,
     chunk_updates: int | None = None,
     checkpoint_every: int | None = None,
-    keep: int | None = DEFAULT_KEEP,
+    keep: int | None = None,
     resume: bool = False,
     max_parallel: int | None = None,
     progress: bool = True,
@@ -278,9 +278,9 @@ def run(
     at the end, and when SIGINT (Ctrl-C) or SIGTERM asks the run to stop: it finishes the
     chunk, checkpoints and raises `Interrupted` (a second Ctrl-C stops at once).
 
-    `keep` checkpoints are kept (None: all). `resume=True` continues from the latest intact
-    checkpoint in out_dir/checkpoints, with the run's saved checkpoint_every and keep unless
-    others are given.
+    The last `keep` checkpoints are kept (0: all; None: DEFAULT_KEEP, or the resumed run's).
+    `resume=True` continues from the latest intact checkpoint in out_dir/checkpoints, with the
+    run's saved checkpoint_every and keep unless others are given.
     `max_parallel` caps how many (point, seed) runs share one program; more are run as
     sequential memory batches (also chosen automatically after an out-of-memory error).
     `stop_after_chunks` stops early (as a kill would), for tests of resumption.
@@ -293,8 +293,10 @@ def run(
     if resume and out_dir:  # the cadence the run was started with, unless given now
         saved = _run_options(out_dir)
         checkpoint_every = saved.get("checkpoint_every") if checkpoint_every is None else checkpoint_every
-        keep = saved.get("keep", keep) if keep == DEFAULT_KEEP else keep
-    for name, v, low in (("chunk_updates", chunk_updates, 1), ("checkpoint_every", checkpoint_every, 1), ("keep", keep, 1),
+        if keep is None and "keep" in saved:
+            keep = saved["keep"] or 0  # runs saved before 0 meant "all" stored null
+    keep = DEFAULT_KEEP if keep is None else keep
+    for name, v, low in (("chunk_updates", chunk_updates, 1), ("checkpoint_every", checkpoint_every, 1), ("keep", keep, 0),
                          ("max_parallel", max_parallel, 1), ("stop_after_chunks", stop_after_chunks, 1),
                          ("max_seconds", max_seconds, 0), ("checkpoint_minutes", checkpoint_minutes, 0)):
         if v is not None and not v >= low:
@@ -347,12 +349,12 @@ def run(
                       for k in range(num_batches)]
         split = {"runs": B, "devices": n_dev, "memory_batches": num_batches, "runs_per_batch": per_batch,
                  "padded_runs": int(len(slots) - B)}
-        _check_state_fits(jax.eval_shape(init_b, batch_cfgs[0], jnp.stack(flat_keys[:per_batch])), num_batches,
-                          devices[:n_dev], cfg0)
+        abstract_state = jax.eval_shape(init_b, batch_cfgs[0], jnp.stack(flat_keys[:per_batch]))  # one batch's
+        _check_state_fits(abstract_state, num_batches, devices[:n_dev], cfg0)
         try:
             if resume:
-                target = [jax.eval_shape(init_b, c, jnp.stack(flat_keys[:per_batch])) for c in batch_cfgs]
-                _, states, saved = checkpoint.restore(ckpt_dir, "state", target, expected_meta=meta)
+                _, states, saved = checkpoint.restore(ckpt_dir, "state", [abstract_state] * num_batches,
+                                                      expected_meta=meta)
                 _check_same_experiment(saved.get("experiment"), meta["experiment"], ckpt_dir)
                 states = [put(s) for s in states]
             else:

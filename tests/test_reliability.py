@@ -89,8 +89,11 @@ def test_an_interrupted_sweep_resumes_to_the_same_summary(tmp_path, monkeypatch)
 
 def test_checkpoints_come_by_wall_clock_and_a_resume_keeps_the_runs_cadence(tmp_path):
     out = str(tmp_path / "clock")
-    runner.run(_grid_exp(), out, chunk_updates=1, checkpoint_minutes=0.0, keep=10, stop_after_chunks=3, progress=False)
+    runner.run(_grid_exp(), out, chunk_updates=1, checkpoint_minutes=0.0, keep=0, stop_after_chunks=3, progress=False)
     assert checkpoint.all_steps(os.path.join(out, "checkpoints")) == [1, 2, 3]  # due after every chunk
+    runner.run(runner.Experiment.load(out), out, chunk_updates=1, checkpoint_minutes=0.0, keep=runner.DEFAULT_KEEP,
+               resume=True, progress=False)  # a keep given on resume wins, even the default's value
+    assert checkpoint.all_steps(os.path.join(out, "checkpoints")) == [4, 5, 6]
     every = str(tmp_path / "every")
     runner.run(_grid_exp(), every, chunk_updates=1, checkpoint_every=2, keep=10, checkpoint_minutes=None,
                stop_after_chunks=2, progress=False)
