@@ -1,45 +1,13 @@
 """MJX robot tasks on Brax's Env/State contract, with a name registry.
 
     env = envs.make("pendulum", mass=(0.1, 1.0), observe_params=True)
+
+Importing it sets no process flags: headless rendering and the CPU's XLA flags are the entry
+points' (`ppo_mjx.process.configure()`).
 """
 from __future__ import annotations
 
 import importlib
-import os
-
-
-def _headless_gl() -> str:
-    """MuJoCo's headless GL backend: EGL where libEGL exists, else OSMesa (software)."""
-    from ctypes.util import find_library
-
-    return "egl" if find_library("EGL") or not find_library("OSMesa") else "osmesa"
-
-
-os.environ.setdefault("MUJOCO_GL", _headless_gl())  # set MUJOCO_GL yourself to override
-
-
-def _cpu_only() -> bool:
-    """True when no JAX GPU/TPU plugin is installed (decided without starting JAX)."""
-    from importlib.util import find_spec
-
-    plugins = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm60_plugin", "libtpu")
-    return os.environ.get("JAX_PLATFORMS", "") == "cpu" or not any(find_spec(p) for p in plugins)
-
-
-# CPU-only XLA flags, set before JAX starts (jax 0.10's CPU backend):
-# - the fusion emitters make MJX kinematics of deep chains (the 10-body Panda) ~1000x slower;
-# - the concurrency-optimized scheduler made a deadlock of vmapped inits frequent: 4 vmapped
-#   Franka reach runs hung in 6 of 6 tries on 2 cores (1 in 8 with it off). Its cause was
-#   found later: jaxlib's batched LAPACK QR (the orthogonal init, batched by vmap) waits
-#   on XLA's thread pool while the pool is busy (gdb: a thread in _lapack.so's
-#   BlockingCounter::Wait). `networks.init_params` now inits runs one after another
-#   (`sequential_vmap`), and the hang is gone even with the scheduler on (0 of 10 tries,
-#   against 1 of 3 before); the flag is kept because every CPU timing so far used it.
-_CPU_FLAGS = ("--xla_cpu_use_fusion_emitters=false", "--xla_cpu_enable_concurrency_optimized_scheduler=false")
-if _cpu_only():
-    for _flag in _CPU_FLAGS:
-        if _flag.split("=")[0] not in os.environ.get("XLA_FLAGS", ""):
-            os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _flag).strip()
 from typing import Any
 
 from envs.base import MjxTask, Param, option_names as _class_option_names

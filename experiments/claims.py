@@ -8,6 +8,13 @@ Two kinds of claim:
           helped" (its arm against the other): the difference of means, paired by seed when
           both arms have the same seeds (paired t-test), else Welch's.
 
+  best    "red performs the best": one arm against each alternative (`arms`, paired by
+          seed); an intersection-union test: it agrees only if it beats every one (the
+          claim's p is the largest of theirs), and it is refuted if any alternative beats it
+          (the smallest such p, times the number of alternatives: Bonferroni).
+  spread  "tuning loses its effect with fall detection": per seed, the spread (sample sd)
+          of the settings' values in one condition against the other (paired by seed).
+
 Verdict, over the claims of one report together (Holm's step-down adjustment of their p):
   agrees        adjusted p < 0.05 and the effect points the claimed way;
   disagrees     adjusted p < 0.05 and it points the other way;
@@ -92,6 +99,36 @@ def from_stats(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float,
     return _result(sign * diff, stats.t.ppf(0.975, df) * se, p, min(n_a, n_b), sign, "welch", "")
 
 
+def best(arm: Sequence[float], alternatives: dict[str, Sequence[float]], better: str = "higher") -> dict:
+    """Claim "`arm` is the best" against named `alternatives` (per-seed values each): the
+    comparison that decides it (the weakest win, or the strongest loss) with "against" naming
+    it and "comparisons" holding every one. The claim's p: the largest p when every effect is
+    in the claimed direction (intersection-union), else the smallest p of a loss times the
+    number of alternatives (capped at 1)."""
+    comparisons = {name: {**arms(arm, other, better), "against": name} for name, other in alternatives.items()}
+    results = list(comparisons.values())
+    if not results:
+        raise ValueError("best: no alternatives")
+    losses = [r for r in results if not r["effect"] > 0]
+    if losses:  # a NaN effect is no win either
+        decisive = min(losses, key=lambda r: r["p"] if np.isfinite(r["p"]) else np.inf)
+        p = min(1.0, decisive["p"] * len(results)) if np.isfinite(decisive["p"]) else float("nan")
+    else:
+        decisive = max(results, key=lambda r: r["p"] if np.isfinite(r["p"]) else np.inf)
+        p = decisive["p"]
+    return {**decisive, "p": float(p), "test": "best", "comparisons": comparisons}
+
+
+def spread(values_a: np.ndarray, values_b: np.ndarray, smaller: str = "b") -> dict:
+    """Claim "the settings differ less in condition `smaller`": values_a, values_b [K, S]
+    (K settings, S seeds, the same seeds in both). Per seed, the sample sd over the K settings;
+    effect: sd(a) - sd(b) (for smaller = "b"), paired by seed."""
+    sd = lambda v: np.nanstd(np.asarray(v, float), axis=0, ddof=1)
+    a, b = sd(values_a), sd(values_b)
+    r = arms(a, b, "higher") if smaller == "b" else arms(b, a, "higher")
+    return {**r, "test": "spread", "spread_a": a.tolist(), "spread_b": b.tolist()}
+
+
 def holm(ps: Sequence[float]) -> list[float]:
     """Holm's step-down adjusted p-values (NaN stays NaN and does not count as a test)."""
     ps = np.asarray(ps, float)
@@ -124,7 +161,8 @@ def describe(r: dict) -> str:
 
     unit = f" {r['unit']}" if r.get("unit") else ""
     test = {"trend": "slope over the grid, seeds as blocks", "paired": "paired t-test by seed",
-            "welch": "Welch's t-test"}[r["test"]]
+            "welch": "Welch's t-test", "spread": "per-seed sd over the settings, paired t-test by seed",
+            "best": f"against each alternative, paired by seed; decided by {r.get('against')}"}[r["test"]]
     return (f"**{r['verdict']}**: effect {num(r['effect'])}{unit} in the claimed direction "
             f"(95% CI {num(r['ci'][0])} to {num(r['ci'][1])}; {test}, n = {r['n']} seeds; "
             f"p = {num(r['p'])}, Holm-adjusted {num(r['p_holm'])})")

@@ -176,20 +176,53 @@ def convergence(result: runner.Result, fraction: float = 0.9) -> dict:
     wall = wall_per_update(result)
     sm = smooth(ret, max(1, U // 20))
     final = logs.nanmean(ret[:, -max(1, U // 10):], -1)
-    out_steps, out_wall, targets = [], [], []
+    out_steps, out_wall, targets, updates = [], [], [], []
     for s in range(S):
         if not np.isfinite(final[s]):
             out_steps.append(float("nan")), out_wall.append(float("nan")), targets.append(float("nan"))
+            updates.append(None)
             continue
         target = final[s] - (1.0 - fraction) * abs(final[s])
         below = ~(sm[s] >= target)  # NaN (no episode finished yet) counts as below
         hit = (int(np.flatnonzero(below)[-1]) + 1) if below.any() else 0
         targets.append(float(target))
+        updates.append(hit if hit < U else None)
         out_steps.append(float(steps[hit]) if hit < U else float("nan"))
         out_wall.append(float(wall[hit]) if hit < U else float("nan"))
-    return {"fraction": fraction, "target_return": targets, "final_return": [float(v) for v in final],
+    return {"fraction": fraction, "target_return": targets, "final_return": [float(v) for v in final], "update": updates,
             "steps": {**ci95(out_steps), "per_seed": out_steps}, "wall_s": {**ci95(out_wall), "per_seed": out_wall},
             "total_wall_s": float(result.wall_s)}
+
+
+def instability(result: runner.Result, conv: dict) -> list[float]:
+    """Per seed: the mean |change| of the training return from one update to the next, up to
+    its convergence update (`convergence`), as a fraction of |its final return| (NaN when it
+    converged within 2 updates or never)."""
+    ret = result.metrics["episode_return"][0]  # [S, U]
+    out = []
+    for s, (hit, final) in enumerate(zip(conv["update"], conv["final_return"])):
+        before = ret[s, : (hit or 0) + 1]
+        ok = before[np.isfinite(before)]
+        out.append(float(np.mean(np.abs(np.diff(ok))) / abs(final)) if hit and ok.size > 2 and final else float("nan"))
+    return out
+
+
+def training_claims(results: dict[str, runner.Result], conv: dict) -> list[dict]:
+    """Report 2's claims about the training curves of (1) co_opt and (2) fixed, seed paired
+    with seed (undecided until `claims.decide`)."""
+    co, fixed = conv["co_opt"], conv["fixed"]
+    unstable = {k: instability(results[k], conv[k]) for k in ("co_opt", "fixed")}
+    return [
+        {**claims_lib.arms(co["steps"]["per_seed"], fixed["steps"]["per_seed"], "lower"),
+         "unit": "env steps to 90% of the final return", "data": {"co_opt": co["steps"]["per_seed"], "fixed": fixed["steps"]["per_seed"]},
+         "claim": "co-optimization (1) converges faster than (2) (the report: ~20%, 25 vs 34 min)"},
+        {**claims_lib.arms(unstable["co_opt"], unstable["fixed"], "higher"),
+         "unit": "mean |return change| per update before convergence / |final return|", "data": unstable,
+         "claim": "co-optimization's learning is less stable before convergence"},
+        {**claims_lib.arms(co["final_return"], fixed["final_return"], "higher"), "unit": "final training return",
+         "data": {"co_opt": co["final_return"], "fixed": fixed["final_return"]},
+         "claim": "co-optimization converges to a slightly higher reward"},
+    ]
 
 
 # ----------------------------------------------------------------- the study
@@ -284,11 +317,13 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
     for name, claim, a, b in claims:
         per_metric = {m: compare(cell(*a, m), cell(*b, m), better) for m, _, better in spec["metrics"]}
         verdicts.append({"name": name, "claim": claim, "a": list(a), "b": list(b), "metrics": per_metric})
-    decided = iter(claims_lib.decide([v["metrics"][m] for v in verdicts for m in v["metrics"]]))  # Holm over all
+    conv = {key: convergence(results[key]) for key in settings}
+    curve_claims = training_claims(results, conv)
+    decided = iter(claims_lib.decide([v["metrics"][m] for v in verdicts for m in v["metrics"]] + curve_claims))  # Holm
     for v in verdicts:
         v["metrics"] = {m: {**next(decided), "ci_overlap": c["ci_overlap"]} for m, c in v["metrics"].items()}
+    curve_claims = [{**c, **next(decided)} for c in curve_claims]
 
-    conv = {key: convergence(results[key]) for key in settings}
     summary = {
         "env": env_name, "param": param, "unit": unit, "train_range": list(spec["train_range"]),
         "low": spec["low"], "high": spec["high"], "values": values, "seeds": seeds, "eval_envs": eval_envs,
@@ -303,7 +338,7 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
                              "length": {"per_seed": np.asarray(per_seed[key]["length"]).tolist()}}
                        for key in settings},
         "eval_seed": eval_seed,
-        "table": rows, "verdicts": verdicts,
+        "table": rows, "verdicts": verdicts, "training_claims": curve_claims,
         "speedup": _speedup(conv),
     }
     labels = {key: f"{SETTINGS[key][0]} {SETTINGS[key][1]}" for key in settings}
@@ -409,6 +444,7 @@ def table_markdown(summary: dict, spec: dict) -> str:
         c = s["convergence"]
         lines.append(f"| {s['policy']} {s['description']} | {fmt(ci95(c['final_return']))} | "
                      f"{fmt(c['steps'], 4)} | {fmt(c['wall_s'])} | {s['train_wall_s']:.1f} |")
+    lines += [""] + [f"- **Claim \"{c['claim']}\":** {claims_lib.describe(c)}" for c in summary.get("training_claims", [])]
     sp = summary.get("speedup") or {}
     if sp and np.isfinite(sp["steps_ratio_co_opt_over_fixed"]):
         r = sp["steps_ratio_co_opt_over_fixed"]

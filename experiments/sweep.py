@@ -1,6 +1,7 @@
 """`python -m experiments.sweep PARAM`: a hyperparameter study whose whole grid x seeds
 trains as one compiled, vmapped program (sharded across devices when there are several).
 
+    python -m experiments.sweep gamma                    # the default study: preset pendulum_pump, 5 x 3 runs
     python -m experiments.sweep gamma --env pendulum --seeds 4 --out runs/gamma
     python -m experiments.sweep scheduler_preprocessor --preset reach_skrl --seeds 5
     python -m experiments.sweep reward_weights.lifting_object --values 5,15,30 --env franka_lift
@@ -58,6 +59,10 @@ DEFAULT_GRIDS: dict[str, list] = {
     "policy_hidden": ["64,64", "128,128", "256,128,64"],
     "value_hidden": ["64,64", "128,128", "256,128,64"],
 }
+# What `python -m experiments.sweep PARAM` trains without --preset or --env: a task whose
+# outcome depends on the learner's settings within minutes on a CPU (at the env's default
+# 0.1 kg, every γ swings the pendulum up from the first updates).
+DEFAULT_PRESET = "pendulum_pump"
 # Named studies: a product grid over several fields.
 STUDIES: dict[str, dict[str, list]] = {
     "scheduler_preprocessor": {"lr_schedule": ["constant", "kl_adaptive"], "normalize_obs": [False, True]},
@@ -497,6 +502,9 @@ def main(argv=None) -> None:
             return
         if args.param and args.grid:
             raise ValueError("give one PARAM (with --values) or --grid KEY=V1,V2 ..., not both")
+        if not (args.preset or args.env):
+            args.preset = DEFAULT_PRESET
+            print(f"[sweep] no --preset or --env: preset {DEFAULT_PRESET} ({presets.get(DEFAULT_PRESET).description})")
         env, base, env_options = cli.build(args)
         if args.grid:
             grid = parse_axes(args.grid, env)

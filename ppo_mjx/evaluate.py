@@ -8,6 +8,11 @@ CLI (`ppo_mjx.cli.evaluate_main`): python -m ppo_mjx.evaluate RUN_DIR [--steps 2
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # the command owns the process flags: set before mujoco and jax load
+    from ppo_mjx import process
+
+    process.configure()
+
 import dataclasses
 import os
 import shutil

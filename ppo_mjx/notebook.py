@@ -23,9 +23,9 @@ import os
 import sys
 from typing import Any, Sequence, TypeVar
 
-import envs  # noqa: F401  (sets MUJOCO_GL and, on CPU-only installs, the XLA flag MJX needs)
-from ppo_mjx import compile_cache
+from ppo_mjx import compile_cache, process
 
+process.configure()  # a notebook's first import: headless GL and the CPU's XLA flags, before mujoco and jax load
 compile_cache.enable()  # a notebook reruns the same programs: load them from the persistent cache
 
 T = TypeVar("T")

@@ -14,6 +14,11 @@ options beside the config's traced fields.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # the command owns the process flags: set before mujoco and jax load
+    from ppo_mjx import process
+
+    process.configure()
+
 import functools
 from typing import Any, Callable, NamedTuple
 

@@ -1,7 +1,15 @@
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-import envs  # noqa: E402,F401  (picks MUJOCO_GL, sets the CPU-only XLA flags before jax starts)
+from ppo_mjx import process  # noqa: E402
+
+process.configure()  # MUJOCO_GL and the CPU-only XLA flags, before mujoco and jax start
+# Tests compile many small programs and run each briefly: XLA's cheapest CPU code generation
+# (-O0, no expensive LLVM passes) cut a cold-cache run of test_env_grid.py + test_train.py
+# from 311 s to 189 s on 2 cores. Subprocesses inherit it; a flag set by the user stays.
+for _flag in ("--xla_backend_optimization_level=0", "--xla_llvm_disable_expensive_passes=true"):
+    if _flag.split("=")[0] not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _flag).strip()
 import jax  # noqa: E402
 
 # Tests compile the same small programs many times (and in subprocesses): share them.

@@ -43,6 +43,23 @@ def test_bench_compile_section_reports_cold_and_warm_starts_against_the_goals():
     assert "yes where measured" in warm and "**no**" not in warm  # 4 s and 3 s <= 5 s; biped and reach not measured
 
 
+def test_bench_compile_parts_time_each_part_and_each_cut_loop():
+    """The compile section's breakdown, measured (quick pendulum, one fresh process): every part
+    and cut variant compiled, and the update costs more than its physics step alone."""
+    from experiments.bench import compile as bench_compile
+    from experiments.bench.report import PARTS, markdown
+
+    parts = bench_compile._run(bench_compile._PARTS, "pendulum", "16", "1")
+    assert set(parts) == set(PARTS) and all(v > 0 for v in parts.values())
+    assert parts["update"] > parts["physics"]
+    from experiments.bench import device_info
+
+    md = markdown({"info": device_info(), "compile": [{"env": "pendulum", "preset": "pendulum_gpu", "num_envs": 16,
+                   "cold_compile_s": 1.0, "cold_first_update_s": 2.0, "warm_compile_s": 0.0,
+                   "warm_first_update_s": 1.0, "warm_cache_hits": 1, "parts_compile_s": parts}]})
+    assert "| env | env step | rollout | update | update, solver 1 iteration |" in md
+
+
 def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     main(["--quick", "--envs", "pendulum", "--sections", "raw", "--out", str(tmp_path)])
     main(["--quick", "--envs", "pendulum", "--sections", "brax,race", "--race-threshold", "common", "--merge",

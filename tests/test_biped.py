@@ -15,9 +15,6 @@ from mujoco import mjx
 import envs
 
 T = 500  # control steps = 12.5 s
-# XLA's CPU backend optimisations cost more compile time than they save in these
-# short rollouts.
-FAST_COMPILE = {"xla_backend_optimization_level": 0}
 N_ZERO = 4  # wrapped envs 0..3 get zero actions, the rest random ones
 _MODEL = envs.make("biped").mj_model
 HEAD, TORSO, FOOT = _MODEL.geom("head").id, _MODEL.body("torso").id, _MODEL.geom("foot_r").id
@@ -42,7 +39,7 @@ def _lowest_points(data):
 def _rollout(reset, step):
     """Jitted (key, actions [T, B, 6]) -> (first state, per-step outputs stacked on axis 0)."""
 
-    @jax.jit(compiler_options=FAST_COMPILE)
+    @jax.jit
     def run(key, actions):
         def body(s, a):
             s = step(s, a)
@@ -162,7 +159,7 @@ def test_leg_length_scales_standing_height():
     env = envs.make("biped")
     scales = jnp.array([0.8, 1.0, 1.2])
 
-    @jax.jit(compiler_options=FAST_COMPILE)
+    @jax.jit
     @jax.vmap
     def stand(scale):
         model = env.model_for({"torso_mass": jnp.asarray(10.0), "leg_length": scale})

@@ -69,3 +69,36 @@ def test_report_1_reach_clip_ratio_case_agrees_when_tested_as_claimed():
     others = [{"p": 0.5, "effect": 1.0}] * 5
     assert claims.decide([r] + others)[0]["verdict"] == "agrees"
     assert "**agrees**" in claims.describe(claims.decide([r])[0])
+
+
+def _seeds(mean: float, seed: int, n: int = 6, sd: float = 0.3) -> np.ndarray:
+    return mean + np.random.default_rng(seed).normal(0, sd, n)
+
+
+def test_best_needs_a_win_over_every_alternative_and_one_loss_refutes_it():
+    """"red is best": red beats both alternatives -> agrees, its p the larger of the two; red
+    ties one -> inconclusive, decided by that one; one alternative beats red -> disagrees,
+    with Bonferroni over the two."""
+    red = _seeds(10.0, 0)
+    wins = claims.best(red, {"a": _seeds(8.0, 1), "b": _seeds(9.0, 2)})
+    assert wins["against"] == "b" and wins["p"] == max(c["p"] for c in wins["comparisons"].values())
+    assert claims.decide([wins])[0]["verdict"] == "agrees"
+    tie = claims.best(red, {"a": _seeds(8.0, 1), "b": red + np.random.default_rng(3).normal(0, 0.3, 6)})
+    assert tie["against"] == "b" and claims.decide([tie])[0]["verdict"] == "inconclusive"
+    loss = claims.best(red, {"a": _seeds(8.0, 1), "b": _seeds(12.0, 4)})
+    assert loss["against"] == "b" and loss["effect"] < 0
+    assert loss["p"] == pytest.approx(2 * loss["comparisons"]["b"]["p"])
+    assert claims.decide([loss])[0]["verdict"] == "disagrees"
+
+
+def test_spread_compares_the_settings_sd_seed_by_seed():
+    """Six settings whose means differ by 1 each in condition a, and all alike in b: the
+    per-seed sd of a is sd(0..5) = 1.87 and of b about 0.1, so the claim "b differs less" agrees
+    with an effect near 1.77; swapping the conditions disagrees."""
+    rng = np.random.default_rng(0)
+    a = np.arange(6.0)[:, None] + rng.normal(0, 0.1, (6, 5))
+    b = 3.0 + rng.normal(0, 0.1, (6, 5))
+    r = claims.spread(a, b)
+    assert r["ci"][0] < np.std(np.arange(6.0), ddof=1) - 0.1 < r["ci"][1] + 0.1 and r["effect"] > 1.5
+    assert claims.decide([r])[0]["verdict"] == "agrees"
+    assert claims.decide([claims.spread(b, a)])[0]["verdict"] == "disagrees"

@@ -53,6 +53,14 @@ def test_study_writes_table_plots_and_results(study):
     res = json.load(open(os.path.join(out, "results.json")))
     assert res["values"] == MASSES and len(res["table"]) == 5
     assert [v["name"] for v in res["verdicts"]] == ["A", "B", "extra"]
+    # report 2's claims on the training curves, in the same Holm family as A, B and extra
+    curve = res["training_claims"]
+    assert [c["claim"].split(" ")[1] for c in curve] == ["(1)", "learning", "converges"]
+    for c in curve:
+        assert f"- **Claim \"{c['claim']}\":** **{c['verdict']}**" in table
+    tested = [m for v in res["verdicts"] for m in v["metrics"].values()] + curve
+    from experiments import claims
+    np.testing.assert_equal([c["p_holm"] for c in tested], claims.holm([c["p"] for c in tested]))
     ev = np.asarray(res["evaluation"]["co_opt"]["return"]["per_seed"])
     assert ev.shape == (2, len(MASSES)) and np.all(np.isfinite(ev))
     # the observed mass makes the co-optimization policy's program one input wider
@@ -99,13 +107,12 @@ def test_vectorised_evaluation_equals_evaluate(study, setting, mass):
 
 
 def test_fall_detection_study_writes_its_files(tmp_path):
-    """Tiny biped study in a subprocess compiled at XLA optimisation level 0 (the biped's
-    compile dominates; its programs are cached in the shared compile cache)."""
+    """Tiny biped study in a subprocess (the biped's compile dominates; its programs are cached
+    in the shared compile cache, at the tests' XLA flags from conftest)."""
     out = str(tmp_path / "fall")
     cache = os.path.join(ROOT, ".pytest_cache", "jax")
     env = dict(os.environ, PYTHONPATH=ROOT, JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=cache,
-               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0",
-               XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip())
+               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
     res = subprocess.run([sys.executable, "-m", "experiments.fall_detection", "--tiny", "--out", out, "--no-progress",
                           "--threshold", "-100"], env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert res.returncode == 0, res.stderr[-3000:]
@@ -140,3 +147,13 @@ def test_a_study_stopped_after_its_second_setting_resumes_to_the_same_results(st
     for key in ("co_opt", "fixed", "random_blind"):
         steps = lambda conv: {k: v for k, v in conv.items() if "wall" not in k}  # wall-clock differs run to run
         assert steps(resumed["settings"][key]["convergence"]) == steps(whole["settings"][key]["convergence"])
+
+
+def test_instability_is_the_mean_return_change_before_convergence_over_the_final_return():
+    """Returns 0, 2, 1, 3, 3, 3 converging at update 3 (final 3): changes 2, 1, 2 before it,
+    so 5/3 / 3; a seed converged at update 0 has none (NaN)."""
+    from types import SimpleNamespace
+
+    result = SimpleNamespace(metrics={"episode_return": np.array([[[0, 2, 1, 3, 3, 3], [3, 3, 3, 3, 3, 3]]], float)})
+    got = co.instability(result, {"update": [3, 0], "final_return": [3.0, 3.0]})
+    assert got[0] == pytest.approx(5 / 9) and np.isnan(got[1])

@@ -14,7 +14,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 RUN = textwrap.dedent("""
     import json, sys
-    import envs  # noqa: F401
+    from ppo_mjx import process
+    process.configure()
     import jax
     import numpy as np
     from ppo_mjx import cli, runner
@@ -31,7 +32,8 @@ RUN = textwrap.dedent("""
 def _start(process: int, processes: int, port: int) -> subprocess.Popen:
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT, "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
            "JAX_NUM_PROCESSES": str(processes), "JAX_PROCESS_ID": str(process)}
-    env.pop("XLA_FLAGS", None)  # one CPU device per process
+    env["XLA_FLAGS"] = " ".join(f for f in env.get("XLA_FLAGS", "").split()
+                                if not f.startswith("--xla_force_host_platform_device_count"))  # one CPU device each
     return subprocess.Popen([sys.executable, "-c", RUN], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 

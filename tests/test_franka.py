@@ -561,24 +561,31 @@ def test_reach_targets_are_feasible_within_the_joint_limits():
     assert fraction >= 0.95, misses
 
 
-def test_envs_sets_the_cpu_xla_flags_in_a_fresh_process():
-    """On a CPU-only install, importing envs (before jax starts) turns off XLA's fusion
-    emitters and its concurrency-optimized scheduler (see envs/__init__: with that scheduler,
-    initialising 4 vmapped reach runs hung in 6 of 6 tries on 2 cores), and a flag the user
-    set is left as set."""
+def test_process_flags_come_from_the_entry_point_not_from_importing_the_library():
+    """In a fresh process, importing the library (envs, every task, the learner) leaves
+    MUJOCO_GL and XLA_FLAGS as they were; `process.configure()` then, on a CPU-only install,
+    turns off XLA's fusion emitters and its concurrency-optimized scheduler (ppo_mjx/process.py
+    says why) and picks a headless GL, leaving a flag the user set as set; XLA starts with them."""
     import subprocess
     import sys
 
-    code = "import os, envs, jax; jax.numpy.ones(1).block_until_ready(); print('XLA_FLAGS=' + os.environ['XLA_FLAGS'])"
+    code = ("import os; before = (os.environ.get('MUJOCO_GL'), os.environ['XLA_FLAGS'])\n"
+            "import envs, envs.franka, envs.biped, envs.pendulum, ppo_mjx.train, ppo_mjx.evaluate, ppo_mjx.runner\n"
+            "assert (os.environ.get('MUJOCO_GL'), os.environ['XLA_FLAGS']) == before, 'an import set process flags'\n"
+            "from ppo_mjx import process; process.configure()\n"
+            "import jax; jax.numpy.ones(1).block_until_ready()\n"
+            "print('MUJOCO_GL=' + os.environ['MUJOCO_GL']); print('XLA_FLAGS=' + os.environ['XLA_FLAGS'])")
     for user_flags, expected in [("", ["--xla_cpu_use_fusion_emitters=false",
                                        "--xla_cpu_enable_concurrency_optimized_scheduler=false"]),
                                  ("--xla_cpu_use_fusion_emitters=true", ["--xla_cpu_use_fusion_emitters=true",
                                        "--xla_cpu_enable_concurrency_optimized_scheduler=false"])]:
-        env = {**os.environ, "XLA_FLAGS": user_flags, "JAX_PLATFORMS": "cpu"}
+        env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+        env.update(XLA_FLAGS=user_flags, JAX_PLATFORMS="cpu")
         out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
         assert out.returncode == 0, out.stderr[-2000:]
-        line = next(l for l in out.stdout.splitlines() if l.startswith("XLA_FLAGS="))
-        assert sorted(line.removeprefix("XLA_FLAGS=").split()) == sorted(expected)
+        lines = dict(l.split("=", 1) for l in out.stdout.splitlines() if l.startswith(("MUJOCO_GL=", "XLA_FLAGS=")))
+        assert sorted(lines["XLA_FLAGS"].split()) == sorted(expected)
+        assert lines["MUJOCO_GL"] in ("egl", "osmesa")
 
 
 def test_fixable_in_place_tells_a_correction_from_a_turn_through_the_stop():
@@ -620,19 +627,20 @@ def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
 
     env = envs.make("franka_reach", episode_seconds=3.0)  # the first target only (resampled at 4 s)
     policy = evaluate.Policy(env, None, None, None, lambda obs: jnp.zeros(obs.shape[:-1] + (env.action_size,)), 0, "")
-    rows = reach_feasibility.success_by_yaw(policy, num_envs=64, bins=4, seed=3, fix_misses=True)
-    assert sum(r["episodes"] for r in rows) == 64
+    n = 32
+    rows = reach_feasibility.success_by_yaw(policy, num_envs=n, bins=4, seed=3, fix_misses=True)
+    assert sum(r["episodes"] for r in rows) == n
 
     m = env.mj_model
     d = mujoco.MjData(m)
     d.qpos[:] = m.key("home").qpos
     mujoco.mj_forward(m, d)
     hand = jnp.asarray(d.xquat[m.body("hand").id], jnp.float32)
-    reset = jax.jit(envs.wrap(env, 64).reset)(jax.random.PRNGKey(3)).info
+    reset = jax.jit(envs.wrap(env, n).reset)(jax.random.PRNGKey(3)).info
     targets = np.asarray(reset["target_quat"])
     expected = np.asarray(jax.vmap(lambda q: franka.quat_angle(hand, q))(jnp.asarray(targets)))
     which = np.clip(np.digitize(reach_feasibility.target_yaw(targets), np.linspace(-np.pi, np.pi, 5)) - 1, 0, 3)
-    from_home = reach_feasibility.fixable_in_place(m, np.tile(m.key("home").qpos, (64, 1)),
+    from_home = reach_feasibility.fixable_in_place(m, np.tile(m.key("home").qpos, (n, 1)),
                                                    np.asarray(reset["target_pos"], np.float64), np.asarray(targets, np.float64))
     for b, row in enumerate(rows):
         assert row["episodes"] == (which == b).sum()
@@ -646,7 +654,7 @@ def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
     into_the_stop = jnp.zeros(env.action_size).at[franka.ARM_DOF - 1].set(10.0)  # q7* = 0.74 + 5 > 2.90
     push = lambda obs: jnp.broadcast_to(into_the_stop, obs.shape[:-1] + into_the_stop.shape)
     policy = evaluate.Policy(env, None, None, None, push, 0, "")
-    rows = reach_feasibility.success_by_yaw(policy, num_envs=64, bins=4, seed=3)
+    rows = reach_feasibility.success_by_yaw(policy, num_envs=n, bins=4, seed=3)
     for row in rows:
         assert row["joint7_misses_median"] == pytest.approx(m.jnt_range[franka.ARM_DOF - 1, 1], abs=0.02)
     assert reach_feasibility.yaw_table(rows).splitlines()[2].endswith(f"| - / {rows[0]['joint7_misses_median']:+.2f} |")

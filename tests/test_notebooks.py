@@ -3,8 +3,8 @@
 Each notebook is executed by nbclient in a fresh kernel of this interpreter with
 PPO_MJX_TINY=1, its outputs written to a temporary PPO_MJX_OUT (never into the repo), and the
 test suite's JAX compile cache shared with the kernel. A cell that raises fails the test.
-Compilation dominates these tiny runs, so the kernels compile at XLA optimisation level 0
-(about 40% faster overall on a 2-core CPU, cold cache; as the fall-detection test does).
+The kernels inherit the tests' XLA flags (conftest: optimisation level 0, as compilation
+dominates these tiny runs).
 """
 import glob
 import json
@@ -81,7 +81,6 @@ def test_notebook_runs_in_tiny_setting(path, tmp_path, monkeypatch):
     monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", os.environ.get("JAX_COMPILATION_CACHE_DIR", CACHE))
     monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
     monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
-    monkeypatch.setenv("XLA_FLAGS", (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip())
     with open(path, encoding="utf-8") as f:
         nb = nbformat.read(f, as_version=4)
     client = nbclient.NotebookClient(nb, kernel_name="python3", timeout=TIMEOUT_S, allow_errors=False,

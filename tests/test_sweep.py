@@ -135,6 +135,8 @@ def test_static_parameter_runs_separate_programs(tmp_path, capsys):
 def test_sharded_run_equals_unsharded():
     code = textwrap.dedent(
         """
+        from ppo_mjx import process
+        process.configure()
         import jax, numpy as np
         from ppo_mjx import runner
         assert len(jax.devices()) == 2
@@ -149,8 +151,8 @@ def test_sharded_run_equals_unsharded():
         print("SHARDED_OK")
         """
     )
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu",
-               PYTHONPATH=ROOT)
+    env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip(),
+               JAX_PLATFORMS="cpu", PYTHONPATH=ROOT)  # the tests' XLA flags (conftest) and two CPU devices
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert "SHARDED_OK" in res.stdout, res.stderr[-3000:]
 

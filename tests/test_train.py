@@ -161,7 +161,7 @@ def test_bad_inputs_raise_naming_the_field_before_compiling(overrides, field, mo
         runner.run(runner.Experiment(env="pendulum", configs=[cfg]), progress=False)
 
 
-@pytest.mark.parametrize("name, value, low", [("checkpoint_every", -1, 1), ("checkpoint_every", 0, 1), ("keep", 0, 1),
+@pytest.mark.parametrize("name, value, low", [("checkpoint_every", -1, 1), ("checkpoint_every", 0, 1), ("keep", -1, 0),
                                              ("max_parallel", -2, 1), ("max_seconds", -1.0, 0)])
 def test_bad_run_options_raise_naming_the_option_before_compiling(name, value, low, monkeypatch):
     monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
@@ -273,8 +273,9 @@ def test_vmapped_init_is_each_runs_own_init_and_does_not_deadlock():
     import textwrap
 
     code = textwrap.dedent("""
+        from ppo_mjx import process
+        process.configure()
         import jax, numpy as np, optax
-        import envs
         from ppo_mjx import networks
         from ppo_mjx.config import PPOConfig
         cfg = PPOConfig(policy_hidden=(256, 128, 64), value_hidden=(256, 128, 64))

@@ -9,6 +9,10 @@ import math
 
 MARK, END = "<!-- analysis -->", "<!-- /analysis -->"
 ENVS = ("pendulum", "biped", "franka_reach", "franka_lift")
+# the compile section's parts (experiments.bench.compile._PARTS), in table order
+PARTS = {"physics": "env step", "rollout": "rollout", "update": "update",
+         "update_solver_1_iteration": "update, solver 1 iteration", "update_1_substep": "update, 1 substep",
+         "update_1_epoch_1_minibatch": "update, 1 epoch × 1 mini-batch"}
 
 GOALS = {
     "fused": ("fused/raw ≥ 0.8 on franka_reach and franka_lift (skrl presets, 4,096 envs)",
@@ -225,6 +229,14 @@ def markdown(res: dict, previous: str = "") -> str:
                        f"{r['warm_cache_hits']} |")
         out += ["", "Compile: the seconds XLA spent compiling (JAX's backend-compile events); to first update: "
                 "wall-clock from `runner.run` to the end of the first update, compile included.", ""]
+        parts = [r for r in res["compile"] if r.get("parts_compile_s")]
+        if parts:
+            names = list(PARTS)
+            out += ["Where the compile goes: seconds to trace, lower and compile (cold, one fresh process per env) "
+                    "the parts of one update, and the whole update with a loop count cut.", "",
+                    "| env | " + " | ".join(PARTS[n] for n in names) + " |", "|---|" + "---|" * len(names)]
+            out += [f"| {r['env']} | " + " | ".join(_f(r["parts_compile_s"].get(n)) for n in names) + " |" for r in parts]
+            out.append("")
     out += ["## Goals", "", "| goal | measured | met | what would make it fail |", "|---|---|---|---|"]
     races = res.get("race", [])
     def gap(r, race=False):  # why a measurement does not count: "invalid", "not a race" or None
