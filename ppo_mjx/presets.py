@@ -64,7 +64,7 @@ PRESETS: dict[str, Preset] = {
     "pendulum_pump": Preset("pendulum", {}, env_options={"mass": 0.5},
                             description="the default sweep (`python -m experiments.sweep gamma`): the pendulum at "
                                         "0.5 kg, above its 0.204 kg lift threshold, so the swing-up must pump "
-                                        "energy; PPOConfig defaults, ~1 minute per run on a CPU"),
+                                        "energy; PPOConfig defaults (the γ grid of 5 x 3 seeds: ~7 min on 2 CPU cores)"),
     "pendulum_orange": Preset("pendulum", dict(_UNITY_PENDULUM, learning_rate=3e-4, entropy_coef=0.005, clip_ratio=0.2,
                                               total_steps=2_000_000),
                               description="Unity report, pendulum 'orange': lr 3e-4, beta 0.005, epsilon 0.2"),
