@@ -60,7 +60,8 @@ def test_study_writes_table_plots_and_results(study):
         assert f"- **Claim \"{c['claim']}\":** **{c['verdict']}**" in table
     tested = [m for v in res["verdicts"] for m in v["metrics"].values()] + curve
     from experiments import claims
-    np.testing.assert_equal([c["p_holm"] for c in tested], claims.holm([c["p"] for c in tested]))
+    num = lambda v: np.nan if v is None else v  # results.json writes NaN as null
+    np.testing.assert_equal([num(c["p_holm"]) for c in tested], claims.holm([num(c["p"]) for c in tested]))
     ev = np.asarray(res["evaluation"]["co_opt"]["return"]["per_seed"])
     assert ev.shape == (2, len(MASSES)) and np.all(np.isfinite(ev))
     # the observed mass makes the co-optimization policy's program one input wider
