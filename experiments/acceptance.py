@@ -48,7 +48,7 @@ def evaluate_checkpoints(run_dir: str, num_envs: int, seed: int = 0) -> list[dic
     """Every checkpoint of `run_dir`, evaluated deterministically on `num_envs` first episodes
     (the same initial states for each): one row per checkpoint with update, env_steps, wall_s
     and each task metric's mean over runs and envs (plus `<metric>_per_run`)."""
-    steps = evaluate.checkpoint_steps(run_dir)
+    steps = runner.RunDir(run_dir).checkpoint_steps()
     if not steps:
         raise FileNotFoundError(f"no checkpoints in {run_dir!r}")
     logged = {int(r["update"]): r for r in logs.read_rows(os.path.join(run_dir, "metrics.csv")) if r["point"] == 0
@@ -86,8 +86,7 @@ def write_report(out: str, task: str, target: Target, rows: list[dict], budget_m
     reach policy's success by target yaw (`reach_feasibility.success_by_yaw`)."""
     met, passed = verdict(rows, target)
     info = device_info()
-    with open(os.path.join(out, "config.json")) as f:
-        cfg = json.load(f)
+    cfg = runner.RunDir(out).config()
     report = {
         "task": task, "env": cfg["env"], "preset": cfg.get("name"), "target": target.text, "metric": target.metric,
         "threshold": target.threshold, "minutes": target.minutes, "budget_minutes": budget_min,

@@ -113,7 +113,7 @@ def run_study(out: str | None = None, seeds: int | Sequence[int] | None = None, 
         sps = res.metrics["steps_per_s"][0, 0]
         print(f"[fall] trained {key} in {res.wall_s:.1f} s "
               f"({np.median(sps[1:] if sps.size > 1 else sps):,.0f} env steps/s after the first chunk)", flush=True)
-        steps = [s for s in evaluate.checkpoint_steps(run_dir) if s <= U]
+        steps = [s for s in runner.RunDir(run_dir).checkpoint_steps() if s <= U]
         batches = [evaluate.load_policies(run_dir, point=0, step=s) for s in steps]
         params = jax.tree.map(lambda *xs: np.concatenate(xs), *[b.params for b in batches])
         stats = jax.tree.map(lambda *xs: np.concatenate(xs), *[b.obs_stats for b in batches])

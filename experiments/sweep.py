@@ -216,7 +216,7 @@ def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int
     come every `checkpoint_every` updates and by the runner's wall-clock cadence, so a killed
     or interrupted sweep resumes too. An `out` that holds another run is refused."""
     if not resume:
-        runner.refuse_existing(out)
+        runner.RunDir(out).refuse_existing()
     configs = grid_configs(base, grid)
     static = [f for f in grid if is_static(f, env)]
     if static and (max_seconds is not None or resume):

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from typing import Any, Sequence
 
@@ -289,8 +288,9 @@ def evaluate_main(argv=None) -> None:
             parser.error(f"{flag} = {value} is invalid; allowed: an integer >= 1")
     if args.video:
         check_writable(args.video)
-    with open(os.path.join(args.run_dir, "config.json")) as f:
-        env_name = json.load(f)["env"]
+    from ppo_mjx import runner
+
+    env_name = runner.RunDir(args.run_dir).config()["env"]
     config_over, env_over = split_overrides(args.set, env_name)
     if config_over:
         parser.error(f"--set {sorted(config_over)}: config fields are the training run's; evaluation pins env options only")

@@ -105,9 +105,7 @@ def _experiment(run_dir: str):
     """The runner.Experiment saved in `run_dir` (a CheckpointError if it is not a run directory)."""
     from ppo_mjx import runner
 
-    if not os.path.exists(os.path.join(run_dir, "config.json")):
-        raise checkpoint.CheckpointError(f"{run_dir!r} is not a run directory (no config.json)")
-    return runner.Experiment.load(run_dir)
+    return runner.RunDir(run_dir).experiment()
 
 
 def run_episodes(env, act, key, steps: int, num_envs: int, record: bool = False):
@@ -323,11 +321,6 @@ def evaluate_points(run_dir: str, num_envs: int, env_overrides: dict | None = No
             row[name], row[f"{name}_per_seed"] = float(np.nanmean(per_seed)), [float(v) for v in per_seed]
         rows.append(row)
     return rows
-
-
-def checkpoint_steps(run_dir: str) -> list[int]:
-    """Steps (updates done) of the complete checkpoints in run_dir/checkpoints, ascending."""
-    return checkpoint.all_steps(os.path.join(run_dir, "checkpoints"))
 
 
 def load_policies(run_dir: str, point: int | None = None, step: int | None = None) -> PolicyBatch:

@@ -103,8 +103,7 @@ class Experiment:
     @classmethod
     def load(cls, run_dir: str) -> "Experiment":
         """The experiment of a run directory (its config.json), e.g. to resume it."""
-        with open(os.path.join(run_dir, "config.json")) as f:
-            return cls.from_json(json.load(f))
+        return RunDir(run_dir).experiment()
 
     def validate(self) -> None:
         if not self.configs:
@@ -291,7 +290,7 @@ def run(
     t_entry = time.time()
     exp.validate()
     if resume and out_dir:  # the cadence the run was started with, unless given now
-        saved = _run_options(out_dir)
+        saved = RunDir(out_dir).run_options()
         checkpoint_every = saved.get("checkpoint_every") if checkpoint_every is None else checkpoint_every
         if keep is None and "keep" in saved:
             keep = saved["keep"] or 0  # runs saved before 0 meant "all" stored null
@@ -321,8 +320,8 @@ def run(
                        ("episode_return",) + tuple(env.CURVE_METRICS), checkpoint_minutes)
     ckpt_dir = outputs.ckpt_dir
     if out_dir:
-        _prepare_out_dir(out_dir, exp, meta, resume, {"checkpoint_every": checkpoint_every, "keep": keep,
-                                                        "checkpoint_minutes": checkpoint_minutes})
+        RunDir(out_dir).prepare(exp, meta, resume, {"checkpoint_every": checkpoint_every, "keep": keep,
+                                                     "checkpoint_minutes": checkpoint_minutes})
 
     # each run's setting: its config and its env's traced options
     flat_setting = [(exp.configs[b // S], point_envs[b // S].task_params()) for b in range(B)]
@@ -364,7 +363,7 @@ def run(
             chunk = min(chunk_updates or checkpoint_every or default_chunk(U), U)
             if checkpoint_every:
                 chunk = min(chunk, checkpoint_every)
-            clock = _Clock(t_entry, _wall_at(out_dir, done) if resume else 0.0, max_seconds)
+            clock = _Clock(t_entry, RunDir(out_dir).wall_at(done) if resume and out_dir else 0.0, max_seconds)
             return _loop(exp, chunk_b, batch_cfgs, states, split, done, chunk, outputs, stop_after_chunks, clock)
         except Exception as e:  # noqa: BLE001 - only out-of-memory is handled
             if not is_oom(e) or per_batch <= n_dev:
@@ -440,56 +439,73 @@ class _Clock:
         return late
 
 
-def _wall_at(out_dir: str | None, update: int) -> float:
-    """wall_s logged at `update` (0 when there is no such row), so a resumed run's clock goes on."""
-    path = os.path.join(out_dir, "metrics.csv") if out_dir else None
-    if not path or not os.path.exists(path):
-        return 0.0
-    walls = [r.get("wall_s", 0.0) for r in logs.read_rows(path) if r["update"] == update]
-    walls = [w for w in walls if np.isfinite(w)]  # NaN in rows logged before the column existed
-    return float(max(walls)) if walls else 0.0
+@dataclasses.dataclass(frozen=True)
+class RunDir:
+    """A run directory as `run` writes it: config.json (the experiment, its meta and run
+    options), metrics.csv, checkpoints/, tb/ (a sweep adds summary.json). Every reader of a
+    run (resume, evaluate, load_policy, acceptance, sweeps) goes through it."""
 
+    path: str
+    FILES = ("config.json", "checkpoints", "metrics.csv", "summary.json")  # any of them: a run is there
 
-RUN_FILES = ("config.json", "checkpoints", "metrics.csv", "summary.json")
+    @property
+    def config_path(self) -> str:
+        return os.path.join(self.path, "config.json")
 
+    @property
+    def checkpoints(self) -> str:
+        return os.path.join(self.path, "checkpoints")
 
-def holds_run(out_dir: str) -> bool:
-    """Whether `out_dir` holds a run or a sweep's outputs (which no new run may overwrite)."""
-    return any(os.path.exists(os.path.join(out_dir, f)) for f in RUN_FILES)
+    def holds_run(self) -> bool:
+        """Whether it holds a run or a sweep's outputs (which no new run may overwrite)."""
+        return any(os.path.exists(os.path.join(self.path, f)) for f in self.FILES)
 
+    def refuse_existing(self) -> None:
+        """FileExistsError if it holds a run: nothing already written is replaced."""
+        if self.holds_run():
+            raise FileExistsError(f"{self.path!r} already holds a run; continue it with --resume, or choose another --out")
 
-def refuse_existing(out_dir: str) -> None:
-    """FileExistsError if `out_dir` holds a run: nothing already written is replaced."""
-    if holds_run(out_dir):
-        raise FileExistsError(
-            f"{out_dir!r} already holds a run; continue it with --resume, or choose another --out"
-        )
+    def config(self) -> dict:
+        """config.json as written (a CheckpointError if there is none: not a run directory)."""
+        if not os.path.exists(self.config_path):
+            raise checkpoint.CheckpointError(f"{self.path!r} is not a run directory (no config.json)")
+        with open(self.config_path) as f:
+            return json.load(f)
 
+    def experiment(self) -> "Experiment":
+        return Experiment.from_json(self.config())
 
-def _run_options(out_dir: str) -> dict:
-    """The checkpoint cadence a run in `out_dir` was started with ({} if it predates them)."""
-    path = os.path.join(out_dir, "config.json")
-    if not os.path.exists(path):
-        return {}
-    with open(path) as f:
-        return json.load(f).get("run_options", {})
+    def run_options(self) -> dict:
+        """The checkpoint cadence the run was started with ({} if none, or it predates them)."""
+        return self.config().get("run_options", {}) if os.path.exists(self.config_path) else {}
 
+    def checkpoint_steps(self) -> list[int]:
+        """Steps (updates done) of the complete checkpoints, ascending."""
+        return checkpoint.all_steps(self.checkpoints)
 
-def _prepare_out_dir(out_dir: str, exp: Experiment, meta: dict, resume: bool, run_options: dict) -> None:
-    cfg_path = os.path.join(out_dir, "config.json")
-    has_run = os.path.exists(cfg_path) or os.path.isdir(os.path.join(out_dir, "checkpoints"))
-    if resume:
-        if not has_run:
-            raise checkpoint.CheckpointError(f"nothing to resume in {out_dir!r}: no config.json or checkpoints/")
-        checkpoint.latest_step(os.path.join(out_dir, "checkpoints"))
-        return
-    refuse_existing(out_dir)
-    os.makedirs(out_dir, exist_ok=True)
-    with open(cfg_path, "w") as f:
-        json.dump({**exp.to_json(), "meta": meta, "labels": exp.labels,
-                   "point_env_options": [exp.point_env_options(p) for p in range(len(exp.configs))],
-                   "num_updates": exp.configs[0].num_updates, "run_options": run_options, "jax": jax.__version__},
-                  f, indent=2)
+    def wall_at(self, update: int) -> float:
+        """wall_s logged at `update` (0 when there is no such row), so a resumed run's clock goes on."""
+        path = os.path.join(self.path, "metrics.csv")
+        if not os.path.exists(path):
+            return 0.0
+        walls = [r.get("wall_s", 0.0) for r in logs.read_rows(path) if r["update"] == update]
+        walls = [w for w in walls if np.isfinite(w)]  # NaN in rows logged before the column existed
+        return float(max(walls)) if walls else 0.0
+
+    def prepare(self, exp: "Experiment", meta: dict, resume: bool, run_options: dict) -> None:
+        """Check a run to resume is there, or write a new run's config.json into an empty place."""
+        if resume:
+            if not (os.path.exists(self.config_path) or os.path.isdir(self.checkpoints)):
+                raise checkpoint.CheckpointError(f"nothing to resume in {self.path!r}: no config.json or checkpoints/")
+            checkpoint.latest_step(self.checkpoints)
+            return
+        self.refuse_existing()
+        os.makedirs(self.path, exist_ok=True)
+        with open(self.config_path, "w") as f:
+            json.dump({**exp.to_json(), "meta": meta, "labels": exp.labels,
+                       "point_env_options": [exp.point_env_options(p) for p in range(len(exp.configs))],
+                       "num_updates": exp.configs[0].num_updates, "run_options": run_options, "jax": jax.__version__},
+                      f, indent=2)
 
 
 def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, chunk: int, outputs: _Outputs,
@@ -606,7 +622,7 @@ def resume_or_run(exp: Experiment, run_dir: str, resume: bool, **options) -> Res
     """`run(exp, run_dir)`; with `resume` and a run already in `run_dir`, continue it instead (or
     only load it, when it had finished), the Result then carrying its whole logged history and
     wall-clock. For drivers that train several runs one after another (co-optimization)."""
-    if not (resume and os.path.exists(os.path.join(run_dir, "config.json"))):
+    if not (resume and os.path.exists(RunDir(run_dir).config_path)):
         return run(exp, run_dir, **options)
     part = run(exp, run_dir, resume=True, **options)
     metrics = logged_metrics(run_dir, exp)

@@ -17,7 +17,7 @@ import pytest
 
 import envs
 from experiments import co_optimization as co
-from ppo_mjx import evaluate
+from ppo_mjx import evaluate, runner
 
 from tests.common import TINY
 
@@ -39,7 +39,7 @@ def test_study_writes_table_plots_and_results(study):
         assert os.path.getsize(os.path.join(out, f)) > 0, f
     for setting in ("co_opt", "fixed", "random_blind"):
         assert os.path.exists(os.path.join(out, setting, "config.json"))
-        assert evaluate.checkpoint_steps(os.path.join(out, setting)) == [TINY.num_updates]
+        assert runner.RunDir(os.path.join(out, setting)).checkpoint_steps() == [TINY.num_updates]
     table = open(os.path.join(out, "table.md")).read()
     rows = [line for line in table.splitlines() if line.startswith("| (")]
     assert len(rows) == 5 + 3  # the report's five rows + three convergence rows
@@ -128,7 +128,7 @@ def test_fall_detection_study_writes_its_files(tmp_path):
     md = open(os.path.join(out, "fall_detection.md")).read()
     assert "| with fall detection |" in md and "| without fall detection |" in md and "Speedup" in md
     # intermediate checkpoints pruned, the final one reloads
-    assert evaluate.checkpoint_steps(os.path.join(out, "with_detection")) == [2]
+    assert runner.RunDir(os.path.join(out, "with_detection")).checkpoint_steps() == [2]
     policy = evaluate.load_policy(os.path.join(out, "without_detection"), index=1)
     assert policy.env.fall_detection is False and policy.env.episode_seconds == 1.0
 

@@ -217,7 +217,7 @@ def test_evaluate_refuses_empty_evaluations(whole):
 
 def test_evaluate_loads_a_checkpoint_by_step(whole):
     out, _ = whole
-    steps = evaluate.checkpoint_steps(out)
+    steps = runner.RunDir(out).checkpoint_steps()
     assert len(steps) >= 2
     first, last = (evaluate.load_policy(out, step=s) for s in (steps[0], steps[-1]))
     assert not np.allclose(jax.tree.leaves(first.params)[0], jax.tree.leaves(last.params)[0])
@@ -283,3 +283,18 @@ def test_every_bad_input_is_one_error_line_naming_the_field_before_compiling(ent
     said = str(e.value.code) + capsys.readouterr().err
     assert e.value.code not in (0, None) and message in said, said
     assert not os.path.exists(tmp_path / "run" / "checkpoints")  # nothing was trained or written
+
+
+def test_a_run_directory_reads_back_what_the_run_wrote(whole, tmp_path):
+    """runner.RunDir: the experiment, the run options, the checkpoint steps and the logged
+    wall-clock of a finished run; a directory without config.json is refused by name."""
+    out, result = whole
+    run = runner.RunDir(out)
+    assert run.holds_run() and run.experiment().to_json() == json.loads(json.dumps(_grid_exp().to_json()))
+    assert run.run_options() == {"checkpoint_every": 2, "keep": runner.DEFAULT_KEEP,
+                                 "checkpoint_minutes": runner.DEFAULT_CHECKPOINT_MINUTES}
+    assert run.checkpoint_steps() == [2, 4, 6] and run.wall_at(6) == pytest.approx(result.wall_s, rel=0.05)
+    empty = runner.RunDir(str(tmp_path))
+    assert not empty.holds_run() and empty.run_options() == {}
+    with pytest.raises(checkpoint.CheckpointError, match="is not a run directory"):
+        empty.experiment()
