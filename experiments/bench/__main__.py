@@ -312,136 +312,173 @@ def main(argv=None) -> None:
                 if s not in sections:  # kept whole: the section's stamp says where it was measured
                     results[s] = previous[s]
                     results["measured"][s] = stamp
-    t_all = time.time()
     os.makedirs(args.out, exist_ok=True)
+    bench = Bench(args, env_names, counts, races, results, earlier, info, json_path, md_path)
+    for section, run_section in RUNNERS.items():  # in this order: fused reads raw's speeds
+        if section in sections:
+            run_section(bench)
+    bench.save()
+    print(f"[bench] wrote {json_path} and {md_path} in {results['total_s']:.0f} s")
 
-    def save(section=None):  # after every section, so a run cut short keeps what it measured
+
+@dataclasses.dataclass
+class Bench:
+    """One benchmark run: its arguments, the results so far, and how they are written."""
+
+    args: argparse.Namespace
+    env_names: list[str]
+    counts: list[int]  # env counts of the raw and fused sections
+    races: dict  # env -> (options, threshold)
+    results: dict
+    earlier: dict  # section -> rows (or dict) of the earlier run, each stamped with where it was measured
+    info: dict
+    json_path: str
+    md_path: str
+    t_start: float = dataclasses.field(default_factory=time.time)
+    raw_speed: dict = dataclasses.field(default_factory=dict)  # (env, num_envs) -> raw env steps/s
+    fused_rows: dict = dataclasses.field(default_factory=dict)  # (env, num_envs) -> a fused row, measured once
+
+    def save(self, section: str | None = None) -> None:
+        """Write the JSON and markdown after every section, so a run cut short keeps what it measured."""
         from experiments.bench.report import markdown
 
+        results = self.results
         if section:
-            results["measured"][section] = info
-            if isinstance(results[section], list) and section in earlier:
-                results[section] = merge_rows(earlier[section], results[section])
-        results["total_s"] = time.time() - t_all
-        with open(json_path, "w") as f:
+            results["measured"][section] = self.info
+            if isinstance(results[section], list) and section in self.earlier:
+                results[section] = merge_rows(self.earlier[section], results[section])
+        results["total_s"] = time.time() - self.t_start
+        with open(self.json_path, "w") as f:
             json.dump(results, f, indent=1)
-        previous = open(md_path).read() if os.path.exists(md_path) else ""
-        with open(md_path, "w") as f:
+        previous = open(self.md_path).read() if os.path.exists(self.md_path) else ""
+        with open(self.md_path, "w") as f:
             f.write(markdown(results, previous))
 
-    def log(section, row):
-        print(f"[bench] {section}", json.dumps(row))
+    def add(self, section: str, row) -> None:
+        """Log a section's row (appended to its list) and save."""
+        print(f"[bench] {section}", json.dumps(row if section != "race" else
+                                              {k: v for k, v in row.items() if k not in ("ours", "brax")}))
+        if isinstance(self.results.get(section), list):
+            self.results[section].append(row)
+        else:
+            self.results[section] = row
+        self.save(section)
 
-    raw_speed = {}
-    if "raw" in sections:
-        jobs = [(e, n) for e in env_names for n in counts]
-        progs = [raw_program(e, n, args.steps) for e, n in jobs]
-        compile_all(progs, args.workers)
-        results["raw"] = []
-        for (e, n), prog in zip(jobs, progs):
-            results["raw"].append(measure_raw(prog, e, n, args.steps, args.repeats))
-            raw_speed[(e, n)] = results["raw"][-1]["steps_per_s"]
-            prog.compiled = None
-            log("raw", results["raw"][-1])
-        save("raw")
-    fused_rows = {}
 
-    def fused_section(key, jobs):
-        """jobs: (env, num_envs, breakdown) -> rows of measure_fused, OOM rows for what does not fit."""
-        todo = [(e, n, b) for e, n, b in jobs if (e, n) not in fused_rows]
-        progs = dict(zip(todo, (fused_programs(e, bench_config(e, n, args.quick), args.updates, b) for e, n, b in todo)))
-        compile_all([q for d in progs.values() for q in d.values()], args.workers)
-        rows = []
-        for e, n, b in jobs:
-            if (e, n) in fused_rows:
-                rows.append(fused_rows[(e, n)])
-                continue
-            d = progs[(e, n, b)]
-            try:
-                r = measure_fused(d, e, bench_config(e, n, args.quick), args.updates, args.repeats, raw_speed.get((e, n)))
-            except Exception as err:  # noqa: BLE001 - the largest size that fits is the answer
-                if not runner.is_oom(err):
-                    raise
-                r = {"env": e, "num_envs": n, "error": "out of memory"}
-            r["preset"] = ENV_PRESETS[e]
-            if (e, n) in raw_speed and "steps_per_s" in r:
-                r["ratio_to_raw"] = r["steps_per_s"] / raw_speed[(e, n)]
-            d.clear()
-            fused_rows[(e, n)] = r
-            rows.append(r)
-            log(key, r)
-        results[key] = rows
-        save(key)
+def run_raw(b: Bench) -> None:
+    jobs = [(e, n) for e in b.env_names for n in b.counts]
+    progs = [raw_program(e, n, b.args.steps) for e, n in jobs]
+    compile_all(progs, b.args.workers)
+    b.results["raw"] = []
+    for (e, n), prog in zip(jobs, progs):
+        row = measure_raw(prog, e, n, b.args.steps, b.args.repeats)
+        b.raw_speed[(e, n)] = row["steps_per_s"]
+        prog.compiled = None
+        b.add("raw", row)
 
-    if "fused" in sections:
-        ref = 4096 if 4096 in counts else counts[0]
-        fused_section("fused", [(e, n, n == ref) for e in env_names for n in counts])
-    if "scaling" in sections:
-        env = env_names[0] if args.quick else args.scaling_env
-        sizes = [16 if args.quick else 256]
-        while sizes[-1] * 2 <= args.scaling_max:
-            sizes.append(sizes[-1] * 2)
-        fused_section("scaling", [(env, n, False) for n in sizes])
-    if "profile" in sections:
-        from experiments.bench.profile import profile_program
 
-        env = env_names[0] if args.quick else args.profile_env
-        cfg = bench_config(env, args.profile_num_envs, args.quick)
-        prog = fused_programs(env, cfg, args.updates, False)["train"]
-        # XLA's command buffers run runs of kernels as one CUDA graph, whose trace events lose
-        # their HLO op, so with them on most time is unattributed. Off for this program only
-        # (on an H100 its time per update was the same either way: 62.8 vs 62.9 ms).
-        prog.compiler_options = {"xla_gpu_enable_command_buffer": ""}
-        # An executable from the persistent compilation cache may have lost the HLO metadata
-        # (op_name) that the attribution reads, so this one program is compiled afresh.
-        cache_on = jax.config.jax_enable_compilation_cache
-        jax.config.update("jax_enable_compilation_cache", False)
+def _fused_rows(b: Bench, key: str, jobs) -> None:
+    """jobs: (env, num_envs, breakdown) -> rows of measure_fused, OOM rows for what does not fit."""
+    todo = [(e, n, bd) for e, n, bd in jobs if (e, n) not in b.fused_rows]
+    progs = dict(zip(todo, (fused_programs(e, bench_config(e, n, b.args.quick), b.args.updates, bd) for e, n, bd in todo)))
+    compile_all([q for d in progs.values() for q in d.values()], b.args.workers)
+    b.results[key] = []
+    for e, n, bd in jobs:
+        if (e, n) in b.fused_rows:
+            b.add(key, b.fused_rows[(e, n)])
+            continue
+        d = progs[(e, n, bd)]
         try:
-            compile_all([prog], 1)
-        finally:
-            jax.config.update("jax_enable_compilation_cache", cache_on)
-        run, run_args = warm_train(prog)
-        results["profile"] = {"env": env, "preset": ENV_PRESETS[env], "num_envs": cfg.num_envs, "updates": args.updates,
-                              "compiler_options": prog.compiler_options}
-        try:
-            results["profile"].update(profile_program(run, run_args, args.updates))
-        except RuntimeError as e:  # a trace we cannot attribute is reported, not fatal to the benchmark
-            results["profile"]["error"] = str(e)
-        log("profile", results["profile"])
-        save("profile")
-    if "brax" in sections:
-        cfgs = [bench_config(e, args.brax_num_envs, args.quick, brax_matched=True) for e in env_names]
-        progs = [fused_programs(e, c, args.brax_updates, False)["train"] for e, c in zip(env_names, cfgs)]
-        compile_all(progs, args.workers)
-        results["brax"] = []
-        for e, c, prog in zip(env_names, cfgs, progs):
-            results["brax"].append(brax_speed(e, c, args.brax_updates, args.repeats, args.quick, prog))
-            prog.compiled = None
-            log("brax", results["brax"][-1])
-            save("brax")
-    if "compile" in sections:
-        from experiments.bench.compile import measure_compile
+            r = measure_fused(d, e, bench_config(e, n, b.args.quick), b.args.updates, b.args.repeats, b.raw_speed.get((e, n)))
+        except Exception as err:  # noqa: BLE001 - the largest size that fits is the answer
+            if not runner.is_oom(err):
+                raise
+            r = {"env": e, "num_envs": n, "error": "out of memory"}
+        r["preset"] = ENV_PRESETS[e]
+        if (e, n) in b.raw_speed and "steps_per_s" in r:
+            r["ratio_to_raw"] = r["steps_per_s"] / b.raw_speed[(e, n)]
+        d.clear()
+        b.fused_rows[(e, n)] = r
+        b.add(key, r)
 
-        results["compile"] = []
-        for e in env_names:
-            results["compile"].append(measure_compile(e, ENV_PRESETS[e], counts[-1] if args.quick else 4096, args.quick))
-            log("compile", results["compile"][-1])
-            save("compile")
-    if "race" in sections:
-        results["race"] = []  # one row per env; --merge keeps the other envs' rows
-        for e, (options, threshold) in races.items():
-            num_envs, steps = RACE_SIZES[e]
-            results["race"].append(brax_race(e, args.race_num_envs or num_envs, args.race_steps or steps, threshold,
-                                             args.quick, options, args.race_evals))
-            log("race", {k: v for k, v in results["race"][-1].items() if k not in ("ours", "brax")})
-            save("race")
-    if "sweep" in sections:
-        results["sweep"] = sweep_scaling(args.sweep_env, 2 if args.quick else 8, 2 if args.quick else 4,
-                                         16 if args.quick else 512, args.sweep_updates, args.repeats, args.quick)
-        log("sweep", results["sweep"])
-        save("sweep")
-    save()
-    print(f"[bench] wrote {json_path} and {md_path} in {results['total_s']:.0f} s")
+
+def run_fused(b: Bench) -> None:
+    ref = 4096 if 4096 in b.counts else b.counts[0]
+    _fused_rows(b, "fused", [(e, n, n == ref) for e in b.env_names for n in b.counts])
+
+
+def run_scaling(b: Bench) -> None:
+    env = b.env_names[0] if b.args.quick else b.args.scaling_env
+    sizes = [16 if b.args.quick else 256]
+    while sizes[-1] * 2 <= b.args.scaling_max:
+        sizes.append(sizes[-1] * 2)
+    _fused_rows(b, "scaling", [(env, n, False) for n in sizes])
+
+
+def run_profile(b: Bench) -> None:
+    from experiments.bench.profile import profile_program
+
+    env = b.env_names[0] if b.args.quick else b.args.profile_env
+    cfg = bench_config(env, b.args.profile_num_envs, b.args.quick)
+    prog = fused_programs(env, cfg, b.args.updates, False)["train"]
+    # XLA's command buffers run runs of kernels as one CUDA graph, whose trace events lose
+    # their HLO op, so with them on most time is unattributed. Off for this program only
+    # (on an H100 its time per update was the same either way: 62.8 vs 62.9 ms).
+    prog.compiler_options = {"xla_gpu_enable_command_buffer": ""}
+    # An executable from the persistent compilation cache may have lost the HLO metadata
+    # (op_name) that the attribution reads, so this one program is compiled afresh.
+    cache_on = jax.config.jax_enable_compilation_cache
+    jax.config.update("jax_enable_compilation_cache", False)
+    try:
+        compile_all([prog], 1)
+    finally:
+        jax.config.update("jax_enable_compilation_cache", cache_on)
+    run, run_args = warm_train(prog)
+    row = {"env": env, "preset": ENV_PRESETS[env], "num_envs": cfg.num_envs, "updates": b.args.updates,
+           "compiler_options": prog.compiler_options}
+    try:
+        row.update(profile_program(run, run_args, b.args.updates))
+    except RuntimeError as e:  # a trace we cannot attribute is reported, not fatal to the benchmark
+        row["error"] = str(e)
+    b.add("profile", row)
+
+
+def run_brax(b: Bench) -> None:
+    cfgs = [bench_config(e, b.args.brax_num_envs, b.args.quick, brax_matched=True) for e in b.env_names]
+    progs = [fused_programs(e, c, b.args.brax_updates, False)["train"] for e, c in zip(b.env_names, cfgs)]
+    compile_all(progs, b.args.workers)
+    b.results["brax"] = []
+    for e, c, prog in zip(b.env_names, cfgs, progs):
+        row = brax_speed(e, c, b.args.brax_updates, b.args.repeats, b.args.quick, prog)
+        prog.compiled = None
+        b.add("brax", row)
+
+
+def run_compile(b: Bench) -> None:
+    from experiments.bench.compile import measure_compile
+
+    b.results["compile"] = []
+    for e in b.env_names:
+        b.add("compile", measure_compile(e, ENV_PRESETS[e], b.counts[-1] if b.args.quick else 4096, b.args.quick))
+
+
+def run_race(b: Bench) -> None:
+    b.results["race"] = []  # one row per env; --merge keeps the other envs' rows
+    for e, (options, threshold) in b.races.items():
+        num_envs, steps = RACE_SIZES[e]
+        b.add("race", brax_race(e, b.args.race_num_envs or num_envs, b.args.race_steps or steps, threshold,
+                                b.args.quick, options, b.args.race_evals))
+
+
+def run_sweep(b: Bench) -> None:
+    q = b.args.quick
+    b.add("sweep", sweep_scaling(b.args.sweep_env, 2 if q else 8, 2 if q else 4, 16 if q else 512,
+                                 b.args.sweep_updates, b.args.repeats, q))
+
+
+# every section's runner, in the order they run
+RUNNERS = {"raw": run_raw, "fused": run_fused, "scaling": run_scaling, "profile": run_profile, "brax": run_brax,
+           "compile": run_compile, "race": run_race, "sweep": run_sweep}
 
 
 if __name__ == "__main__":
