@@ -252,12 +252,25 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
     sweep = [float(v) for v in (values if values is not None else (spec["tiny_sweep"] if tiny else spec["sweep"]))]
     values = sorted({round(v, 6) for v in sweep + [spec["low"], spec["high"]]})
     settings = [k for k in SETTINGS if extra or k != "random_blind"]
-    param, unit = spec["param"], spec["unit"]
+    param = spec["param"]
     os.makedirs(out, exist_ok=True)
     print(f"[co-opt] {env_name}: {len(settings)} settings x {len(seeds)} seeds (vmapped), "
           f"{config.num_envs} envs x {config.num_updates} updates = {config.num_updates * config.batch_size:,} "
           f"env steps per seed; evaluation at {len(values)} {param} values x {eval_envs} envs")
 
+    results = train_settings(env_name, settings, config, seeds, env_options, out, resume, progress, max_parallel)
+    per_seed, eval_wall = evaluate_settings(env_name, settings, results, config, values, eval_envs, env_options,
+                                            eval_seed)
+    summary, curves = summarize(env_name, settings, results, per_seed, eval_wall, values, config, seeds, eval_envs,
+                                tiny, out, extra, eval_seed)
+    write_report(summary, curves, results, out)
+    return summary
+
+
+def train_settings(env_name: str, settings: Sequence[str], config: PPOConfig, seeds: list[int],
+                   env_options: dict | None, out: str, resume: bool = False, progress: bool = True,
+                   max_parallel: int | None = None) -> dict[str, runner.Result]:
+    """Each setting's seeds as one vmapped run in out/<setting>/ (resumed or only loaded with `resume`)."""
     results: dict[str, runner.Result] = {}
     for key in settings:
         opts = setting_options(env_name, key, env_options)
@@ -268,8 +281,14 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
         sps = results[key].metrics["steps_per_s"][0, 0]
         print(f"[co-opt] trained {SETTINGS[key][0]} {key} in {results[key].wall_s:.1f} s "
               f"({np.median(sps[1:] if sps.size > 1 else sps):,.0f} env steps/s after the first chunk)", flush=True)
+    return results
 
-    # ------------------------------------------------------------ evaluation
+
+def evaluate_settings(env_name: str, settings: Sequence[str], results: dict[str, runner.Result], config: PPOConfig,
+                      values: list[float], eval_envs: int, env_options: dict | None, eval_seed: int):
+    """Every seed's policy of every setting at every pinned mass (one program per setting) ->
+    ({setting: {metric: [S, V] per-seed means over the envs}}, {setting: evaluation seconds})."""
+    spec = SPECS[env_name]
     metric_keys = [m for m, _, _ in spec["metrics"] + spec["extra_metrics"]]
     eval_envs_by_observe: dict[bool, envs.MjxTask] = {}
     per_seed: dict[str, dict[str, np.ndarray]] = {}
@@ -282,13 +301,24 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
         batch = evaluate.stack_policies(results[key])
         t0 = time.time()
         stats = evaluate.evaluate_at_params_jit(env, config, batch.params, batch.obs_stats,
-                                                {param: np.asarray(values, np.float32)},
+                                                {spec["param"]: np.asarray(values, np.float32)},
                                                 jax.random.PRNGKey(eval_seed), eval_envs, None)
         stats = jax.device_get(stats)
         eval_wall[key] = time.time() - t0
         print(f"[co-opt] evaluated {key} in {eval_wall[key]:.1f} s", flush=True)
         per_seed[key] = {m: logs.nanmean(np.asarray(stats[m]), -1) for m in metric_keys + ["length"]}  # [S, V]
+    return per_seed, eval_wall
 
+
+def summarize(env_name: str, settings: Sequence[str], results: dict[str, runner.Result], per_seed: dict,
+              eval_wall: dict, values: list[float], config: PPOConfig, seeds: list[int], eval_envs: int, tiny: bool,
+              out: str, extra: bool, eval_seed: int) -> tuple[dict, dict]:
+    """(The study's results: the report's table rows, every claim tested and decided, Holm over
+    all of them, convergence and the per-seed evaluation; the generalization curves
+    {setting: {metric: [ci95 per value]}})."""
+    spec = SPECS[env_name]
+    param, unit = spec["param"], spec["unit"]
+    metric_keys = [m for m, _, _ in spec["metrics"] + spec["extra_metrics"]]
     curves = {key: {m: [ci95(per_seed[key][m][:, v]) for v in range(len(values))] for m in metric_keys}
               for key in settings}
 
@@ -341,6 +371,17 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
         "table": rows, "verdicts": verdicts, "training_claims": curve_claims,
         "speedup": _speedup(conv),
     }
+    return summary, curves
+
+
+def write_report(summary: dict, curves: dict, results: dict[str, runner.Result], out: str) -> None:
+    """generalization.png, training_curves.png, results.json and table.md into `out`."""
+    env_name = summary["env"]
+    spec = SPECS[env_name]
+    settings, values, seeds = list(summary["settings"]), summary["values"], summary["seeds"]
+    param, unit = summary["param"], summary["unit"]
+    metric_keys = [m for m, _, _ in spec["metrics"] + spec["extra_metrics"]]
+    conv = {key: summary["settings"][key]["convergence"] for key in settings}
     labels = {key: f"{SETTINGS[key][0]} {SETTINGS[key][1]}" for key in settings}
     plot_generalization(values, {labels[k]: {m: curves[k][m] for m in metric_keys} for k in settings},
                         spec["metrics"], os.path.join(out, "generalization.png"),
@@ -354,7 +395,6 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
         json.dump(jsonable(summary), f, indent=2)
     with open(os.path.join(out, "table.md"), "w") as f:
         f.write(table_markdown(summary, spec))
-    return summary
 
 
 def _speedup(conv: dict) -> dict:
