@@ -101,37 +101,63 @@ def run_study(out: str | None = None, seeds: int | Sequence[int] | None = None, 
           f"{U * config.batch_size:,} env steps per seed; snapshots every {every} updates, "
           f"{eval_envs} evaluation envs each")
 
-    eval_env = envs.make("biped", fall_detection=True, **env_options)
+    eval_env = envs.make("biped", fall_detection=True, **env_options)  # one for both: one evaluation program
     results, curves, snap_steps, snap_wall, eval_wall = {}, {}, {}, {}, {}
-    for key, detect in SETTINGS.items():
-        exp = runner.Experiment(env="biped", configs=[config], seeds=seeds,
-                                env_options={**env_options, "fall_detection": detect}, name=f"biped {LABELS[key]}")
-        run_dir = os.path.join(out, key)
-        res = runner.run(exp, run_dir, progress=progress, max_parallel=max_parallel, checkpoint_every=every,
-                         keep=snapshots + 2)
-        results[key] = res
-        sps = res.metrics["steps_per_s"][0, 0]
-        print(f"[fall] trained {key} in {res.wall_s:.1f} s "
-              f"({np.median(sps[1:] if sps.size > 1 else sps):,.0f} env steps/s after the first chunk)", flush=True)
-        steps = [s for s in runner.RunDir(run_dir).checkpoint_steps() if s <= U]
-        batches = [evaluate.load_policies(run_dir, point=0, step=s) for s in steps]
-        params = jax.tree.map(lambda *xs: np.concatenate(xs), *[b.params for b in batches])
-        stats = jax.tree.map(lambda *xs: np.concatenate(xs), *[b.obs_stats for b in batches])
-        t0 = time.time()
-        ev = jax.device_get(evaluate.evaluate_at_params_jit(eval_env, config, params, stats, {},
-                                                            jax.random.PRNGKey(eval_seed), eval_envs, None))
-        eval_wall[key] = time.time() - t0
-        print(f"[fall] evaluated {len(steps)} snapshots of {key} in {eval_wall[key]:.1f} s", flush=True)
-        K, S = len(steps), len(seeds)
-        curves[key] = {m: logs.nanmean(np.asarray(ev[m]), -1).reshape(K, S) for m in METRICS}  # [K, S]
-        wall = wall_per_update(res)
-        snap_steps[key] = [int(s) * config.batch_size for s in steps]
-        snap_wall[key] = [float(wall[s - 1]) for s in steps]
-        if prune:
-            ckpt = os.path.join(run_dir, "checkpoints")
-            for s in steps[:-1]:
-                shutil.rmtree(os.path.join(ckpt, str(s)), ignore_errors=True)
+    for key in SETTINGS:
+        results[key], curves[key], snap_steps[key], snap_wall[key], eval_wall[key] = train_and_evaluate(
+            key, config, seeds, env_options, eval_env, every, snapshots, eval_envs, eval_seed, out, progress,
+            max_parallel, prune)
+    summary = summarize(results, curves, snap_steps, snap_wall, eval_wall, metric, threshold, seeds, tiny, config,
+                        env_options, every, eval_envs, eval_seed, out)
+    plot(summary, results, os.path.join(out, "fall_detection.png"))
+    with open(os.path.join(out, "results.json"), "w") as f:
+        json.dump(jsonable(summary), f, indent=2)
+    with open(os.path.join(out, "fall_detection.md"), "w") as f:
+        f.write(markdown(summary))
+    return summary
 
+
+def train_and_evaluate(key: str, config: PPOConfig, seeds: list[int], env_options: dict, eval_env: envs.MjxTask,
+                       every: int, snapshots: int, eval_envs: int, eval_seed: int, out: str, progress: bool = True,
+                       max_parallel: int | None = None, prune: bool = True):
+    """Train one setting (its seeds vmapped, a checkpoint every `every` updates) and evaluate
+    each snapshot on `eval_env` (the biped with fall detection) -> (Result, {metric: [K, S]}, env steps [K],
+    wall-clock [K] of each snapshot, evaluation seconds)."""
+    detect = SETTINGS[key]
+    exp = runner.Experiment(env="biped", configs=[config], seeds=seeds,
+                            env_options={**env_options, "fall_detection": detect}, name=f"biped {LABELS[key]}")
+    run_dir = os.path.join(out, key)
+    U = config.num_updates
+    res = runner.run(exp, run_dir, progress=progress, max_parallel=max_parallel, checkpoint_every=every,
+                     keep=snapshots + 2)
+    sps = res.metrics["steps_per_s"][0, 0]
+    print(f"[fall] trained {key} in {res.wall_s:.1f} s "
+          f"({np.median(sps[1:] if sps.size > 1 else sps):,.0f} env steps/s after the first chunk)", flush=True)
+    steps = [s for s in runner.RunDir(run_dir).checkpoint_steps() if s <= U]
+    batches = [evaluate.load_policies(run_dir, point=0, step=s) for s in steps]
+    params = jax.tree.map(lambda *xs: np.concatenate(xs), *[b.params for b in batches])
+    stats = jax.tree.map(lambda *xs: np.concatenate(xs), *[b.obs_stats for b in batches])
+    t0 = time.time()
+    ev = jax.device_get(evaluate.evaluate_at_params_jit(eval_env, config, params, stats, {},
+                                                        jax.random.PRNGKey(eval_seed), eval_envs, None))
+    eval_s = time.time() - t0
+    print(f"[fall] evaluated {len(steps)} snapshots of {key} in {eval_s:.1f} s", flush=True)
+    K, S = len(steps), len(seeds)
+    curves = {m: logs.nanmean(np.asarray(ev[m]), -1).reshape(K, S) for m in METRICS}  # [K, S]
+    wall = wall_per_update(res)
+    if prune:
+        ckpt = runner.RunDir(run_dir).checkpoints
+        for s in steps[:-1]:
+            shutil.rmtree(os.path.join(ckpt, str(s)), ignore_errors=True)
+    return res, curves, [int(s) * config.batch_size for s in steps], [float(wall[s - 1]) for s in steps], eval_s
+
+
+def summarize(results: dict, curves: dict, snap_steps: dict, snap_wall: dict, eval_wall: dict, metric: str,
+              threshold: float | None, seeds: list[int], tiny: bool, config: PPOConfig, env_options: dict, every: int,
+              eval_envs: int, eval_seed: int, out: str) -> dict:
+    """Per setting: env steps and wall-clock to the threshold per seed, finals, throughput,
+    curves; and the speedup without / with detection (a lower bound if "without" never got there)."""
+    U = config.num_updates
     finals = {key: float(logs.nanmean(curves[key][metric][-1])) for key in SETTINGS}
     auto = threshold is None
     if auto:
@@ -175,11 +201,6 @@ def run_study(out: str | None = None, seeds: int | Sequence[int] | None = None, 
                "threshold_auto": auto, "seeds": seeds, "tiny": tiny, "config": config.to_dict(),
                "env_options": env_options, "env_steps_per_seed": U * config.batch_size, "snapshot_every": every,
                "eval_envs": eval_envs, "eval_seed": eval_seed, "settings": per_setting, "speedup": speedup}
-    plot(summary, results, os.path.join(out, "fall_detection.png"))
-    with open(os.path.join(out, "results.json"), "w") as f:
-        json.dump(jsonable(summary), f, indent=2)
-    with open(os.path.join(out, "fall_detection.md"), "w") as f:
-        f.write(markdown(summary))
     return summary
 
 
