@@ -1,9 +1,23 @@
 """PPO loss (the report's Algorithm 2): clipped surrogate, clipped value, entropy."""
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
+from flax import struct
 
 from ppo_mjx import networks
+
+
+@struct.dataclass
+class Batch:
+    """What SGD trains on, each leaf [B, ...] (an update's rollout flattened, or a mini-batch of it)."""
+
+    obs: jax.Array  # [B, O] normalised
+    actions: jax.Array  # [B, A]
+    log_probs: jax.Array  # [B] under the rollout's policy
+    values: jax.Array  # [B] the rollout's values, in value-scaler units
+    returns: jax.Array  # [B] GAE targets, in value-scaler units
+    advantages: jax.Array  # [B]
 
 
 def approx_kl(log_ratio):
@@ -26,13 +40,12 @@ def value_loss(predicted, old_values, returns, value_clip):
     return jnp.mean((returns - predicted) ** 2)
 
 
-def ppo_loss(params, policy, value, batch, config):
-    """Total loss and metrics for a mini-batch dict with [B, ...] arrays
-    obs, actions, log_probs, values, returns, advantages (values/returns in value-scaler units)."""
-    mean, log_std = policy.apply(params["policy"], batch["obs"])
-    log_ratio = networks.log_prob(mean, log_std, batch["actions"]) - batch["log_probs"]
-    pi_loss = policy_loss(log_ratio, batch["advantages"], config.clip_ratio)
-    v_loss = value_loss(value.apply(params["value"], batch["obs"]), batch["values"], batch["returns"], config.value_clip)
+def ppo_loss(params, policy, value, batch: Batch, config):
+    """Total loss [] and metrics of a mini-batch."""
+    mean, log_std = policy.apply(params["policy"], batch.obs)
+    log_ratio = networks.log_prob(mean, log_std, batch.actions) - batch.log_probs
+    pi_loss = policy_loss(log_ratio, batch.advantages, config.clip_ratio)
+    v_loss = value_loss(value.apply(params["value"], batch.obs), batch.values, batch.returns, config.value_clip)
     ent = networks.entropy(log_std)
     total = pi_loss + config.value_coef * v_loss - config.entropy_coef * ent
     return total, {"policy_loss": pi_loss, "value_loss": v_loss, "entropy": ent, "approx_kl": approx_kl(log_ratio)}

@@ -1,12 +1,26 @@
 """Acting and rollout collection: one `lax.scan` over time of the batched env."""
 from __future__ import annotations
 
-from typing import Any
 
 import jax
 import jax.numpy as jnp
+from flax import struct
 
 from ppo_mjx import networks, normalize
+
+
+@struct.dataclass
+class Transition:
+    """One step of every env; `rollout` stacks them time-major, each leaf [T, N, ...]."""
+
+    obs: jax.Array  # [N, O] normalised, as the policy saw them
+    raw_obs: jax.Array  # [N, O]
+    actions: jax.Array  # [N, A]
+    log_probs: jax.Array  # [N]
+    values: jax.Array  # [N], reward units
+    rewards: jax.Array  # [N], scaled, truncation-bootstrapped
+    dones: jax.Array  # [N]
+    episode: dict  # {return, length, **metrics} [N] of the episodes ending here (valid where done)
 
 
 def policy_value(policy, value, params, obs_stats, value_stats, config, obs):
@@ -19,10 +33,7 @@ def policy_value(policy, value, params, obs_stats, value_stats, config, obs):
 def rollout(env, policy, value, config, params, obs_stats, value_stats, env_state, key):
     """Collect `config.rollout_length` steps from the batched `env` (an envs.TrainingWrapper).
 
-    Returns (env_state, transitions) with transitions a dict of time-major arrays:
-    obs [T, N, O] (normalised, as the policy saw them), raw_obs [T, N, O], actions [T, N, A],
-    log_probs, values, rewards (scaled, truncation-bootstrapped), dones [T, N], and
-    episode: {return, length, **metrics} [T, N] of episodes ending at t (valid where done).
+    Returns (env_state, Transition with leaves [T, N, ...]).
     """
 
     def bootstrap_value(final_obs):
@@ -46,28 +57,20 @@ def rollout(env, policy, value, config, params, obs_stats, value_stats, env_stat
             next_state.info["final_obs"],
         )
         reward = reward + config.gamma * v_final * truncation
-        transition = {
-            "obs": obs_n,
-            "raw_obs": state.obs,
-            "actions": action,
-            "log_probs": networks.log_prob(mean, log_std, action),
-            "values": v,
-            "rewards": reward,
-            "dones": next_state.done,
-            "episode": next_state.info["episode"],
-        }
-        return next_state, transition
+        return next_state, Transition(obs=obs_n, raw_obs=state.obs, actions=action,
+                                      log_probs=networks.log_prob(mean, log_std, action), values=v, rewards=reward,
+                                      dones=next_state.done, episode=next_state.info["episode"])
 
     return jax.lax.scan(step, env_state, jax.random.split(key, config.rollout_length))
 
 
-def episode_summary(transitions: dict[str, Any], previous: dict[str, jax.Array]):
+def episode_summary(transitions: Transition, previous: dict[str, jax.Array]):
     """Mean over episodes that ended in this rollout of each `episode` entry ([T, N] -> []).
     Where none ended, the previous values are carried over. Also returns the count."""
-    dones = transitions["dones"]
+    dones = transitions.dones
     count = dones.sum()
     means = {
         k: jnp.where(count > 0, (v * dones).sum() / jnp.maximum(count, 1.0), previous[k])
-        for k, v in transitions["episode"].items()
+        for k, v in transitions.episode.items()
     }
     return means, count

@@ -155,19 +155,13 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
             last_value = rollout.policy_value(
                 policy, value, state.params, state.obs_stats, state.value_stats, cfg, env_state.obs
             )[3]
-            returns, advantages = gae_lib.gae(tr["rewards"], tr["dones"], tr["values"], last_value, cfg.gamma, cfg.gae_lambda)
+            returns, advantages = gae_lib.gae(tr.rewards, tr.dones, tr.values, last_value, cfg.gamma, cfg.gae_lambda)
             # Value targets and old values in the (updated) value scaler's units, as skrl does.
             value_stats = normalize.update(state.value_stats, returns[..., None])
             to_value_units = lambda x: normalize.normalize(value_stats, x[..., None], cfg.normalize_value)[..., 0]
-            batch = {
-                "obs": tr["obs"],
-                "actions": tr["actions"],
-                "log_probs": tr["log_probs"],
-                "values": to_value_units(tr["values"]),
-                "returns": to_value_units(returns),
-                "advantages": advantages,
-            }
-            batch = jax.tree.map(lambda x: x.reshape((static.batch_size,) + x.shape[2:]), batch)
+            batch = losses.Batch(obs=tr.obs, actions=tr.actions, log_probs=tr.log_probs, values=to_value_units(tr.values),
+                                 returns=to_value_units(returns), advantages=advantages)
+            batch = jax.tree.map(lambda x: x.reshape((static.batch_size,) + x.shape[2:]), batch)  # [T, N] -> [B]
             lr_used = lr
             loss_fn = lambda params, mb: losses.ppo_loss(params, policy, value, mb, cfg)
             params, opt_state, lr, sgd_metrics = sgd_epochs(
@@ -178,7 +172,7 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
         new_state = TrainState(
             params=params,
             opt_state=opt_state,
-            obs_stats=normalize.update(state.obs_stats, tr["raw_obs"]),
+            obs_stats=normalize.update(state.obs_stats, tr.raw_obs),
             value_stats=value_stats,
             env_state=env_state,
             key=key,
@@ -191,7 +185,7 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
             "episodes": episodes,
             **sgd_metrics,
             "lr": lr_used,  # the first epoch's (the KL-adaptive rule changes it between epochs)
-            "reward_mean": tr["rewards"].mean(),
+            "reward_mean": tr.rewards.mean(),
             "env_steps": (state.update + 1).astype(jnp.float32) * static.batch_size,
         }
         return new_state, metrics

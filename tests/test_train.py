@@ -235,15 +235,15 @@ def test_time_limit_bootstrap_adds_discounted_value_only_at_truncation():
                                state.value_stats, state.env_state, jax.random.PRNGKey(1))[1]
 
     on, off = jax.jit(collect)(TINY.replace(bootstrap_truncation=True)), jax.jit(collect)(TINY)
-    diff = np.asarray(on["rewards"] - off["rewards"])
-    truncated = np.asarray(off["dones"]) > 0
+    diff = np.asarray(on.rewards - off.rewards)
+    truncated = np.asarray(off.dones) > 0
     assert truncated.any() and np.all(diff[~truncated] == 0)
     # Independent replay of the same actions to get V(s_final) before each auto-reset.
     value_of = jax.jit(lambda obs: rollout.policy_value(learner.policy, learner.value, state.params, state.obs_stats,
                                                         state.value_stats, TINY, obs)[3])
     env_state, step = state.env_state, jax.jit(learner.env.step)
     for t in range(TINY.rollout_length):
-        env_state = step(env_state, off["actions"][t])
+        env_state = step(env_state, off.actions[t])
         expected = TINY.gamma * np.asarray(value_of(env_state.info["final_obs"]))
         mask = truncated[t]
         np.testing.assert_allclose(diff[t][mask], expected[mask], rtol=1e-4, atol=1e-5)
