@@ -94,8 +94,7 @@ def load_policy(run_dir: str, index: int | tuple[int, int] | None = None, value:
         if env_overrides else batch.env
     params = jax.tree.map(lambda x: jnp.asarray(x[seed]), batch.params)
     obs_stats = jax.tree.map(lambda x: jnp.asarray(x[seed]), batch.obs_stats)
-    policy_net, _ = networks.make_networks(config, env.action_size)
-    inference = networks.make_inference_fn(policy_net, bool(config.normalize_obs))
+    inference = networks.PPONetworks.of(config, env.action_size).inference_fn(bool(config.normalize_obs))
     act = jax.jit(lambda obs, key=None: inference(params, obs_stats, obs, key))
 
     return Policy(env, config, params, obs_stats, act, b, run_dir)
@@ -241,8 +240,7 @@ def evaluate_at_params(env, config: PPOConfig, policy_params, obs_stats, param_v
     (always, with the default `steps`), entries are NaN where it did not.
     """
     steps = int(steps or env.episode_length)
-    policy_net, _ = networks.make_networks(config, env.action_size)
-    inference = networks.make_inference_fn(policy_net, config.normalize_obs)
+    inference = networks.PPONetworks.of(config, env.action_size).inference_fn(config.normalize_obs)
     k_reset, _ = jax.random.split(key)
 
     def one(params, stats, values, task):
@@ -343,8 +341,8 @@ def _load_all(run_dir: str, exp, env, step: int | None) -> tuple[int, dict]:
     """(step, {"params", "obs_stats"}) of every run of `run_dir`'s checkpoint (latest, or
     `step`), on the flat run axis; `env` gives the observation and action sizes."""
     obs_size = env.observation_size
-    policy_net, value_net = networks.make_networks(exp.configs[0], env.action_size)
-    one = jax.eval_shape(lambda: {"params": networks.init_params(policy_net, value_net, jax.random.PRNGKey(0), obs_size),
+    nets = networks.PPONetworks.of(exp.configs[0], env.action_size)
+    one = jax.eval_shape(lambda: {"params": nets.init(jax.random.PRNGKey(0), obs_size),
                                   "obs_stats": normalize.init(obs_size)})
     runs = len(exp.configs) * len(exp.seeds)
     target = jax.tree.map(lambda x: jax.ShapeDtypeStruct((runs,) + x.shape, x.dtype), one)

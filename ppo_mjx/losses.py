@@ -40,12 +40,12 @@ def value_loss(predicted, old_values, returns, value_clip):
     return jnp.mean((returns - predicted) ** 2)
 
 
-def ppo_loss(params, policy, value, batch: Batch, config):
-    """Total loss [] and metrics of a mini-batch."""
-    mean, log_std = policy.apply(params["policy"], batch.obs)
+def ppo_loss(params, nets, batch: Batch, config):
+    """Total loss [] and metrics of a mini-batch (`nets`: networks.PPONetworks)."""
+    mean, log_std = nets.policy.apply(params["policy"], batch.obs)
     log_ratio = networks.log_prob(mean, log_std, batch.actions) - batch.log_probs
     pi_loss = policy_loss(log_ratio, batch.advantages, config.clip_ratio)
-    v_loss = value_loss(value.apply(params["value"], batch.obs), batch.values, batch.returns, config.value_clip)
+    v_loss = value_loss(nets.value.apply(params["value"], batch.obs), batch.values, batch.returns, config.value_clip)
     ent = networks.entropy(log_std)
     total = pi_loss + config.value_coef * v_loss - config.entropy_coef * ent
     return total, {"policy_loss": pi_loss, "value_loss": v_loss, "entropy": ent, "approx_kl": approx_kl(log_ratio)}

@@ -20,7 +20,7 @@ from importlib.util import find_spec
 #   Franka reach runs hung in 6 of 6 tries on 2 cores (1 in 8 with it off). Its cause was
 #   found later: jaxlib's batched LAPACK QR (the orthogonal init, batched by vmap) waits
 #   on XLA's thread pool while the pool is busy (gdb: a thread in _lapack.so's
-#   BlockingCounter::Wait). `networks.init_params` now inits runs one after another
+#   BlockingCounter::Wait). `networks.PPONetworks.init` now inits runs one after another
 #   (`sequential_vmap`), and the hang is gone even with the scheduler on (0 of 10 tries,
 #   against 1 of 3 before); the flag is kept because every CPU timing so far used it.
 CPU_XLA_FLAGS = ("--xla_cpu_use_fusion_emitters=false", "--xla_cpu_enable_concurrency_optimized_scheduler=false")

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from ppo_mjx import networks, normalize
+from ppo_mjx import networks
 
 
 @struct.dataclass
@@ -23,27 +23,21 @@ class Transition:
     episode: dict  # {return, length, **metrics} [N] of the episodes ending here (valid where done)
 
 
-def policy_value(policy, value, params, obs_stats, value_stats, config, obs):
-    """Normalise raw obs [N, O] -> (obs_n [N, O], mean [N, A], log_std [A], V [N] in reward units)."""
-    obs_n, mean, log_std = networks.policy_distribution(policy, params["policy"], obs_stats, obs, config.normalize_obs)
-    v = normalize.denormalize(value_stats, value.apply(params["value"], obs_n), config.normalize_value)
-    return obs_n, mean, log_std, v
-
-
-def rollout(env, policy, value, config, params, obs_stats, value_stats, env_state, key):
-    """Collect `config.rollout_length` steps from the batched `env` (an envs.TrainingWrapper).
+def rollout(env, nets, config, params, obs_stats, value_stats, env_state, key):
+    """Collect `config.rollout_length` steps from the batched `env` (an envs.TrainingWrapper)
+    with `nets` (networks.PPONetworks) at `params` and the scalers' statistics.
 
     Returns (env_state, Transition with leaves [T, N, ...]).
     """
 
     def bootstrap_value(final_obs):
         with jax.named_scope("policy"):
-            return policy_value(policy, value, params, obs_stats, value_stats, config, final_obs)[3]
+            return nets.policy_value(params, obs_stats, value_stats, config, final_obs)[3]
 
     def step(state, key):
         # Named scopes let a profile attribute device time to physics / policy / update.
         with jax.named_scope("policy"):
-            obs_n, mean, log_std, v = policy_value(policy, value, params, obs_stats, value_stats, config, state.obs)
+            obs_n, mean, log_std, v = nets.policy_value(params, obs_stats, value_stats, config, state.obs)
             action = networks.sample(key, mean, log_std)
         with jax.named_scope("physics"):
             next_state = env.step(state, action)

@@ -54,8 +54,7 @@ class Learner(NamedTuple):
     update: Callable  # (config, state[, task]) -> (state, metrics of one update)
     updates: Callable  # (config, state, n: static int[, active: traced int, task]) -> (state, metrics [n])
     env: Any  # the batched env (envs.TrainingWrapper)
-    policy: Any
-    value: Any
+    nets: networks.PPONetworks
 
 
 def _clip_by_global_norm(grads, max_norm):
@@ -116,7 +115,7 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
     config.validate()
     static = config
     batched_env = envs_lib.wrap(env, static.num_envs)
-    policy, value = networks.make_networks(static, env.action_size)
+    nets = networks.PPONetworks.of(static, env.action_size)
     adam = optax.scale_by_adam(eps=ADAM_EPS)
     obs_size = env.observation_size
 
@@ -128,7 +127,7 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
         static.check_same_static(cfg)
         key = jax.random.fold_in(key, cfg.seed)
         k_params, k_env, key = jax.random.split(key, 3)
-        params = networks.init_params(policy, value, k_params, obs_size)
+        params = nets.init(k_params, obs_size)
         env_state = env_for(task).reset(k_env)
         # NaN until the first episode finishes, then carried forward between finishes.
         # (strongly typed f32, like the values that replace it, so the program compiles once)
@@ -149,12 +148,10 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
         key, k_roll, k_sgd = jax.random.split(state.key, 3)
         lr = schedules.lr_for_update(cfg, state.lr, state.update, static.num_updates)
         env_state, tr = rollout.rollout(
-            env_for(task), policy, value, cfg, state.params, state.obs_stats, state.value_stats, state.env_state, k_roll
+            env_for(task), nets, cfg, state.params, state.obs_stats, state.value_stats, state.env_state, k_roll
         )
         with jax.named_scope("update"):  # GAE, scalers and SGD (a profile's "update")
-            last_value = rollout.policy_value(
-                policy, value, state.params, state.obs_stats, state.value_stats, cfg, env_state.obs
-            )[3]
+            last_value = nets.policy_value(state.params, state.obs_stats, state.value_stats, cfg, env_state.obs)[3]
             returns, advantages = gae_lib.gae(tr.rewards, tr.dones, tr.values, last_value, cfg.gamma, cfg.gae_lambda)
             # Value targets and old values in the (updated) value scaler's units, as skrl does.
             value_stats = normalize.update(state.value_stats, returns[..., None])
@@ -163,7 +160,7 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
                                  returns=to_value_units(returns), advantages=advantages)
             batch = jax.tree.map(lambda x: x.reshape((static.batch_size,) + x.shape[2:]), batch)  # [T, N] -> [B]
             lr_used = lr
-            loss_fn = lambda params, mb: losses.ppo_loss(params, policy, value, mb, cfg)
+            loss_fn = lambda params, mb: losses.ppo_loss(params, nets, mb, cfg)
             params, opt_state, lr, sgd_metrics = sgd_epochs(
                 loss_fn, adam, cfg, static.num_epochs, static.num_minibatches,
                 state.params, state.opt_state, lr, batch, k_sgd,
@@ -205,7 +202,7 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
 
         return jax.lax.scan(step, state, jnp.arange(n))
 
-    return Learner(init, update, updates, batched_env, policy, value)
+    return Learner(init, update, updates, batched_env, nets)
 
 
 def make_train(env: envs_lib.MjxTask, config: PPOConfig) -> Callable:

@@ -231,7 +231,7 @@ def test_time_limit_bootstrap_adds_discounted_value_only_at_truncation():
     state = learner.init(TINY, jax.random.PRNGKey(0))
 
     def collect(cfg):
-        return rollout.rollout(learner.env, learner.policy, learner.value, cfg, state.params, state.obs_stats,
+        return rollout.rollout(learner.env, learner.nets, cfg, state.params, state.obs_stats,
                                state.value_stats, state.env_state, jax.random.PRNGKey(1))[1]
 
     on, off = jax.jit(collect)(TINY.replace(bootstrap_truncation=True)), jax.jit(collect)(TINY)
@@ -239,7 +239,7 @@ def test_time_limit_bootstrap_adds_discounted_value_only_at_truncation():
     truncated = np.asarray(off.dones) > 0
     assert truncated.any() and np.all(diff[~truncated] == 0)
     # Independent replay of the same actions to get V(s_final) before each auto-reset.
-    value_of = jax.jit(lambda obs: rollout.policy_value(learner.policy, learner.value, state.params, state.obs_stats,
+    value_of = jax.jit(lambda obs: learner.nets.policy_value(state.params, state.obs_stats,
                                                         state.value_stats, TINY, obs)[3])
     env_state, step = state.env_state, jax.jit(learner.env.step)
     for t in range(TINY.rollout_length):
@@ -279,11 +279,11 @@ def test_vmapped_init_is_each_runs_own_init_and_does_not_deadlock():
         from ppo_mjx import networks
         from ppo_mjx.config import PPOConfig
         cfg = PPOConfig(policy_hidden=(256, 128, 64), value_hidden=(256, 128, 64))
-        policy, value = networks.make_networks(cfg, 8)
+        nets = networks.PPONetworks.of(cfg, 8)
         keys = jax.random.split(jax.random.PRNGKey(0), 16)
 
         def init(k):  # the params and, beside them, the optimiser state (as the learner's init)
-            params = networks.init_params(policy, value, k, 40)
+            params = nets.init(k, 40)
             return params, optax.scale_by_adam().init(params)
 
         grid = jax.jit(jax.vmap(init))(keys)

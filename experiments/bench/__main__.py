@@ -136,7 +136,7 @@ def fused_programs(env_name: str, cfg: PPOConfig, updates: int, breakdown: bool)
                             lambda: (cfg, init(cfg, key)))}
     if breakdown:
         def rollout_only(s, k):
-            return rollout.rollout(learner.env, learner.policy, learner.value, cfg, s.params, s.obs_stats,
+            return rollout.rollout(learner.env, learner.nets, cfg, s.params, s.obs_stats,
                                    s.value_stats, s.env_state, k)[0]
 
         out["rollout"] = Program(jax.jit(rollout_only).lower(abstract, key),

@@ -67,7 +67,7 @@ learner, state = learner_for(cfg)
 action = jax.numpy.zeros((cfg.num_envs, learner.env.action_size))
 parts = {
     "physics": seconds(learner.env.step, state.env_state, action),
-    "rollout": seconds(lambda c, s: rollout.rollout(learner.env, learner.policy, learner.value, c, s.params, s.obs_stats,
+    "rollout": seconds(lambda c, s: rollout.rollout(learner.env, learner.nets, c, s.params, s.obs_stats,
                                                     s.value_stats, s.env_state, s.key), cfg, state),
     "update": seconds(learner.update, cfg, state),
 }
