@@ -49,13 +49,16 @@ def number_option(name: str, value: Any, ok: Callable[[float], bool], allowed: s
     return number
 
 
+# The words a bool may be written as, everywhere (env options, config fields, the command line).
+BOOL_WORDS = {"true": True, "on": True, "yes": True, "1": True, "false": False, "off": False, "no": False, "0": False}
+
+
 def bool_option(name: str, value: Any) -> bool:
     """`value` as a bool (True/False, 1/0 or their words), or a ValueError naming the option."""
-    words = {"true": True, "on": True, "yes": True, "1": True, "false": False, "off": False, "no": False, "0": False}
     if isinstance(value, (bool, np.bool_)) or (isinstance(value, (int, float)) and value in (0, 1)):
         return bool(value)
-    if isinstance(value, str) and value.lower() in words:
-        return words[value.lower()]
+    if isinstance(value, str) and value.lower() in BOOL_WORDS:
+        return BOOL_WORDS[value.lower()]
     raise ValueError(f"env option {name!r} = {value!r} is invalid; allowed: true or false")
 
 

@@ -8,6 +8,7 @@ from typing import Any, Sequence
 import numpy as np
 
 import envs as envs_lib
+from envs.base import BOOL_WORDS
 from ppo_mjx import presets
 from ppo_mjx.config import PPOConfig
 
@@ -15,8 +16,8 @@ from ppo_mjx.config import PPOConfig
 def parse_value(text: str) -> Any:
     """CLI text -> bool / number / (low, high) range / string."""
     low = text.lower()
-    if low in ("true", "false", "on", "off"):
-        return low in ("true", "on")
+    if low in BOOL_WORDS and not low.isdigit():  # 1 and 0 stay numbers
+        return BOOL_WORDS[low]
     if "," in text or ":" in text:
         return [parse_value(t) for t in text.replace(":", ",").split(",")]
     try:

@@ -16,6 +16,8 @@ from typing import Any, Mapping
 import numpy as np
 from flax import struct
 
+from envs.base import BOOL_WORDS
+
 SCHEDULES = {"constant": 0, "linear": 1, "kl_adaptive": 2}
 MAX_UPDATES = 2**31 - 1  # the update counter is int32
 ACTIVATIONS = ("tanh", "elu", "relu", "silu")
@@ -198,9 +200,9 @@ def _parse(field: str, value: Any, default: Any) -> Any:
         return tuple(int(v) for v in value)
     if isinstance(default, bool):
         if isinstance(value, str):
-            if value.lower() not in ("1", "0", "true", "false", "on", "off", "yes", "no"):
+            if value.lower() not in BOOL_WORDS:
                 raise ValueError(value)
-            return value.lower() in ("1", "true", "on", "yes")
+            return BOOL_WORDS[value.lower()]
         return value if np.ndim(value) else bool(value)
     if isinstance(default, int):
         if isinstance(value, str):
