@@ -36,6 +36,8 @@ FrankaReach, 1/60 s physics x 2 substeps (30 Hz), 12 s episodes.
     negated for yaws from it on, so its one jump can sit where the arm switches IK branches.
     observe_pose_error (default False): 6 more observations [34], the TCP's position error
     (target - TCP, 3) and orientation error (rotation vector hand -> target, 3), base frame.
+    observe_branch (default False): 4 more, appended last: the target's sin yaw, cos yaw and
+    joint 7's distances to its lower and upper stops (rad).
   Reset: arm q = q_default * U(0.5, 1.5) per joint, clipped to the limits; qdot = 0.
   The default pose tilts the TCP z axis 0.8 rad from vertical, so pitch-pi targets
   need joint-6 offsets of ~1 rad, i.e. |a| up to ~2.3: the policy's actions must not
@@ -111,6 +113,13 @@ def quat_mul(a: jax.Array, b: jax.Array) -> jax.Array:
     """Hamilton product of wxyz quaternions [4] x [4] -> [4]."""
     w1, v1, w2, v2 = a[0], a[1:], b[0], b[1:]
     return jnp.concatenate([jnp.stack([w1 * w2 - v1 @ v2]), w1 * v2 + w2 * v1 + jnp.cross(v1, v2)])
+
+
+def target_yaw_sin_cos(quat: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(sin yaw, cos yaw) [...] of wxyz quaternions [..., 4] of the form Rz(yaw) Ry(pi), either
+    sign: the x axis they rotate is (-cos yaw, -sin yaw, 0)."""
+    w, x, y, z = jnp.moveaxis(jnp.asarray(quat), -1, 0)
+    return -2.0 * (x * y + w * z), -(1.0 - 2.0 * (y * y + z * z))
 
 
 def quat_from_euler_xyz(roll: jax.Array, pitch: jax.Array, yaw: jax.Array) -> jax.Array:
@@ -304,7 +313,7 @@ class FrankaReach(_Franka):
     TRACED = _Franka.TRACED + ("target_quat_flip_yaw", "success_angle")
 
     def __init__(self, target_quat_flip_yaw: float = np.pi, observe_pose_error: bool = False,
-                 success_angle: float = REACH_SUCCESS[1], **kwargs: Any):
+                 success_angle: float = REACH_SUCCESS[1], observe_branch: bool = False, **kwargs: Any):
         """target_quat_flip_yaw (rad, in [-pi, pi]): a target orientation is q or -q alike, and
         the policy observes -quat_from_euler_xyz(0, pi, yaw) for target yaws >= it, so the
         observed quaternion jumps there and nowhere else (not at the wrap from +pi to -pi).
@@ -319,17 +328,24 @@ class FrankaReach(_Franka):
         reward measures, instead of a policy's own forward kinematics of q.
 
         success_angle (rad): with success_distance, the orientation error under which the
-        hand counts as on target (default REACH_SUCCESS)."""
+        hand counts as on target (default REACH_SUCCESS).
+
+        observe_branch: the observation also holds what decides the IK branch the arm needs,
+        which the sign-flipped quaternion only hints at: the target yaw as (sin, cos), smooth
+        over the whole circle, and joint 7's distances to its stops [4] (where the reach
+        policies miss, joint 7 has run into its stop: docs/lab/reach_joint7_stops.md)."""
         flip_yaw = number_option("target_quat_flip_yaw", target_quat_flip_yaw, lambda x: -np.pi <= x <= np.pi,
                                  "a yaw in [-pi, pi] rad")
         super().__init__(**kwargs)
         self.target_quat_flip_yaw = flip_yaw
         self.observe_pose_error = bool_option("observe_pose_error", observe_pose_error)
+        self.observe_branch = bool_option("observe_branch", observe_branch)
         self.success_angle = number_option("success_angle", success_angle, lambda x: x > 0, "radians > 0")
 
     def options(self) -> dict[str, Any]:
         return {**super().options(), "target_quat_flip_yaw": self.target_quat_flip_yaw,
-                "observe_pose_error": self.observe_pose_error, "success_angle": self.success_angle}
+                "observe_pose_error": self.observe_pose_error, "success_angle": self.success_angle,
+                "observe_branch": self.observe_branch}
 
     @property
     def action_size(self) -> int:
@@ -348,12 +364,16 @@ class FrankaReach(_Franka):
         return _uniform(k_pos, self.TARGET_LOW, self.TARGET_HIGH), self.target_quat(yaw)
 
     def _obs(self, data: mjx.Data, info: Mapping[str, jax.Array]) -> jax.Array:
-        """Observation [28], or [34] with observe_pose_error (layout in the module docstring)."""
+        """Observation [28], +6 with observe_pose_error, +4 with observe_branch (layout in the
+        module docstring)."""
         parts = [data.qpos[:ARM_DOF] - self._q0, data.qvel[:ARM_DOF],
                  info["target_pos"], info["target_quat"], info["last_action"]]
         if self.observe_pose_error:
             parts += [info["target_pos"] - data.site_xpos[self._tcp],
                       quat_error(info["target_quat"], data.xquat[self._hand])]
+        if self.observe_branch:
+            q7, (low, high) = data.qpos[ARM_DOF - 1], self._arm_range[ARM_DOF - 1]
+            parts += [jnp.stack([*target_yaw_sin_cos(info["target_quat"]), q7 - low, high - q7])]
         return jnp.concatenate(parts)
 
     def _reset(self, key, model, params) -> State:

@@ -84,8 +84,7 @@ def flip_coverage(reached: np.ndarray, yaws: np.ndarray, flip_yaw: float) -> flo
 def target_yaw(quat: np.ndarray) -> np.ndarray:
     """Yaw [...] of wxyz quaternions [..., 4] of the form Rz(yaw) Ry(pi): the x axis they
     rotate is (-cos yaw, -sin yaw, 0)."""
-    w, x, y, z = np.moveaxis(np.asarray(quat, np.float64), -1, 0)
-    return np.arctan2(-2.0 * (x * y + w * z), -(1.0 - 2.0 * (y * y + z * z)))
+    return np.arctan2(*franka.target_yaw_sin_cos(np.asarray(quat, np.float64)))
 
 
 def _median(x: np.ndarray) -> float:

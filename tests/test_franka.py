@@ -167,6 +167,28 @@ def test_sizes_reset_and_options():
     assert rebuilt.curriculum and rebuilt.options()["curriculum"]
 
 
+def test_observe_branch_appends_the_target_yaw_and_joint_7s_room():
+    """observe_branch: observations [32], the first 28 the default ones; then sin and cos of the
+    target yaw, from C MuJoCo's rotation matrix of the target quaternion (its x axis is
+    (-cos yaw, -sin yaw, 0)), whatever the quaternion's sign (flipped here for yaws >= 0), and
+    joint 7's distances to its stops from the model's joint range."""
+    env = envs.make("franka_reach", observe_branch=True, target_quat_flip_yaw=0.0)
+    plain = envs.make("franka_reach", target_quat_flip_yaw=0.0)
+    assert env.observation_size == 32 and envs.make("franka_reach", **env.options()).observe_branch
+    keys = jax.random.split(jax.random.key(7), 16)
+    states = jax.device_get(jax.jit(jax.vmap(env.reset))(keys))
+    np.testing.assert_allclose(states.obs[:, :28], jax.jit(jax.vmap(plain.reset))(keys).obs, atol=1e-6)
+    low, high = env.mj_model.jnt_range[franka.ARM_DOF - 1]
+    quats = np.asarray(states.info["target_quat"], np.float64)
+    assert (states.obs[:, 28] > 0).any() and (states.obs[:, 28] < 0).any()  # sign-flipped and plain targets
+    for obs, quat, q in zip(states.obs, quats, states.pipeline_state.qpos):
+        mat = np.zeros(9)
+        mujoco.mju_quat2Mat(mat, quat)
+        x_axis = mat.reshape(3, 3)[:, 0]
+        np.testing.assert_allclose(obs[28:30], [-x_axis[1], -x_axis[0]], atol=1e-5)
+        np.testing.assert_allclose(obs[30:32], [q[franka.ARM_DOF - 1] - low, high - q[franka.ARM_DOF - 1]], atol=1e-5)
+
+
 def test_observe_pose_error_appends_the_tcp_pose_error():
     """observe_pose_error: observations [34], the first 28 the default ones (at reset), the last 6 the
     TCP's position error and the rotation vector hand -> target. At reset they equal C
