@@ -471,15 +471,22 @@ class FrankaLift(_Franka):
     SUCCESS_DISTANCE = 0.05
     TRACED = _Franka.TRACED + ("lift_height", "grasp_gate", "pregrasp_fraction")
 
+    GRASP_GEOMS = ("cube", "left_pad", "right_pad")
+
     def __init__(self, lift_height: float = 0.04, grasp_gate: float = 0.0, pregrasp_fraction: float = 0.0,
-                 **kwargs: Any):
+                 grasp_solref: float | None = None, **kwargs: Any):
         """grasp_gate (m; 0, the default, is off): the lifting and goal terms pay only once the
         TCP has come within this distance of the cube centre in the episode (a latch, as
         MuJoCo Playground's PandaPickCube gates its lift reward with 0.012 m), so a cube batted
         into the air without a grasp earns nothing. pregrasp_fraction (default 0): the fraction
         of episodes that start at the pre-grasp pose instead of the default pose: the hand
         pointing down with the open fingers around the cube (TCP at the cube centre, by IK,
-        `pregrasp_table`). A CPU proxy that asks only whether grasp and lift are learnable."""
+        `pregrasp_table`). A CPU proxy that asks only whether grasp and lift are learnable.
+        grasp_solref (s; None keeps the MJCF's): the contact time constant (solref[0]) of the
+        cube and the finger pads, e.g. MuJoCo Playground's 0.01 for a stiffer grasp (MuJoCo
+        keeps it >= 2 timesteps: at lift's 0.01 s that is 0.02, so pair it with timestep=0.005)."""
+        self.grasp_solref = None if grasp_solref is None else number_option(
+            "grasp_solref", grasp_solref, lambda x: x > 0, "seconds > 0, or None (the MJCF's)")
         super().__init__(**kwargs)
         self.grasp_gate = number_option("grasp_gate", grasp_gate, lambda x: x >= 0, "metres >= 0 (0: off)")
         self.pregrasp_fraction = number_option("pregrasp_fraction", pregrasp_fraction, lambda x: 0 <= x <= 1,
@@ -496,7 +503,15 @@ class FrankaLift(_Franka):
 
     def options(self) -> dict[str, Any]:
         return {**super().options(), "lift_height": self.lift_height, "grasp_gate": self.grasp_gate,
-                "pregrasp_fraction": self.pregrasp_fraction}
+                "pregrasp_fraction": self.pregrasp_fraction, "grasp_solref": self.grasp_solref}
+
+    def _load_model(self) -> mujoco.MjModel:
+        """The arm's model (`_Franka._load_model`) with the grasp_solref option on the grasp's geoms."""
+        m = super()._load_model()
+        if self.grasp_solref is not None:
+            for name in self.GRASP_GEOMS:
+                m.geom_solref[m.geom(name).id, 0] = self.grasp_solref
+        return m
 
     def sample_cube(self, key: jax.Array) -> jax.Array:
         """Cube spawn position [3] resting on the table."""

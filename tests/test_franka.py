@@ -389,6 +389,21 @@ def test_grasp_gate_pays_the_lift_only_once_the_tcp_reached_the_cube():
     assert float(state.info["reached"]) == 0.0  # a new episode starts unlatched
 
 
+def test_grasp_solref_sets_the_contact_time_constant_of_the_cube_and_pads_only():
+    """grasp_solref: solref[0] of the cube and both finger pads in the MuJoCo and the MJX model,
+    every other geom's solref as in the MJCF; static (it builds the model), and refused <= 0."""
+    plain, stiff = envs.make("franka_lift"), envs.make("franka_lift", grasp_solref=0.01, timestep=0.005)
+    ids = [plain.mj_model.geom(n).id for n in ("cube", "left_pad", "right_pad")]
+    others = np.setdiff1d(np.arange(plain.mj_model.ngeom), ids)
+    for model in (stiff.mj_model.geom_solref, np.asarray(stiff.mjx_model.geom_solref)):
+        np.testing.assert_allclose(model[ids, 0], 0.01)
+        np.testing.assert_allclose(model[ids, 1], plain.mj_model.geom_solref[ids, 1])
+        np.testing.assert_allclose(model[others], plain.mj_model.geom_solref[others])
+    assert envs.make("franka_lift", **stiff.options()).grasp_solref == 0.01 and not stiff.is_traced("grasp_solref")
+    with pytest.raises(ValueError, match="grasp_solref"):
+        envs.make("franka_lift", grasp_solref=0.0)
+
+
 def test_pregrasp_start_puts_the_open_fingers_around_the_cube(lift):
     """pregrasp_fraction: that share of episodes starts with the TCP at the cube centre (MuJoCo C
     kinematics), the hand pointing down; closing the fingers there and raising the hand lifts
