@@ -43,8 +43,8 @@ FrankaReach, 1/60 s physics x 2 substeps (30 Hz), 12 s episodes.
   need joint-6 offsets of ~1 rad, i.e. |a| up to ~2.3: the policy's actions must not
   be squashed to [-1, 1].
   Terms: end_effector_pos_track -0.2 (|p - p*|), end_effector_pos_track_fine +0.1
-    (1 - tanh(|p - p*| / 0.1)), end_effector_orientation_track -0.1 (rotation angle
-    between TCP and target), end_effector_orientation_track_fine 0 (1 - tanh(angle / 0.1);
+    (1 - tanh(|p - p*| / fine_width), 0.1 m), end_effector_orientation_track -0.1 (rotation angle
+    between TCP and target), end_effector_orientation_track_fine 0 (1 - tanh(angle / orientation_fine_width), 0.1 rad;
     not in Isaac Lab's table, so off unless reward_weights gives it a weight), action_rate
     -1e-4 (|a - a_prev|^2), joint_vel -1e-4 (|arm qdot|^2). Curriculum (4,500 steps):
     action_rate x50 (-> -0.005), joint_vel x10 (-> -0.001).
@@ -310,10 +310,11 @@ class FrankaReach(_Franka):
     TARGET_HIGH = (0.65, 0.2, 0.5)
     RESAMPLE_SECONDS = 4.0
     SUCCESS_DISTANCE = REACH_SUCCESS[0]
-    TRACED = _Franka.TRACED + ("target_quat_flip_yaw", "success_angle")
+    TRACED = _Franka.TRACED + ("target_quat_flip_yaw", "success_angle", "fine_width", "orientation_fine_width")
 
     def __init__(self, target_quat_flip_yaw: float = np.pi, observe_pose_error: bool = False,
-                 success_angle: float = REACH_SUCCESS[1], observe_branch: bool = False, **kwargs: Any):
+                 success_angle: float = REACH_SUCCESS[1], observe_branch: bool = False, fine_width: float = 0.1,
+                 orientation_fine_width: float = 0.1, **kwargs: Any):
         """target_quat_flip_yaw (rad, in [-pi, pi]): a target orientation is q or -q alike, and
         the policy observes -quat_from_euler_xyz(0, pi, yaw) for target yaws >= it, so the
         observed quaternion jumps there and nowhere else (not at the wrap from +pi to -pi).
@@ -333,7 +334,11 @@ class FrankaReach(_Franka):
         observe_branch: the observation also holds what decides the IK branch the arm needs,
         which the sign-flipped quaternion only hints at: the target yaw as (sin, cos), smooth
         over the whole circle, and joint 7's distances to its stops [4] (where the reach
-        policies miss, joint 7 has run into its stop: docs/lab/reach_joint7_stops.md)."""
+        policies miss, joint 7 has run into its stop: docs/lab/reach_joint7_stops.md).
+
+        fine_width (m), orientation_fine_width (rad): the widths of the fine terms,
+        1 - tanh(distance / fine_width) and 1 - tanh(angle / orientation_fine_width) (Isaac
+        Lab's 0.1 for the position term; the orientation one is ours, default 0.1)."""
         flip_yaw = number_option("target_quat_flip_yaw", target_quat_flip_yaw, lambda x: -np.pi <= x <= np.pi,
                                  "a yaw in [-pi, pi] rad")
         super().__init__(**kwargs)
@@ -341,11 +346,15 @@ class FrankaReach(_Franka):
         self.observe_pose_error = bool_option("observe_pose_error", observe_pose_error)
         self.observe_branch = bool_option("observe_branch", observe_branch)
         self.success_angle = number_option("success_angle", success_angle, lambda x: x > 0, "radians > 0")
+        self.fine_width = number_option("fine_width", fine_width, lambda x: x > 0, "metres > 0")
+        self.orientation_fine_width = number_option("orientation_fine_width", orientation_fine_width, lambda x: x > 0,
+                                                    "radians > 0")
 
     def options(self) -> dict[str, Any]:
         return {**super().options(), "target_quat_flip_yaw": self.target_quat_flip_yaw,
                 "observe_pose_error": self.observe_pose_error, "success_angle": self.success_angle,
-                "observe_branch": self.observe_branch}
+                "observe_branch": self.observe_branch, "fine_width": self.fine_width,
+                "orientation_fine_width": self.orientation_fine_width}
 
     @property
     def action_size(self) -> int:
@@ -403,9 +412,9 @@ class FrankaReach(_Franka):
         angle = quat_angle(tcp_quat, target_quat)
         return {
             "end_effector_pos_track": dist,
-            "end_effector_pos_track_fine": 1.0 - jnp.tanh(dist / 0.1),
+            "end_effector_pos_track_fine": 1.0 - jnp.tanh(dist / self.fine_width),
             "end_effector_orientation_track": angle,
-            "end_effector_orientation_track_fine": 1.0 - jnp.tanh(angle / 0.1),
+            "end_effector_orientation_track_fine": 1.0 - jnp.tanh(angle / self.orientation_fine_width),
             "action_rate": jnp.sum(jnp.square(action - last_action)),
             "joint_vel": jnp.sum(jnp.square(arm_qvel)),
         }

@@ -256,6 +256,14 @@ def test_reach_reward_terms():
     assert float(t["end_effector_pos_track_fine"]) == pytest.approx(1 - np.tanh(0.5), rel=1e-5)
     assert float(t["end_effector_orientation_track"]) == pytest.approx(0.4, abs=1e-4)
     assert float(t["end_effector_orientation_track_fine"]) == pytest.approx(1 - np.tanh(4.0), rel=1e-3)
+    # the fine terms' widths, as options and bound as a grid point's traced values
+    wide = envs.make("franka_reach", fine_width=0.2, orientation_fine_width=0.4)
+    bound = env.bind({**env.task_params(), "fine_width": np.float32(0.2), "orientation_fine_width": np.float32(0.4)})
+    for e in (wide, bound):
+        t2 = e.reward_terms(p + jnp.array([0.03, 0.0, 0.04]), -tilt, p, target_q, zeros, zeros, zeros)
+        assert float(t2["end_effector_pos_track_fine"]) == pytest.approx(1 - np.tanh(0.25), rel=1e-5)
+        assert float(t2["end_effector_orientation_track_fine"]) == pytest.approx(1 - np.tanh(1.0), rel=1e-3)
+    assert wide.is_traced("fine_width") and wide.is_traced("orientation_fine_width")
     flip = franka.quat_mul(target_q, jnp.array([0.0, 1.0, 0.0, 0.0]))  # 180 deg about x
     assert float(env.reward_terms(p, flip, p, target_q, zeros, zeros, zeros)["end_effector_orientation_track"]) == pytest.approx(np.pi, abs=1e-3)
     a, a_prev, qd = jnp.arange(7.0) / 10, jnp.full(7, 0.1), jnp.array([1.0, -2, 0, 0, 0, 0, 0.5])
