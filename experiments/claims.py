@@ -20,6 +20,10 @@ Verdict, over the claims of one report together (Holm's step-down adjustment of 
   disagrees     adjusted p < 0.05 and it points the other way;
   inconclusive  otherwise (also when the test is undefined: fewer than 2 seeds, no spread).
 Every claim carries its effect, the effect's 95% CI, n, p and the adjusted p.
+
+A claim made with `tested(kind, **inputs)` also keeps the per-seed inputs of its test, so a
+published verdict can be recomputed from its record alone (`recompute`); the studies write
+those records, and `experiments.report2` commits them under docs/data/.
 """
 from __future__ import annotations
 
@@ -127,6 +131,50 @@ def spread(values_a: np.ndarray, values_b: np.ndarray, smaller: str = "b") -> di
     a, b = sd(values_a), sd(values_b)
     r = arms(a, b, "higher") if smaller == "b" else arms(b, a, "higher")
     return {**r, "test": "spread", "spread_a": a.tolist(), "spread_b": b.tolist()}
+
+
+TESTS = {"trend": trend, "arms": arms, "best": best, "spread": spread}
+
+
+def _plain(v):
+    """Inputs as JSON values: arrays to (nested) lists, NaN kept as a float."""
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (np.ndarray, list, tuple)):
+        return np.asarray(v, float).tolist()
+    return v
+
+
+def tested(kind: str, **inputs) -> dict:
+    """The claim test `kind` (one of TESTS) run on `inputs` (its per-seed data), the record
+    keeping them as "inputs" beside "kind" (undecided until `decide`)."""
+    if kind not in TESTS:
+        raise ValueError(f"kind must be one of {sorted(TESTS)}, not {kind!r}")
+    inputs = {k: _plain(v) for k, v in inputs.items()}
+    return {**TESTS[kind](**inputs), "kind": kind, "inputs": inputs}
+
+
+def recompute(records: list[dict]) -> list[dict]:
+    """Every record's test rerun from its stored inputs, all decided together (Holm): what a
+    published set of verdicts must equal."""
+    rerun = lambda r: {k: v for k, v in TESTS[r["kind"]](**r["inputs"]).items() if k != "unit"}  # the caller's unit stays
+    return decide([{**r, **rerun(r)} for r in records])
+
+
+def save(path: str, decided: list[dict], sources: dict[str, dict]) -> None:
+    """Decided claims, each with the inputs of its test (the per-seed data), and the provenance
+    of every study they came from ({study: {"dir", "provenance"}}), as one JSON file (docs/data/)."""
+    import json
+    import os
+
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    clean = lambda x: ({k: clean(v) for k, v in x.items()} if isinstance(x, dict) else
+                       [clean(v) for v in x] if isinstance(x, (list, tuple)) else
+                       float(x) if isinstance(x, np.floating) else int(x) if isinstance(x, np.integer) else x)
+    with open(path, "w") as f:
+        json.dump(clean({"rule": "Holm over every claim in this file; agrees / disagrees at adjusted p < 0.05",
+                         "sources": sources, "claims": decided}), f, indent=1)
+        f.write("\n")
 
 
 def holm(ps: Sequence[float]) -> list[float]:

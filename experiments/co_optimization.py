@@ -60,7 +60,7 @@ import numpy as np
 import envs
 from experiments import claims as claims_lib
 from experiments.stats import ci95
-from ppo_mjx import cli, evaluate, logs, presets, runner
+from ppo_mjx import cli, evaluate, logs, presets, provenance, runner
 from ppo_mjx.config import PPOConfig
 
 # ---------------------------------------------------------------------- setup
@@ -138,7 +138,7 @@ def compare(a: dict, b: dict, better: str) -> dict:
     ma, mb = a["mean"], b["mean"]
     lo_a, hi_a, lo_b, hi_b = ma - a["ci"], ma + a["ci"], mb - b["ci"], mb + b["ci"]
     overlap = bool(not (hi_a < lo_b or hi_b < lo_a)) if np.isfinite(a["ci"]) and np.isfinite(b["ci"]) else None
-    return {**claims_lib.arms(a["per_seed"], b["per_seed"], better), "ci_overlap": overlap}
+    return {**claims_lib.tested("arms", a=a["per_seed"], b=b["per_seed"], better=better), "ci_overlap": overlap}
 
 
 def smooth(x: np.ndarray, window: int) -> np.ndarray:
@@ -213,14 +213,14 @@ def training_claims(results: dict[str, runner.Result], conv: dict) -> list[dict]
     co, fixed = conv["co_opt"], conv["fixed"]
     unstable = {k: instability(results[k], conv[k]) for k in ("co_opt", "fixed")}
     return [
-        {**claims_lib.arms(co["steps"]["per_seed"], fixed["steps"]["per_seed"], "lower"),
-         "unit": "env steps to 90% of the final return", "data": {"co_opt": co["steps"]["per_seed"], "fixed": fixed["steps"]["per_seed"]},
+        {**claims_lib.tested("arms", a=co["steps"]["per_seed"], b=fixed["steps"]["per_seed"], better="lower"),
+         "unit": "env steps to 90% of the final return",
          "claim": "co-optimization (1) converges faster than (2) (the report: ~20%, 25 vs 34 min)"},
-        {**claims_lib.arms(unstable["co_opt"], unstable["fixed"], "higher"),
-         "unit": "mean |return change| per update before convergence / |final return|", "data": unstable,
+        {**claims_lib.tested("arms", a=unstable["co_opt"], b=unstable["fixed"], better="higher"),
+         "unit": "mean |return change| per update before convergence / |final return|",
          "claim": "co-optimization's learning is less stable before convergence"},
-        {**claims_lib.arms(co["final_return"], fixed["final_return"], "higher"), "unit": "final training return",
-         "data": {"co_opt": co["final_return"], "fixed": fixed["final_return"]},
+        {**claims_lib.tested("arms", a=co["final_return"], b=fixed["final_return"], better="higher"),
+         "unit": "final training return",
          "claim": "co-optimization converges to a slightly higher reward"},
     ]
 
@@ -367,7 +367,7 @@ def summarize(env_name: str, settings: Sequence[str], results: dict[str, runner.
                                     "per_seed": np.asarray(per_seed[key][m]).tolist()} for m in metric_keys},
                              "length": {"per_seed": np.asarray(per_seed[key]["length"]).tolist()}}
                        for key in settings},
-        "eval_seed": eval_seed,
+        "eval_seed": eval_seed, "provenance": provenance.collect(),
         "table": rows, "verdicts": verdicts, "training_claims": curve_claims,
         "speedup": _speedup(conv),
     }

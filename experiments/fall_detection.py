@@ -47,9 +47,10 @@ import jax
 import numpy as np
 
 import envs
+from experiments import claims as claims_lib
 from experiments.co_optimization import jsonable, fmt, is_tiny, wall_per_update
 from experiments.stats import ci95
-from ppo_mjx import cli, evaluate, logs, presets, runner
+from ppo_mjx import cli, evaluate, logs, presets, provenance, runner
 from ppo_mjx.config import PPOConfig
 
 SETTINGS = {"with_detection": True, "without_detection": False}
@@ -197,7 +198,13 @@ def summarize(results: dict, curves: dict, snap_steps: dict, snap_wall: dict, ev
             speedup[k] = {"ratio": float(total) / a, "bound": ">"}
         else:
             speedup[k] = {"ratio": float("nan"), "bound": "?"}
+    budget = float(U * config.batch_size)  # a seed that never reached the threshold counts the whole run
+    censored = lambda key: [budget if not np.isfinite(v) else v for v in per_setting[key]["steps_to_threshold"]["per_seed"]]
+    claim = {**claims_lib.tested("arms", a=censored("with_detection"), b=censored("without_detection"), better="lower"),
+             "unit": "env steps to the threshold (a seed that never reached it: the whole run, so a lower bound)",
+             "claim": "fall detection makes training faster (the report: ~5x)"}
     summary = {"metric": metric, "metric_label": METRICS[metric], "threshold": float(threshold),
+               "claims": claims_lib.decide([claim]), "provenance": provenance.collect(),
                "threshold_auto": auto, "seeds": seeds, "tiny": tiny, "config": config.to_dict(),
                "env_options": env_options, "env_steps_per_seed": U * config.batch_size, "snapshot_every": every,
                "eval_envs": eval_envs, "eval_seed": eval_seed, "settings": per_setting, "speedup": speedup}
@@ -238,6 +245,7 @@ def markdown(summary: dict) -> str:
               "The Unity report found ~5× (training converged in ~20% of the time)."
               + (" '≥': no seed reached the threshold without detection, so the ratio is a lower bound."
                  if any(sp.get(k, {}).get("bound") == ">" for k in sp) else ""), "",
+              f"- **Claim \"{summary['claims'][0]['claim']}\":** {claims_lib.describe(summary['claims'][0])}", "",
               "Files: `fall_detection.png` (metric vs env steps and vs wall-clock, threshold dashed; training return "
               "on each setting's own env), `results.json`; run directories `with_detection/`, `without_detection/` "
               "(final checkpoint: `ppo_mjx.load_policy(dir, index=seed)`)."]

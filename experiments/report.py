@@ -35,22 +35,24 @@ def study_claims(study: str, summary: dict) -> list[dict]:
             mine = [p for p, pt in enumerate(points) if pt["values"][how] == level]
             other = [p for p, pt in enumerate(points) if pt["values"][how] != level]
             mean = lambda ps: np.mean([per_seed("final_return_per_seed", p) for p in ps], 0)
-            result = claims.arms(mean(mine), mean(other), "higher")
+            result = claims.tested("arms", a=mean(mine), b=mean(other), better="higher")
         else:
             order = np.argsort([_number(pt["values"][field]) for pt in points])
             x = [_number(points[p]["values"][field]) for p in order]
             if kind == "faster":  # env steps to the threshold; a seed that never reached it counts the whole run
                 budget = summary.get("env_steps_total") or np.nan
                 y = np.array([np.nan_to_num(per_seed("steps_to_threshold_per_seed", p), nan=budget) for p in order])
-                result = claims.trend(x, -y, how)  # fewer steps is better
+                result = claims.tested("trend", x=x, y=-y, direction=how)  # fewer steps is better
                 result["unit"] = "env steps fewer per grid step"
             elif kind == "trend":
-                result = claims.trend(x, np.array([per_seed("final_return_per_seed", p) for p in order]), how)
+                result = claims.tested("trend", x=x, y=np.array([per_seed("final_return_per_seed", p) for p in order]),
+                                        direction=how)
                 result["unit"] = "final return per grid step"
             else:  # "ends": the claimed end against the other end
                 lo, hi = order[0], order[-1]
                 good, bad = (lo, hi) if how == "lower" else (hi, lo)
-                result = claims.arms(per_seed("final_return_per_seed", good), per_seed("final_return_per_seed", bad))
+                result = claims.tested("arms", a=per_seed("final_return_per_seed", good),
+                                        b=per_seed("final_return_per_seed", bad))
                 result["unit"] = "final return"
         out.append({**result, "claim": text, "study": study})
     return out

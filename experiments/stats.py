@@ -1,4 +1,4 @@
-"""Per-seed statistics for the studies: mean with a 95% CI, and Welch's t-test."""
+"""Per-seed statistics for the studies: the mean with its 95% t-interval (tests: experiments.claims)."""
 from __future__ import annotations
 
 import math
@@ -17,12 +17,3 @@ def ci95(samples) -> dict:
     std = float(x.std(ddof=1)) if n > 1 else float("nan")
     half = float(stats.t.ppf(0.975, n - 1) * std / math.sqrt(n)) if n > 1 else float("nan")
     return {"mean": float(x.mean()), "ci": half, "n": n, "std": std}
-
-
-def welch_p(a, b) -> float:
-    """Two-sided Welch t-test p-value between two sets of per-seed values (NaN if undefined)."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
-    if a.size < 2 or b.size < 2 or (a.std() == 0 and b.std() == 0):
-        return float("nan")
-    return float(stats.ttest_ind(a, b, equal_var=False).pvalue)

@@ -30,8 +30,9 @@ import numpy as np
 from scipy import stats as scipy_stats
 
 import envs
-from experiments.stats import ci95, welch_p
-from ppo_mjx import checkpoint, cli, logs, presets, runner
+from experiments import claims
+from experiments.stats import ci95
+from ppo_mjx import checkpoint, cli, logs, presets, provenance, runner
 from ppo_mjx.config import ALIASES, SCHEDULES, PPOConfig
 
 # Default grids spanning the reports' ranges (Unity report's "typical range" appendix).
@@ -299,8 +300,12 @@ def write_outputs(out: str, env: str, grid: dict[str, list], seeds: list[int], m
                    "load": f"ppo_mjx.load_policy({run_dir!r}, index={index})"}, f, indent=2)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write(summary_markdown(name or env, grid, summary, len(seeds)))
+    made = provenance.collect()
     with open(os.path.join(out, "summary.json"), "w") as f:
-        json.dump({"name": name or env, "env": env, "grid": grid, "seeds": seeds, **summary}, f, indent=1, default=float)
+        json.dump({"name": name or env, "env": env, "grid": grid, "seeds": seeds, **summary,
+                   "provenance": made}, f, indent=1, default=float)
+    claims.save(os.path.join(out, "claims.json"), [{**t, "study": f"sweep: {name or env}"} for t in summary["test"]["tests"]],
+                {f"sweep: {name or env}": {"dir": out, "provenance": made}})
     return summary
 
 
@@ -313,7 +318,7 @@ def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: 
     """Final return/success per point (mean/std over seeds, last 10% of updates), steps to
     threshold, the best point, diverged points (with their diverged seeds, from which env
     step, and the finite seeds' return), a one-line takeaway computed from the data, and
-    "test": the Welch test behind the takeaway (see `evidence`), whose text ends the takeaway."""
+    "test": the tests behind the takeaway (see `evidence`), whose text ends the takeaway."""
     ret = metrics["episode_return"]  # [P, S, U]
     P, S, U = ret.shape
     tail = max(1, U // 10)
@@ -358,7 +363,8 @@ def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: 
                 "finite_seeds_return_std": ci95(final[p][~bad_seed[p]])["std"],
             })
     text, direction = takeaway(grid, final_mean, best)
-    test = evidence(grid, final, final_mean, best, direction)
+    steps_to = np.array([[np.nan if v is None else v for v in pt["steps_to_threshold_per_seed"]] for pt in points])
+    test = evidence(grid, np.where(bad_seed, np.nan, final), steps_to, float(steps[-1]), best)
     return {"points": points, "best_point": best, "threshold": threshold, "diverged": diverged,
             "env_steps_total": float(steps[-1]),
             "takeaway": text + test.pop("text"), "direction": direction, "test": test}
@@ -370,34 +376,61 @@ def _first_reach(curve: np.ndarray, steps: np.ndarray, threshold: float | None) 
     return float(steps[hit[0]]) if len(hit) else None
 
 
-def evidence(grid: dict[str, list], final: np.ndarray, final_mean: np.ndarray, best: int, direction: str) -> dict:
-    """The Welch test behind a takeaway, seed for seed (final [P, S]), among the finite points:
-    a trend ("higher" / "lower") compares the two ends, a middle best is compared with each
-    end (the larger p counts), and any other best with the runner-up.
-    -> {"kind", "versus": [points], "p", "text"} (p NaN and no text when there is nothing to test)."""
-    ranked = [int(p) for p in np.argsort(-np.where(np.isfinite(final_mean), final_mean, -np.inf)) if np.isfinite(final_mean[p])]
-    if len(ranked) < 2:
-        return {"kind": None, "versus": [], "p": float("nan"), "text": ""}
-    by_value = sorted(ranked, key=lambda p: _as_number(grid[next(iter(grid))][p]))
-    if direction in ("higher", "lower"):
-        kind, versus = "ends", [by_value[0] if best == by_value[-1] else by_value[-1]]
-    elif direction == "middle":
-        kind, versus = "middle", [by_value[0], by_value[-1]]
-    else:  # "best" (several fields) or "none" (no clear trend)
-        kind, versus = "runner-up", [ranked[1]]
-    ps = [welch_p(final[best], final[v]) for v in versus]
-    p = float("nan") if any(np.isnan(ps)) else max(ps)
-    seeds = sorted({int(np.isfinite(final[i]).sum()) for i in [best] + versus})
-    if kind == "ends":
-        label = f"Ends ({_label(grid, best, ', ')} vs {_label(grid, versus[0], ', ')})"
-    elif kind == "middle":
-        label = "Best vs the ends (" + "; ".join(f"{_label(grid, v, ', ')}: p = {q:.2g}" for v, q in zip(versus, ps)) + ")"
-    else:
-        label = f"Best vs runner-up ({_label(grid, versus[0], ', ')}; final return {final_mean[versus[0]]:.3g})"
-    verdict = (f"Welch p = {p:.2g}, " + ("significant" if p < 0.05 else
-                                        f"not significant with {'–'.join(map(str, seeds))} seeds")
-               if np.isfinite(p) else "no test (needs 2 finite seeds each, with spread)")
-    return {"kind": kind, "versus": versus, "p": p, "text": f". {label}: {verdict}"}
+def evidence(grid: dict[str, list], final: np.ndarray, steps_to: np.ndarray, budget: float, best: int) -> dict:
+    """The tests behind a takeaway, with the verdict rule of report claims (`experiments.claims`,
+    Holm over the tests of this sweep): on one numeric axis of 3+ points, the trend of the final
+    return over the grid (slope per grid step, seeds as blocks) and of the env steps to the
+    threshold (a seed that never reached it counts the whole run); on any grid, the best point
+    against the runner-up (paired by seed). final, steps_to [P, S].
+    -> {"tests": [named, decided claim records], "text"} (no tests: an empty list and no text)."""
+    mean = logs.nanmean(final, 1)
+    ranked = [int(p) for p in np.argsort(-np.where(np.isfinite(mean), mean, -np.inf)) if np.isfinite(mean[p])]
+    tests = []
+    field = next(iter(grid))
+    numeric = len(grid) == 1 and all(_is_number(v) for v in grid[field])
+    if numeric and len(ranked) >= 3:
+        order = sorted(ranked, key=lambda p: _as_number(grid[field][p]))
+        x = [_as_number(grid[field][p]) for p in order]
+        word = WORDS.get(field, field)
+        tests.append({**claims.tested("trend", x=x, y=final[order], direction="higher"), "name": "return",
+                      "claim": f"the final return rises with {word}",
+                      "says": (f"the final return rises with {word}", f"the final return falls with {word}",
+                               f"no significant trend of the final return in {word}"), "unit": "per grid step"})
+        if np.isfinite(steps_to[order]).any():
+            tests.append({**claims.tested("trend", x=x, y=-np.nan_to_num(steps_to[order], nan=budget), direction="higher"),
+                          "name": "speed", "unit": "env steps fewer per grid step",
+                          "claim": f"higher {word} reaches the threshold in fewer env steps",
+                          "says": (f"higher {word} reaches the threshold in fewer env steps",
+                                   f"higher {word} needs more env steps to the threshold",
+                                   f"no significant trend of the env steps to the threshold in {word}")})
+    if len(ranked) >= 2:
+        other = ranked[1]
+        tests.append({**claims.tested("arms", a=final[best], b=final[other], better="higher"), "name": "best",
+                      "claim": f"{_label(grid, best, ', ')} beats the runner-up {_label(grid, other, ', ')}",
+                      "versus": other, "unit": "final return",
+                      "says": (f"the best beats the runner-up ({_label(grid, other, ', ')})",
+                               f"the runner-up ({_label(grid, other, ', ')}) beats the best",
+                               f"the best is not distinguishable from the runner-up ({_label(grid, other, ', ')})")})
+    if not tests:
+        return {"tests": [], "text": ""}
+    tests = claims.decide(tests)
+
+    def line(t):
+        agrees, disagrees, neither = t["says"]
+        what = {"agrees": agrees, "disagrees": disagrees}.get(t["verdict"], neither)
+        num = lambda v: f"{v:.3g}" if np.isfinite(v) else "–"
+        return (f"{what}: {num(t['effect'])} {t['unit']} (95% CI {num(t['ci'][0])} to {num(t['ci'][1])}, "
+                f"n = {t['n']}, p = {num(t['p'])}, Holm {num(t['p_holm'])})")
+
+    return {"tests": tests, "text": f". Tests (Holm over {len(tests)}): " + "; ".join(line(t) for t in tests)}
+
+
+def _is_number(v: Any) -> bool:
+    try:
+        _as_number(v)
+        return not isinstance(v, bool)
+    except (TypeError, ValueError):
+        return False
 
 
 def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> tuple[str, str]:

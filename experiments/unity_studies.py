@@ -38,7 +38,7 @@ import numpy as np
 from experiments import claims as claims_lib
 from experiments import sweep
 from experiments.co_optimization import TINY_CONFIG, is_tiny, jsonable
-from ppo_mjx import cli, evaluate, presets
+from ppo_mjx import cli, evaluate, presets, provenance
 
 ML_AGENTS_DEFAULTS = {"learning_rate": 3e-4, "entropy_coef": 5e-3, "clip_ratio": 0.2, "gae_lambda": 0.95}
 TUNED = ("learning_rate", "entropy_coef", "clip_ratio", "gae_lambda")
@@ -78,10 +78,11 @@ def decide_claims(study: str, names: list[str], summary: dict, metrics: dict, ev
     if study == "pendulum":
         entropy = {n: np.nanmean(metrics["entropy"][i], -1).tolist() for i, n in enumerate(names)}
         tested = [
-            {**claims_lib.arms(final["blue"], final["orange"], "higher"), "unit": "final return",
-             "claim": "blue clearly does better than orange", "data": {"final_return": final}},
-            {**claims_lib.arms(entropy["orange"], entropy["blue"], "higher"), "unit": "nats (mean over training)",
-             "claim": "orange prefers exploring to exploiting (its policy entropy is higher)", "data": {"entropy": entropy}},
+            {**claims_lib.tested("arms", a=final["blue"], b=final["orange"], better="higher"), "unit": "final return",
+             "claim": "blue clearly does better than orange"},
+            {**claims_lib.tested("arms", a=entropy["orange"], b=entropy["blue"], better="higher"),
+             "unit": "nats (mean over training)",
+             "claim": "orange prefers exploring to exploiting (its policy entropy is higher)"},
         ]
     else:
         distance = {n: evaluation[i]["distance_per_seed"] for i, n in enumerate(names)}
@@ -89,11 +90,11 @@ def decide_claims(study: str, names: list[str], summary: dict, metrics: dict, ev
         on = [n for n in names if n.endswith("on")]
         red = off[0]
         tested = [
-            {**claims_lib.best(distance[red], {n.split(",")[0]: distance[n] for n in off[1:]}), "unit": "m walked",
-             "claim": "red performs the best (without fall detection)", "data": {"distance": {n: distance[n] for n in off}}},
-            {**claims_lib.spread(np.array([distance[n] for n in off]), np.array([distance[n] for n in on])),
+            {**claims_lib.tested("best", arm=distance[red], alternatives={n.split(",")[0]: distance[n] for n in off[1:]}),
+             "unit": "m walked", "claim": "red performs the best (without fall detection)"},
+            {**claims_lib.tested("spread", values_a=[distance[n] for n in off], values_b=[distance[n] for n in on]),
              "unit": "m (sd of the six settings' distance)", "claim": "with fall detection, tuning loses its effect "
-             "(the six settings differ less)", "data": {"distance": distance}},
+             "(the six settings differ less)"},
         ]
     return [{**c, **d} for c, d in zip(tested, claims_lib.decide(tested))]
 
@@ -144,7 +145,8 @@ def run_study(study: str, out: str | None = None, seeds: list[int] | None = None
     decided = decide_claims(study, names, summary, metrics, evaluation)
     with open(os.path.join(out, "claims.json"), "w") as f:
         json.dump(jsonable({"study": study, "names": names, "grid": grid, "seeds": seeds, "config": config.to_dict(),
-                            "env_options": env_options, "claims": decided}), f, indent=1)
+                            "env_options": env_options, "claims": decided,
+                            "provenance": provenance.collect()}), f, indent=1)
     with open(os.path.join(out, "claims.md"), "w") as f:
         f.write(markdown(study, names, grid, seeds, decided, config))
     return decided

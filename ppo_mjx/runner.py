@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs as envs_lib
-from ppo_mjx import checkpoint, logs
+from ppo_mjx import checkpoint, logs, provenance
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
 
@@ -289,12 +289,7 @@ def run(
     """
     t_entry = time.time()
     exp.validate()
-    if resume and out_dir:  # the cadence the run was started with, unless given now
-        saved = RunDir(out_dir).run_options()
-        checkpoint_every = saved.get("checkpoint_every") if checkpoint_every is None else checkpoint_every
-        if keep is None and "keep" in saved:
-            keep = saved["keep"] or 0  # runs saved before 0 meant "all" stored null
-    keep = DEFAULT_KEEP if keep is None else keep
+    checkpoint_every, keep = _run_options(out_dir, resume, checkpoint_every, keep)
     for name, v, low in (("chunk_updates", chunk_updates, 1), ("checkpoint_every", checkpoint_every, 1), ("keep", keep, 0),
                          ("max_parallel", max_parallel, 1), ("stop_after_chunks", stop_after_chunks, 1),
                          ("max_seconds", max_seconds, 0), ("checkpoint_minutes", checkpoint_minutes, 0)):
@@ -302,63 +297,41 @@ def run(
             raise ValueError(f"{name} = {v!r} is invalid; allowed: a number >= {low}, or None")
     cfg0 = exp.configs[0]
     point_envs = exp.make_envs()
-    env = point_envs[0]
-    learner = make_learner(env, cfg0)
-    P, S = len(exp.configs), len(exp.seeds)
-    B, U = P * S, cfg0.num_updates
+    learner = make_learner(point_envs[0], cfg0)
+    S, U = len(exp.seeds), cfg0.num_updates
     devices = list(devices or jax.devices())
-    meta = {
-        "env": exp.env,
-        "obs_size": int(env.observation_size),
-        "action_size": int(env.action_size),
-        "num_points": P,
-        "num_seeds": S,
-        "static_config": {f: list(v) if isinstance(v := getattr(cfg0, f), tuple) else v for f in PPOConfig.static_fields()},
-        "experiment": json.loads(json.dumps(exp.to_json())),  # every point's config and env options
-    }
+    meta = _meta(exp, point_envs[0])
     outputs = _Outputs(out_dir, meta, checkpoint_every, keep, tensorboard, progress,
-                       ("episode_return",) + tuple(env.CURVE_METRICS), checkpoint_minutes)
-    ckpt_dir = outputs.ckpt_dir
+                       ("episode_return",) + tuple(point_envs[0].CURVE_METRICS), checkpoint_minutes)
     if out_dir:
         RunDir(out_dir).prepare(exp, meta, resume, {"checkpoint_every": checkpoint_every, "keep": keep,
-                                                     "checkpoint_minutes": checkpoint_minutes})
+                                                     "checkpoint_minutes": checkpoint_minutes},
+                                provenance.collect(devices))
 
-    # each run's setting: its config and its env's traced options
-    flat_setting = [(exp.configs[b // S], point_envs[b // S].task_params()) for b in range(B)]
-    flat_keys = [jax.random.PRNGKey(exp.seeds[b % S]) for b in range(B)]
+    # each run's setting: its config and its env's traced options; runs are (point, seed), seed fastest
+    flat_setting = [(exp.configs[b // S], point_envs[b // S].task_params()) for b in range(len(exp.configs) * S)]
+    flat_keys = [jax.random.PRNGKey(exp.seeds[b % S]) for b in range(len(flat_setting))]
     init_b = jax.jit(jax.vmap(lambda setting, key: learner.init(setting[0], key, setting[1])))
     # the chunk length is static, the updates kept of it (`active`) are not: one program per run
     chunk_b = jax.jit(jax.vmap(lambda setting, state, n, active: learner.updates(setting[0], state, n, active, setting[1]),
                                in_axes=(0, 0, None, None)), static_argnums=2, donate_argnums=1)
 
-    per_batch = min(B, max_parallel or B)
+    per_batch = min(len(flat_setting), max_parallel or len(flat_setting))
     if resume:  # continue with the checkpoint's split so the saved shapes match
-        per_batch = checkpoint.load_meta(ckpt_dir)[1]["split"]["runs_per_batch"]
+        per_batch = checkpoint.load_meta(outputs.ckpt_dir)[1]["split"]["runs_per_batch"]
     while True:
-        n_dev = min(len(devices), per_batch)
-        if resume and per_batch % n_dev:
-            n_dev = 1
-        per_batch = math.ceil(per_batch / n_dev) * n_dev
-        num_batches = math.ceil(B / per_batch)
-        slots = np.minimum(np.arange(num_batches * per_batch), B - 1)  # pad with copies of the last run
-        mesh = jax.sharding.Mesh(np.array(devices[:n_dev]), ("batch",))
-        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
-        put = lambda tree: _put_global(tree, sharding)
-        batch_cfgs = [put(stack_trees([flat_setting[i] for i in slots[k * per_batch:(k + 1) * per_batch]]))
-                      for k in range(num_batches)]
-        split = {"runs": B, "devices": n_dev, "memory_batches": num_batches, "runs_per_batch": per_batch,
-                 "padded_runs": int(len(slots) - B)}
-        abstract_state = jax.eval_shape(init_b, batch_cfgs[0], jnp.stack(flat_keys[:per_batch]))  # one batch's
-        _check_state_fits(abstract_state, num_batches, devices[:n_dev], cfg0)
+        batch_cfgs, batch_keys, put, split = _memory_batches(flat_setting, flat_keys, per_batch, devices, resume)
+        per_batch, n_dev = split["runs_per_batch"], split["devices"]
+        abstract_state = jax.eval_shape(init_b, batch_cfgs[0], batch_keys[0])  # one batch's
+        _check_state_fits(abstract_state, len(batch_cfgs), devices[:n_dev], cfg0)
         try:
             if resume:
-                _, states, saved = checkpoint.restore(ckpt_dir, "state", [abstract_state] * num_batches,
+                _, states, saved = checkpoint.restore(outputs.ckpt_dir, "state", [abstract_state] * len(batch_cfgs),
                                                       expected_meta=meta)
-                _check_same_experiment(saved.get("experiment"), meta["experiment"], ckpt_dir)
+                _check_same_experiment(saved.get("experiment"), meta["experiment"], outputs.ckpt_dir)
                 states = [put(s) for s in states]
             else:
-                states = [init_b(batch_cfgs[k], put(jnp.stack([flat_keys[i] for i in slots[k * per_batch:(k + 1) * per_batch]])))
-                          for k in range(num_batches)]
+                states = [init_b(c, put(k)) for c, k in zip(batch_cfgs, batch_keys)]
             done = int(np.asarray(states[0].update.addressable_shards[0].data).reshape(-1)[0])  # every run is at it
             chunk = min(chunk_updates or checkpoint_every or default_chunk(U), U)
             if checkpoint_every:
@@ -370,6 +343,54 @@ def run(
                 raise
             per_batch = max(n_dev, per_batch // 2)
             print(f"[ppo_mjx] out of device memory: retrying with {per_batch} runs per program")
+
+
+def _run_options(out_dir: str | None, resume: bool, checkpoint_every: int | None, keep: int | None) -> tuple:
+    """(checkpoint_every, keep) of a run: as given; on resume, the run's saved ones where not
+    given; keep DEFAULT_KEEP when neither says."""
+    if resume and out_dir:
+        saved = RunDir(out_dir).run_options()
+        checkpoint_every = saved.get("checkpoint_every") if checkpoint_every is None else checkpoint_every
+        if keep is None and "keep" in saved:
+            keep = saved["keep"] or 0  # runs saved before 0 meant "all" stored null
+    return checkpoint_every, DEFAULT_KEEP if keep is None else keep
+
+
+def _meta(exp: Experiment, env) -> dict:
+    """What a checkpoint records of its run (and a resume must match): the env's sizes, the
+    grid's shape, the static config and every point's config and env options."""
+    cfg0 = exp.configs[0]
+    return {
+        "env": exp.env,
+        "obs_size": int(env.observation_size),
+        "action_size": int(env.action_size),
+        "num_points": len(exp.configs),
+        "num_seeds": len(exp.seeds),
+        "static_config": {f: list(v) if isinstance(v := getattr(cfg0, f), tuple) else v for f in PPOConfig.static_fields()},
+        "experiment": json.loads(json.dumps(exp.to_json())),
+    }
+
+
+def _memory_batches(flat_setting: list, flat_keys: list, per_batch: int, devices: list, resume: bool):
+    """The B runs cut into memory batches of `per_batch` (a multiple of the devices used; the
+    last padded with copies of the last run), each sharded over the devices along its run axis.
+    -> (stacked settings per batch, stacked PRNG keys per batch, put (tree -> sharded), split)."""
+    B = len(flat_setting)
+    n_dev = min(len(devices), per_batch)
+    if resume and per_batch % n_dev:
+        n_dev = 1
+    per_batch = math.ceil(per_batch / n_dev) * n_dev
+    num_batches = math.ceil(B / per_batch)
+    slots = np.minimum(np.arange(num_batches * per_batch), B - 1)
+    mesh = jax.sharding.Mesh(np.array(devices[:n_dev]), ("batch",))
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
+    put = lambda tree: _put_global(tree, sharding)
+    batches = [slots[k * per_batch:(k + 1) * per_batch] for k in range(num_batches)]
+    batch_cfgs = [put(stack_trees([flat_setting[i] for i in idx])) for idx in batches]
+    batch_keys = [jnp.stack([flat_keys[i] for i in idx]) for idx in batches]
+    split = {"runs": B, "devices": n_dev, "memory_batches": num_batches, "runs_per_batch": per_batch,
+             "padded_runs": int(len(slots) - B)}
+    return batch_cfgs, batch_keys, put, split
 
 
 def device_memory_bytes(device: jax.Device) -> int | None:
@@ -492,8 +513,9 @@ class RunDir:
         walls = [w for w in walls if np.isfinite(w)]  # NaN in rows logged before the column existed
         return float(max(walls)) if walls else 0.0
 
-    def prepare(self, exp: "Experiment", meta: dict, resume: bool, run_options: dict) -> None:
-        """Check a run to resume is there, or write a new run's config.json into an empty place."""
+    def prepare(self, exp: "Experiment", meta: dict, resume: bool, run_options: dict, made: dict) -> None:
+        """Check a run to resume is there, or write a new run's config.json (with `made`, its
+        provenance) into an empty place."""
         if resume:
             if not (os.path.exists(self.config_path) or os.path.isdir(self.checkpoints)):
                 raise checkpoint.CheckpointError(f"nothing to resume in {self.path!r}: no config.json or checkpoints/")
@@ -504,7 +526,7 @@ class RunDir:
         with open(self.config_path, "w") as f:
             json.dump({**exp.to_json(), "meta": meta, "labels": exp.labels,
                        "point_env_options": [exp.point_env_options(p) for p in range(len(exp.configs))],
-                       "num_updates": exp.configs[0].num_updates, "run_options": run_options, "jax": jax.__version__},
+                       "num_updates": exp.configs[0].num_updates, "run_options": run_options, "provenance": made},
                       f, indent=2)
 
 

@@ -5,7 +5,7 @@ import jax
 import numpy as np
 import pytest
 
-from ppo_mjx import checkpoint, evaluate, logs, runner
+from ppo_mjx import checkpoint, evaluate, logs, provenance, runner
 
 from tests.common import TINY
 
@@ -143,6 +143,7 @@ def test_tensorboard_scalars_read_back(uninterrupted):
     np.testing.assert_allclose(values, result.metrics["entropy"][1].mean(0), rtol=1e-5)
     cfg = json.load(open(os.path.join(out, "config.json")))
     assert cfg["labels"] == ["gamma=0.9", "gamma=0.99"]
+    assert cfg["provenance"]["commit"] == provenance.commit() and cfg["provenance"]["device"].endswith("(cpu)")
 
 
 def test_time_budget_stops_with_a_checkpoint_and_resume_continues_the_clock(uninterrupted, tmp_path):

@@ -126,6 +126,9 @@ def test_fall_detection_study_writes_its_files(tmp_path):
         assert s["steps_to_threshold"]["mean"] == 8 * 16  # one update of 8 envs x 16 steps
         assert len(s["curve"]["env_steps"]) == 2 and np.asarray(s["curve"]["distance"]).shape == (2, 2)
     assert r["speedup"]["steps_to_threshold"]["ratio"] == pytest.approx(1.0)
+    faster = r["claims"][0]  # both reached it at the first snapshot: no difference, no test
+    assert faster["inputs"] == {"a": [128.0, 128.0], "b": [128.0, 128.0], "better": "lower"}
+    assert faster["verdict"] == "inconclusive" and faster["effect"] == 0.0
     md = open(os.path.join(out, "fall_detection.md")).read()
     assert "| with fall detection |" in md and "| without fall detection |" in md and "Speedup" in md
     # intermediate checkpoints pruned, the final one reloads

@@ -11,7 +11,7 @@ from ppo_mjx import cli, compile_cache
 def test_a_rerun_in_a_fresh_process_loads_its_programs_from_the_cache():
     from experiments.bench.compile import measure_compile
 
-    row = measure_compile("pendulum", "pendulum_gpu", 16, quick=True)  # cold, then warm: fresh processes, one cache
+    row = measure_compile("pendulum", "pendulum_gpu", 16, quick=True, parts=False)  # cold, then warm: one cache
     assert row["cold_compile_s"] > 0 and row["cold_first_update_s"] >= row["cold_compile_s"]
     assert row["warm_cache_hits"] >= 1 and row["warm_compile_s"] < row["cold_compile_s"]  # the training chunk loaded
 

@@ -10,7 +10,7 @@ import jax
 import numpy as np
 import pytest
 
-from experiments import sweep
+from experiments import claims, sweep
 from ppo_mjx import checkpoint, cli, evaluate, logs, runner
 from tests.common import TINY
 
@@ -85,6 +85,12 @@ def test_an_interrupted_sweep_resumes_to_the_same_summary(tmp_path, monkeypatch)
     monkeypatch.undo()
     resumed = sweep.sweep("pendulum", LONGER, GRID, [0, 1], out, progress=False, checkpoint_every=1, resume=True)
     assert [p["final_return_mean"] for p in resumed["points"]] == [p["final_return_mean"] for p in whole["points"]]
+    saved = json.load(open(os.path.join(out, "claims.json")))  # the sweep's tests, with their per-seed inputs
+    finals = [p["final_return_per_seed"] for p in resumed["points"]]
+    best = resumed["best_point"]
+    assert [c["name"] for c in saved["claims"]] == ["best"] and saved["claims"][0]["study"] == "sweep: pendulum"
+    assert saved["claims"][0]["inputs"] == {"a": finals[best], "b": finals[1 - best], "better": "higher"}
+    assert json.dumps(claims.recompute(saved["claims"]), sort_keys=True) == json.dumps(saved["claims"], sort_keys=True)
 
 
 def test_checkpoints_come_by_wall_clock_and_a_resume_keeps_the_runs_cadence(tmp_path):

@@ -7,8 +7,9 @@ import textwrap
 import jax
 import numpy as np
 import pytest
+from scipy import stats as scipy_stats
 
-from experiments import sweep
+from experiments import claims, sweep
 from ppo_mjx import evaluate, logs, runner
 from ppo_mjx.config import PPOConfig
 
@@ -95,34 +96,51 @@ def _constant_curves(final: list[list[float]], updates: int = 10) -> dict:
     return {"episode_return": ret, "value_loss": np.ones_like(ret), "policy_loss": np.ones_like(ret), "env_steps": steps}
 
 
-def test_takeaway_states_the_welch_test_behind_it():
-    """A trend compares the grid's two ends; a middle best is compared with both ends (the
-    larger p counts); a best over several fields, with the runner-up."""
-    from scipy import stats as scipy_stats
-
-    def welch(a, b):
-        return scipy_stats.ttest_ind(a, b, equal_var=False).pvalue
-
+def test_takeaway_states_the_tests_behind_it():
+    """One numeric axis: the final return's trend over the grid and the best against the
+    runner-up (paired), Holm over both (no threshold reached: no speed test); several fields:
+    the best against the runner-up alone."""
     best, weak, close = [10.0, 11.0, 12.0, 13.0], [1.0, 2.0, 3.0, 4.0], [9.5, 11.5, 12.5, 12.0]
-    middle = sweep.summarize({"gamma": [0.95, 0.9, 0.99]}, _constant_curves([best, weak, close]))
-    assert middle["direction"] == "middle" and middle["test"]["kind"] == "middle" and middle["test"]["versus"] == [1, 2]
-    assert middle["test"]["p"] == pytest.approx(welch(best, close))  # the weaker of the two comparisons
-    assert middle["takeaway"].endswith(f"Best vs the ends (gamma=0.9: p = {welch(best, weak):.2g}; gamma=0.99: p = 0.9): "
-                                       "Welch p = 0.9, not significant with 4 seeds")
-    trend = sweep.summarize({"gamma": [0.9, 0.95, 0.99]}, _constant_curves([weak, close, best]))
-    assert trend["direction"] == "higher" and trend["test"]["versus"] == [0]
-    assert trend["test"]["p"] == pytest.approx(welch(best, weak))
-    assert trend["takeaway"].endswith("Ends (gamma=0.99 vs gamma=0.9): Welch p = " + f"{trend['test']['p']:.2g}, significant")
-    grid2 = {"gamma": [0.9, 0.95, 0.99], "gae_lambda": [0.9, 0.95, 0.9]}
-    two = sweep.summarize(grid2, _constant_curves([best, weak, close]))
-    assert two["direction"] == "best" and two["test"]["kind"] == "runner-up" and two["test"]["versus"] == [2]
-    assert "Best vs runner-up (gamma=0.99, gae_lambda=0.9; final return 11.4): Welch p = 0.9" in two["takeaway"]
+    rising = sweep.summarize({"gamma": [0.9, 0.95, 0.99]}, _constant_curves([weak, close, best]), threshold=100.0)
+    assert rising["direction"] == "higher"
+    trend, versus = rising["test"]["tests"]
+    # independent reference: the slope of return on the grid step with one intercept per seed (OLS)
+    y = np.array([weak, close, best]).ravel()
+    X = np.column_stack([np.repeat([0.0, 1.0, 2.0], 4), np.tile(np.eye(4), (3, 1))])
+    coef, rss, *_ = np.linalg.lstsq(X, y, rcond=None)
+    se = np.sqrt(rss[0] / (12 - 5) / ((np.repeat([0.0, 1.0, 2.0], 4) - 1.0) ** 2).sum())
+    assert trend["effect"] == pytest.approx(coef[0]) and trend["p"] == pytest.approx(2 * scipy_stats.t.sf(coef[0] / se, 7))
+    d = np.subtract(best, close)
+    assert versus["effect"] == pytest.approx(d.mean())
+    assert versus["p"] == pytest.approx(scipy_stats.ttest_rel(best, close).pvalue)  # paired by seed
+    assert [t["p_holm"] for t in (trend, versus)] == pytest.approx(claims.holm([trend["p"], versus["p"]]))
+    assert trend["verdict"] == "agrees" and versus["verdict"] == "inconclusive"
+    assert "Tests (Holm over 2): the final return rises with γ: " in rising["takeaway"]
+    assert "the best is not distinguishable from the runner-up (gamma=0.95)" in rising["takeaway"]
+    two = sweep.summarize({"gamma": [0.9, 0.95, 0.99], "gae_lambda": [0.9, 0.95, 0.9]}, _constant_curves([best, weak, close]))
+    assert two["direction"] == "best" and [t["name"] for t in two["test"]["tests"]] == ["best"]
+    assert two["test"]["tests"][0]["versus"] == 2
+
+
+def test_a_sweep_tests_the_speed_to_its_threshold():
+    """Seeds that reach the threshold sooner at higher γ: the speed trend agrees."""
+    ret = np.zeros((3, 3, 10))
+    for p, first in enumerate([8, 5, 2]):  # about the update at which each point's seeds reach 1.0
+        for s in range(3):
+            ret[p, s, first + (s + p) % 2:] = 1.0
+    steps = np.broadcast_to(100.0 * np.arange(1, 11), ret.shape)
+    out = sweep.summarize({"gamma": [0.9, 0.95, 0.99]}, {"episode_return": ret, "value_loss": np.ones_like(ret),
+                                                         "policy_loss": np.ones_like(ret), "env_steps": steps},
+                          threshold=1.0)
+    speed = next(t for t in out["test"]["tests"] if t["name"] == "speed")
+    assert speed["effect"] == pytest.approx(300.0)  # by hand: (900 - 300) env steps over 2 grid steps, every seed
+    assert speed["verdict"] == "agrees" and "higher γ reaches the threshold in fewer env steps" in out["takeaway"]
 
 
 def test_a_flat_grid_has_no_trend():
     flat = sweep.summarize({"gamma": [0.9, 0.95, 0.99]}, _constant_curves([[1.0, 2.0]] * 3))
     assert flat["direction"] == "none" and "no clear trend in γ (Spearman ρ = +0.00)" in flat["takeaway"]
-    assert flat["test"]["p"] == pytest.approx(1.0)
+    assert all(t["verdict"] == "inconclusive" for t in flat["test"]["tests"])
 
 
 def test_static_parameter_runs_separate_programs(tmp_path, capsys):

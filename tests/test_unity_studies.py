@@ -49,7 +49,9 @@ def test_a_tiny_pendulum_study_writes_its_claims(tmp_path):
     blue_vs_orange = saved["claims"][0]
     summary = json.load(open(os.path.join(out, "summary.json")))
     finals = [p["final_return_per_seed"] for p in summary["points"]]
-    assert blue_vs_orange["data"]["final_return"] == {"orange": finals[0], "blue": finals[1]}
+    assert blue_vs_orange["inputs"] == {"a": finals[1], "b": finals[0], "better": "higher"}  # blue, orange
+    as_json = lambda c: json.dumps(c, sort_keys=True)
+    assert as_json(claims.recompute(saved["claims"])) == as_json(saved["claims"])  # the record alone decides
     assert blue_vs_orange["effect"] == pytest.approx(np.mean(finals[1]) - np.mean(finals[0]))  # paired, blue - orange
     md = open(os.path.join(out, "claims.md")).read()
     assert all(f"**{c['verdict']}**" in md for c in decided) and "Holm-adjusted" in md

@@ -91,13 +91,14 @@ def _run(script: str, *args: str) -> dict:
     return json.loads(lines[-1][len("RESULT "):])
 
 
-def measure_compile(env: str, preset: str, num_envs: int, quick: bool) -> dict:
+def measure_compile(env: str, preset: str, num_envs: int, quick: bool, parts: bool = True) -> dict:
     """Cold and warm compile of `env`'s benchmark preset at `num_envs`, each in a fresh process,
-    and the cold compile seconds of the update's parts and cut variants (`_PARTS`)."""
+    and (with `parts`) the cold compile seconds of the update's parts and cut variants (`_PARTS`)."""
     with tempfile.TemporaryDirectory() as cache:
         cold = _probe(env, num_envs, quick, cache)
         warm = _probe(env, num_envs, quick, cache)
-    return {"env": env, "preset": preset, "num_envs": num_envs,
-            "cold_compile_s": cold["compile_s"], "cold_first_update_s": cold["first_update_s"],
-            "warm_compile_s": warm["compile_s"], "warm_first_update_s": warm["first_update_s"],
-            "warm_cache_hits": warm["cache_hits"], "parts_compile_s": _run(_PARTS, env, str(num_envs), "1" if quick else "0")}
+    row = {"env": env, "preset": preset, "num_envs": num_envs,
+           "cold_compile_s": cold["compile_s"], "cold_first_update_s": cold["first_update_s"],
+           "warm_compile_s": warm["compile_s"], "warm_first_update_s": warm["first_update_s"],
+           "warm_cache_hits": warm["cache_hits"]}
+    return {**row, "parts_compile_s": _run(_PARTS, env, str(num_envs), "1" if quick else "0")} if parts else row

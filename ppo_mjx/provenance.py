@@ -1,0 +1,57 @@
+"""Where a result came from: its date, commit, command and device, written into every run's
+config.json and every study's results, so a section of docs/ can name all four.
+
+The commit is `git rev-parse HEAD` of the source tree (with "+dirty" when tracked files differ
+from it); where the tree is a copy without git (the GPU machine), the environment variable
+PPO_MJX_COMMIT names it; else it is "unknown".
+"""
+from __future__ import annotations
+
+import datetime
+import os
+import shlex
+import subprocess
+import sys
+
+import jax
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def commit() -> str:
+    """The source tree's commit, "+dirty" when its tracked files differ from it."""
+    try:
+        run = lambda *a: subprocess.run(["git", "-C", ROOT, *a], capture_output=True, text=True, timeout=10,
+                                        check=True).stdout.strip()
+        head = run("rev-parse", "HEAD")
+        return head + ("+dirty" if run("status", "--porcelain", "--untracked-files=no") else "")
+    except (OSError, subprocess.SubprocessError):
+        return os.environ.get("PPO_MJX_COMMIT", "unknown")
+
+
+def command() -> str:
+    """The command line that started this process, as typed (`python -m module args`)."""
+    argv = list(getattr(sys, "orig_argv", sys.argv))
+    argv[0] = os.path.basename(argv[0])
+    return shlex.join(argv)
+
+
+def device(devices=None) -> str:
+    """The accelerators a run used, e.g. "1 x NVIDIA H100 80GB HBM3 (gpu)" or "2 x cpu (cpu)"."""
+    devices = list(devices or jax.devices())
+    kinds = sorted({d.device_kind for d in devices})
+    return f"{len(devices)} x {', '.join(kinds)} ({devices[0].platform})"
+
+
+def collect(devices=None) -> dict:
+    """{date (UTC, ISO), commit, command, device, versions} of this process, now."""
+    import mujoco
+
+    return {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "commit": commit(), "command": command(), "device": device(devices),
+            "versions": {"jax": jax.__version__, "mujoco": mujoco.__version__, "python": sys.version.split()[0]}}
+
+
+def line(p: dict) -> str:
+    """One line for a docs section: date, commit, command, device."""
+    return f"{p['date'][:10]}, commit {p['commit'][:12]}, `{p['command']}`, {p['device']}"
