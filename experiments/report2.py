@@ -47,7 +47,7 @@ def study_claims(out: str) -> tuple[str, list[dict], dict | None]:
     if "verdicts" in saved:  # co-optimization: one claim per experiment and metric, then the training curves
         study = f"co-optimization {saved['env']}"
         labels = {m: label for m, label, _ in SPECS[saved["env"]]["metrics"]}
-        records = [{**rec, "claim": f"{v['name']}: {v['claim']} ({labels[m]})"}
+        records = [{**rec, "claim": f"{v['name']}: {v['claim']} ({labels[m]})", "unit": rec.get("unit") or labels[m]}
                    for v in saved["verdicts"] for m, rec in v["metrics"].items()] + saved.get("training_claims", [])
         return study, undecided(records, study), saved.get("provenance")
     if "claims" in saved:  # fall detection
@@ -70,6 +70,11 @@ def collect(dirs: list[str]) -> tuple[list[dict], dict[str, dict]]:
     return claims.decide(records), sources
 
 
+def cell(text: str) -> str:
+    """Text for a markdown table cell (a "|" would end the cell)."""
+    return text.replace("|", "\\|")
+
+
 def markdown(decided: list[dict], sources: dict[str, dict], command: str) -> str:
     def num(v):
         return f"{v:.3g}" if np.isfinite(v) else "–"
@@ -83,8 +88,8 @@ def markdown(decided: list[dict], sources: dict[str, dict], command: str) -> str
         lines.append(f"- {study}: " + (provenance.line(made) if made else "provenance not recorded"))
     lines += ["", "| study | claim | verdict | effect (95% CI) | n | p | Holm p |", "|---|---|---|---|---|---|---|"]
     for c in decided:
-        unit = f" {c['unit']}" if c.get("unit") else ""
-        lines.append(f"| {c['study']} | {c['claim']} | **{c['verdict']}** | {num(c['effect'])} "
+        unit = cell(f" {c['unit']}") if c.get("unit") else ""
+        lines.append(f"| {c['study']} | {cell(c['claim'])} | **{c['verdict']}** | {num(c['effect'])} "
                      f"({num(c['ci'][0])} to {num(c['ci'][1])}){unit} | {c['n']} | {num(c['p'])} | {num(c['p_holm'])} |")
     return "\n".join(lines + [END])
 

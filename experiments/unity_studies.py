@@ -99,10 +99,12 @@ def decide_claims(study: str, names: list[str], summary: dict, metrics: dict, ev
     return [{**c, **d} for c, d in zip(tested, claims_lib.decide(tested))]
 
 
-def markdown(study: str, names: list[str], grid: dict, seeds: list[int], claims: list[dict], config) -> str:
+def markdown(study: str, names: list[str], grid: dict, seeds: list[int], claims: list[dict], config,
+             env_options: dict) -> str:
     lines = [f"# Report 2's {study} claims ({len(seeds)} seeds)", "",
              f"Base config: {config.num_envs} envs x {config.rollout_length} steps, "
-             f"{config.num_updates * config.batch_size:,} env steps per seed; "
+             f"{config.num_updates * config.batch_size:,} env steps per seed; env options: "
+             + (", ".join(f"{k}={v}" for k, v in sorted(env_options.items())) or "the env's defaults") + "; "
              "grid points: " + "; ".join(f"**{n}** ({sweep._label(grid, i, ', ')})" for i, n in enumerate(names)), ""]
     for c in claims:
         lines.append(f"- **Claim \"{c['claim']}\":** {claims_lib.describe(c)}")
@@ -148,7 +150,7 @@ def run_study(study: str, out: str | None = None, seeds: list[int] | None = None
                             "env_options": env_options, "claims": decided,
                             "provenance": provenance.collect()}), f, indent=1)
     with open(os.path.join(out, "claims.md"), "w") as f:
-        f.write(markdown(study, names, grid, seeds, decided, config))
+        f.write(markdown(study, names, grid, seeds, decided, config, env_options))
     return decided
 
 

@@ -8,6 +8,7 @@ PPO_MJX_COMMIT names it; else it is "unknown".
 from __future__ import annotations
 
 import datetime
+import functools
 import os
 import shlex
 import subprocess
@@ -19,9 +20,15 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def commit() -> str:
-    """The source tree's commit, "+dirty" when its tracked files differ from it."""
+    """The source tree's commit, "+dirty" when its tracked files differ from it, as it was when
+    this process first asked (a study asks when its first run starts): the code it runs."""
+    return _commit(ROOT)
+
+
+@functools.lru_cache(maxsize=None)
+def _commit(root: str) -> str:
     try:
-        run = lambda *a: subprocess.run(["git", "-C", ROOT, *a], capture_output=True, text=True, timeout=10,
+        run = lambda *a: subprocess.run(["git", "-C", root, *a], capture_output=True, text=True, timeout=10,
                                         check=True).stdout.strip()
         head = run("rev-parse", "HEAD")
         return head + ("+dirty" if run("status", "--porcelain", "--untracked-files=no") else "")
@@ -54,4 +61,5 @@ def collect(devices=None) -> dict:
 
 def line(p: dict) -> str:
     """One line for a docs section: date, commit, command, device."""
-    return f"{p['date'][:10]}, commit {p['commit'][:12]}, `{p['command']}`, {p['device']}"
+    sha, dirty, _ = p["commit"].partition("+")
+    return f"{p['date'][:10]}, commit {sha[:12]}{'+' + _ if dirty else ''}, `{p['command']}`, {p['device']}"

@@ -15,6 +15,8 @@ def test_the_commit_is_the_source_trees_and_falls_back_to_the_environment(monkey
     monkeypatch.setenv("PPO_MJX_COMMIT", "1234abcd")
     assert provenance.commit() == "1234abcd"
     monkeypatch.delenv("PPO_MJX_COMMIT")
+    assert provenance.commit() == "1234abcd"  # asked once per process: a later commit does not rename a run
+    provenance._commit.cache_clear()
     assert provenance.commit() == "unknown"
 
 
@@ -25,3 +27,4 @@ def test_collect_names_date_command_device_and_versions():
     assert "pytest" in made["command"] and made["device"].endswith("(cpu)")
     assert set(made["versions"]) == {"jax", "mujoco", "python"}
     assert provenance.line(made).startswith(made["date"][:10] + ", commit ")
+    assert provenance.line({**made, "commit": "0123456789abcdef+dirty"}).split(", ")[1] == "commit 0123456789ab+dirty"

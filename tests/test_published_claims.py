@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from experiments import claims
+from experiments import claims, report2
 
 DOCS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs")
 FILES = sorted(glob.glob(os.path.join(DOCS, "data", "*_claims.json")))
@@ -24,4 +24,4 @@ def test_every_published_verdict_is_recomputed_from_its_data(path):
     assert as_json(claims.recompute(saved)) == as_json(saved)
     results = open(os.path.join(DOCS, "results.md")).read()
     for c in saved:  # the generated table shows each verdict as decided from the data
-        assert f"| {c['study']} | {c['claim']} | **{c['verdict']}** |" in results
+        assert f"| {c['study']} | {report2.cell(c['claim'])} | **{c['verdict']}** |" in results
