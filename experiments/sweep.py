@@ -364,7 +364,8 @@ def summarize(grid: dict[str, list], metrics: dict[str, np.ndarray], threshold: 
             })
     text, direction = takeaway(grid, final_mean, best)
     steps_to = np.array([[np.nan if v is None else v for v in pt["steps_to_threshold_per_seed"]] for pt in points])
-    test = evidence(grid, np.where(bad_seed, np.nan, final), steps_to, float(steps[-1]), best)
+    tested = np.where(bad_seed | np.isin(np.arange(P), diverged)[:, None], np.nan, final)  # diverged points: out
+    test = evidence(grid, tested, steps_to, float(steps[-1]), best)
     return {"points": points, "best_point": best, "threshold": threshold, "diverged": diverged,
             "env_steps_total": float(steps[-1]),
             "takeaway": text + test.pop("text"), "direction": direction, "test": test}

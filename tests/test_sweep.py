@@ -85,6 +85,7 @@ def test_summary_names_the_diverged_seeds_and_keeps_the_finite_ones():
     assert np.isnan(pt["final_return_mean"]) and np.isnan(pt["final_return_std"])
     assert pt["diverged_seeds"] == [2] and pt["diverged_from_env_steps"] == 600.0
     assert pt["finite_seeds_return_mean"] == pytest.approx(np.mean([ret[1, 0, -1], ret[1, 1, -1]]))  # last 10% = 1 update
+    assert summary["test"]["tests"] == []  # its finite seeds do not make it a runner-up either: nothing to test
     md = sweep.summary_markdown("t", {"gamma": [0.9, 0.99]}, summary, S)
     assert "its 2 finite seeds: 44, sd 7.1" in md  # sample sd (ddof 1) of 39 and 49 and "in 1 of 3 seeds** (seed index 2; from 600 env steps)" in md
 
