@@ -56,6 +56,7 @@ class PPOConfig:
     max_lr: float = 1e-2  # KL-adaptive clamp
     normalize_obs: bool = True  # running standard scaler on observations
     normalize_value: bool = True  # running standard scaler on value targets
+    value_target_clip: float = 5.0  # the value scaler's clip of targets, in its units (skrl's 5); 0 disables
     reward_scale: float = 1.0  # rewards are multiplied by this before GAE
     bootstrap_truncation: bool = False  # time-limit bootstrap: r += gamma V(s_final) when truncated
     seed: int = 0  # added to the run's PRNG seed
@@ -148,7 +149,8 @@ class PPOConfig:
         check("gae_lambda", lambda v: (v >= 0) & (v <= 1), "0 <= gae_lambda <= 1")
         check("learning_rate", lambda v: v > 0, "learning_rate > 0")
         check("clip_ratio", lambda v: v > 0, "clip_ratio > 0")
-        for f in ("value_clip", "entropy_coef", "value_coef", "kl_threshold", "max_grad_norm", "kl_target"):
+        for f in ("value_clip", "entropy_coef", "value_coef", "kl_threshold", "max_grad_norm", "kl_target",
+                  "value_target_clip"):
             check(f, lambda v: v >= 0, f"{f} >= 0")
         check("min_lr", lambda v: v > 0, "min_lr > 0")
         check("max_lr", lambda v: v >= np.asarray(self.min_lr), "max_lr >= min_lr")

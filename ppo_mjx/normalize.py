@@ -31,9 +31,11 @@ def update(stats: RunningStats, x: jax.Array) -> RunningStats:
     return RunningStats(mean, m2 / total, total)
 
 
-def normalize(stats: RunningStats, x: jax.Array, enabled=True) -> jax.Array:
-    """(x - mean) / sqrt(var + eps), clipped to +-5; identity where `enabled` is false."""
-    y = jnp.clip((x - stats.mean) / jnp.sqrt(stats.var + EPSILON), -CLIP, CLIP)
+def normalize(stats: RunningStats, x: jax.Array, enabled=True, clip=CLIP) -> jax.Array:
+    """(x - mean) / sqrt(var + eps), clipped to +-clip (0: not clipped); identity where
+    `enabled` is false. `clip` may be traced."""
+    y = (x - stats.mean) / jnp.sqrt(stats.var + EPSILON)
+    y = jnp.where(clip > 0, jnp.clip(y, -clip, clip), y)
     return jnp.where(enabled, y, x)
 
 

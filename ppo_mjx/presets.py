@@ -61,10 +61,12 @@ PRESETS: dict[str, Preset] = {
              num_minibatches=4, policy_hidden=(64, 64), value_hidden=(64, 64)),
         description="CPU demo: pendulum at 0.1 kg, ~1 minute",
     ),
-    "pendulum_pump": Preset("pendulum", {}, env_options={"mass": 0.5},
+    "pendulum_pump": Preset("pendulum", {"value_target_clip": 0.0}, env_options={"mass": 0.5},
                             description="the default sweep (`python -m experiments.sweep gamma`): the pendulum at "
                                         "0.5 kg, above its 0.204 kg lift threshold, so the swing-up must pump "
-                                        "energy; PPOConfig defaults (the γ grid of 5 x 3 seeds: ~7 min on 2 CPU cores)"),
+                                        "energy; PPOConfig defaults but value targets not clipped (with skrl's clip "
+                                        "at 5, 3 of 6 γ = 0.99 runs' value scaler ran away to NaN; docs/lab) "
+                                        "(the γ grid of 5 x 3 seeds: ~7 min on 2 CPU cores)"),
     "pendulum_orange": Preset("pendulum", dict(_UNITY_PENDULUM, learning_rate=3e-4, entropy_coef=0.005, clip_ratio=0.2,
                                               total_steps=2_000_000),
                               description="Unity report, pendulum 'orange': lr 3e-4, beta 0.005, epsilon 0.2"),

@@ -155,7 +155,8 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
             returns, advantages = gae_lib.gae(tr.rewards, tr.dones, tr.values, last_value, cfg.gamma, cfg.gae_lambda)
             # Value targets and old values in the (updated) value scaler's units, as skrl does.
             value_stats = normalize.update(state.value_stats, returns[..., None])
-            to_value_units = lambda x: normalize.normalize(value_stats, x[..., None], cfg.normalize_value)[..., 0]
+            to_value_units = lambda x: normalize.normalize(value_stats, x[..., None], cfg.normalize_value,
+                                                           cfg.value_target_clip)[..., 0]
             batch = losses.Batch(obs=tr.obs, actions=tr.actions, log_probs=tr.log_probs, values=to_value_units(tr.values),
                                  returns=to_value_units(returns), advantages=advantages)
             batch = jax.tree.map(lambda x: x.reshape((static.batch_size,) + x.shape[2:]), batch)  # [T, N] -> [B]
@@ -183,6 +184,9 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
             **sgd_metrics,
             "lr": lr_used,  # the first epoch's (the KL-adaptive rule changes it between epochs)
             "reward_mean": tr.rewards.mean(),
+            # the value scaler after this update: a runaway shows here long before a NaN
+            "value_scale_mean": value_stats.mean[0],
+            "value_scale_std": jnp.sqrt(value_stats.var[0]),
             "env_steps": (state.update + 1).astype(jnp.float32) * static.batch_size,
         }
         return new_state, metrics

@@ -23,6 +23,18 @@ def test_running_stats_match_numpy_over_all_batches():
     np.testing.assert_allclose(np.asarray(normalize.denormalize(stats, normalize.normalize(stats, x))), x, rtol=1e-4)
 
 
+def test_the_clip_of_normalised_values_is_traced_and_0_turns_it_off():
+    stats = normalize.RunningStats(jnp.array([1.0]), jnp.array([4.0]), jnp.asarray(10.0))  # mean 1, sd 2
+    x = jnp.array([[-30.0], [3.0], [41.0]])  # -15.5, 1, 20 sd from the mean
+    by_hand = np.array([[-15.5], [1.0], [20.0]])
+    scale = jax.jit(lambda clip: normalize.normalize(stats, x, True, clip))
+    np.testing.assert_allclose(scale(jnp.asarray(5.0)), np.clip(by_hand, -5, 5), rtol=1e-6)
+    np.testing.assert_allclose(scale(jnp.asarray(0.0)), by_hand, rtol=1e-6)  # the same program: clip is traced
+    np.testing.assert_allclose(normalize.normalize(stats, x), np.clip(by_hand, -5, 5), rtol=1e-6)  # default: skrl's 5
+    with pytest.raises(ValueError, match="value_target_clip"):
+        PPOConfig(value_target_clip=-1.0).validate()
+
+
 def test_kl_adaptive_rule():
     kw = dict(kl_target=0.01, min_lr=1e-5, max_lr=1e-2)
     assert float(schedules.kl_adaptive(1e-3, 0.03, **kw)) == pytest.approx(1e-3 / 1.5)

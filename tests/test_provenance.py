@@ -1,6 +1,9 @@
 """ppo_mjx.provenance: the date, commit, command and device a result names."""
 import datetime
+import os
+import shlex
 import subprocess
+import sys
 
 from ppo_mjx import provenance
 
@@ -24,7 +27,8 @@ def test_collect_names_date_command_device_and_versions():
     made = provenance.collect()
     when = datetime.datetime.fromisoformat(made["date"])
     assert abs((datetime.datetime.now(datetime.timezone.utc) - when).total_seconds()) < 60
-    assert "pytest" in made["command"] and made["device"].endswith("(cpu)")
+    assert made["command"] == shlex.join([os.path.basename(sys.orig_argv[0])] + sys.orig_argv[1:])  # as typed
+    assert made["device"].endswith("(cpu)")
     assert set(made["versions"]) == {"jax", "mujoco", "python"}
     assert provenance.line(made).startswith(made["date"][:10] + ", commit ")
     assert provenance.line({**made, "commit": "0123456789abcdef+dirty"}).split(", ")[1] == "commit 0123456789ab+dirty"

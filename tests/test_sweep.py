@@ -304,15 +304,15 @@ def test_the_options_doc_is_generated_from_the_code():
 
 def test_a_sweep_without_preset_or_env_trains_the_pumping_pendulum(monkeypatch, capsys):
     """`python -m experiments.sweep gamma` alone: the default study is preset pendulum_pump (the
-    0.5 kg pendulum, above its 0.204 kg lift threshold), the γ grid over PPOConfig's defaults;
-    --env keeps the env's own defaults (0.1 kg)."""
+    0.5 kg pendulum, above its 0.204 kg lift threshold), the γ grid over PPOConfig's defaults
+    but unclipped value targets; --env keeps the env's own defaults (0.1 kg)."""
     calls = []
     monkeypatch.setattr(sweep, "sweep", lambda env, base, grid, seeds, out, env_options, **kw: calls.append(
         (env, base, grid, seeds, env_options)))
     sweep.main(["gamma"])
     env, base, grid, seeds, options = calls[-1]
     assert (env, options, seeds) == ("pendulum", {"mass": 0.5}, [0, 1, 2])
-    assert grid == {"gamma": sweep.DEFAULT_GRIDS["gamma"]} and base == PPOConfig()
+    assert grid == {"gamma": sweep.DEFAULT_GRIDS["gamma"]} and base == PPOConfig(value_target_clip=0.0)
     assert "preset pendulum_pump" in capsys.readouterr().out
     sweep.main(["gamma", "--env", "pendulum"])
     assert calls[-1][4] == {}

@@ -35,6 +35,9 @@ def test_kl_early_stop_really_skips_updates(pendulum):
     off = TINY.replace(kl_threshold=0.0)
     new_off, m_off = update(off, learner.init(off, key))
     assert float(m_off["skipped_minibatches"]) == 0
+    # the value scaler's statistics are logged as they leave the update
+    assert float(m_off["value_scale_mean"]) == float(new_off.value_stats.mean[0])
+    assert float(m_off["value_scale_std"]) == pytest.approx(float(jnp.sqrt(new_off.value_stats.var[0])))
     delta_off = jax.tree.leaves(jax.tree.map(lambda a, b: jnp.max(jnp.abs(a - b)), new_off.params, state.params))
     assert max(float(d) for d in delta_off) > max(float(d) for d in delta)
 
