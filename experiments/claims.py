@@ -202,11 +202,13 @@ def decide(results: list[dict]) -> list[dict]:
     return out
 
 
+def num(v: float) -> str:
+    """A claim's number as the reports print it: 3 significant digits, "–" when undefined."""
+    return f"{v:.3g}" if np.isfinite(v) else "–"
+
+
 def describe(r: dict) -> str:
     """One line: verdict, effect with its 95% CI, the test, n, p and the adjusted p."""
-    def num(v):
-        return f"{v:.3g}" if np.isfinite(v) else "–"
-
     unit = f" {r['unit']}" if r.get("unit") else ""
     test = {"trend": "slope over the grid, seeds as blocks", "paired": "paired t-test by seed",
             "welch": "Welch's t-test", "spread": "per-seed sd over the settings, paired t-test by seed",

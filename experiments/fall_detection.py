@@ -199,7 +199,7 @@ def summarize(results: dict, curves: dict, snap_steps: dict, snap_wall: dict, ev
         else:
             speedup[k] = {"ratio": float("nan"), "bound": "?"}
     budget = float(U * config.batch_size)  # a seed that never reached the threshold counts the whole run
-    censored = lambda key: [budget if not np.isfinite(v) else v for v in per_setting[key]["steps_to_threshold"]["per_seed"]]
+    censored = lambda key: np.nan_to_num(per_setting[key]["steps_to_threshold"]["per_seed"], nan=budget)
     claim = {**claims_lib.tested("arms", a=censored("with_detection"), b=censored("without_detection"), better="lower"),
              "unit": "env steps to the threshold (a seed that never reached it: the whole run, so a lower bound)",
              "claim": "fall detection makes training faster (the report: ~5x)"}

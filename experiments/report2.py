@@ -19,8 +19,6 @@ import argparse
 import json
 import os
 
-import numpy as np
-
 from experiments import claims
 from experiments.co_optimization import SPECS
 from ppo_mjx import cli, provenance
@@ -76,9 +74,7 @@ def cell(text: str) -> str:
 
 
 def markdown(decided: list[dict], sources: dict[str, dict], command: str) -> str:
-    def num(v):
-        return f"{v:.3g}" if np.isfinite(v) else "–"
-
+    num = claims.num
     lines = [BEGIN, f"### Report 2's claims, decided together (generated: `{command}`)", "",
              f"Holm's correction over all {len(decided)} claims below; each study's own page corrects over its "
              f"claims only. Per-seed data of every test: [{DATA}]({DATA}); `tests/test_published_claims.py` "
@@ -104,7 +100,7 @@ def write(dirs: list[str], results: str = "docs/results.md") -> list[dict]:
     if os.path.exists(path):  # the studies in the file keep their place; one given again is replaced there
         kept = json.load(open(path))
         records = [c for c in kept["claims"] if c["study"] not in sources] + decided
-        sources = {**{k: sources.get(k, v) for k, v in kept["sources"].items()}, **sources}
+        sources = {**kept["sources"], **sources}  # a key in both keeps the file's position
         order = list(sources)
         records = sorted(records, key=lambda c: order.index(c["study"]))  # stable: a study's claims keep their order
         decided = claims.decide([{k: v for k, v in c.items() if k not in UNDECIDED} for c in records])

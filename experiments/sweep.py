@@ -386,32 +386,32 @@ def evidence(grid: dict[str, list], final: np.ndarray, steps_to: np.ndarray, bud
     -> {"tests": [named, decided claim records], "text"} (no tests: an empty list and no text)."""
     mean = logs.nanmean(final, 1)
     ranked = [int(p) for p in np.argsort(-np.where(np.isfinite(mean), mean, -np.inf)) if np.isfinite(mean[p])]
-    tests = []
+    tests = []  # each: (its test, what a verdict says: agrees / disagrees / neither; the claim is the first)
     field = next(iter(grid))
     numeric = len(grid) == 1 and all(_is_number(v) for v in grid[field])
     if numeric and len(ranked) >= 3:
         order = sorted(ranked, key=lambda p: _as_number(grid[field][p]))
         x = [_as_number(grid[field][p]) for p in order]
         word = WORDS.get(field, field)
-        tests.append({**claims.tested("trend", x=x, y=final[order], direction="higher"), "name": "return",
-                      "claim": f"the final return rises with {word}",
-                      "says": (f"the final return rises with {word}", f"the final return falls with {word}",
-                               f"no significant trend of the final return in {word}"), "unit": "per grid step"})
+        tests.append(({**claims.tested("trend", x=x, y=final[order], direction="higher"), "name": "return",
+                       "unit": "per grid step"},
+                      (f"the final return rises with {word}", f"the final return falls with {word}",
+                       f"no significant trend of the final return in {word}")))
         if np.isfinite(steps_to[order]).any():
-            tests.append({**claims.tested("trend", x=x, y=-np.nan_to_num(steps_to[order], nan=budget), direction="higher"),
-                          "name": "speed", "unit": "env steps fewer per grid step",
-                          "claim": f"higher {word} reaches the threshold in fewer env steps",
-                          "says": (f"higher {word} reaches the threshold in fewer env steps",
-                                   f"higher {word} needs more env steps to the threshold",
-                                   f"no significant trend of the env steps to the threshold in {word}")})
+            tests.append(({**claims.tested("trend", x=x, y=-np.nan_to_num(steps_to[order], nan=budget),
+                                           direction="higher"), "name": "speed", "unit": "env steps fewer per grid step"},
+                          (f"higher {word} reaches the threshold in fewer env steps",
+                           f"higher {word} needs more env steps to the threshold",
+                           f"no significant trend of the env steps to the threshold in {word}")))
     if len(ranked) >= 2:
-        other = ranked[1]
-        tests.append({**claims.tested("arms", a=final[best], b=final[other], better="higher"), "name": "best",
-                      "claim": f"{_label(grid, best, ', ')} beats the runner-up {_label(grid, other, ', ')}",
-                      "versus": other, "unit": "final return",
-                      "says": (f"the best beats the runner-up ({_label(grid, other, ', ')})",
-                               f"the runner-up ({_label(grid, other, ', ')}) beats the best",
-                               f"the best is not distinguishable from the runner-up ({_label(grid, other, ', ')})")})
+        other, versus = ranked[1], _label(grid, ranked[1], ", ")
+        tests.append(({**claims.tested("arms", a=final[best], b=final[other], better="higher"), "name": "best",
+                       "versus": other, "unit": "final return",
+                       "claim": f"{_label(grid, best, ', ')} beats the runner-up {versus}"},  # names the best
+                      (f"the best beats the runner-up ({versus})",
+                       f"the runner-up ({versus}) beats the best",
+                       f"the best is not distinguishable from the runner-up ({versus})")))
+    tests = [{"claim": says[0], **t, "says": says} for t, says in tests]
     if not tests:
         return {"tests": [], "text": ""}
     tests = claims.decide(tests)
@@ -419,7 +419,7 @@ def evidence(grid: dict[str, list], final: np.ndarray, steps_to: np.ndarray, bud
     def line(t):
         agrees, disagrees, neither = t["says"]
         what = {"agrees": agrees, "disagrees": disagrees}.get(t["verdict"], neither)
-        num = lambda v: f"{v:.3g}" if np.isfinite(v) else "–"
+        num = claims.num
         return (f"{what}: {num(t['effect'])} {t['unit']} (95% CI {num(t['ci'][0])} to {num(t['ci'][1])}, "
                 f"n = {t['n']}, p = {num(t['p'])}, Holm {num(t['p_holm'])})")
 
