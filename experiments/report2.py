@@ -65,7 +65,8 @@ def collect(dirs: list[str]) -> tuple[list[dict], dict[str, dict]]:
             raise ValueError(f"{d!r}: claims without their test inputs (written before they were kept): {missing}")
         sources[study] = {"dir": d, "provenance": made}
         records += found
-    return claims.decide(records), sources
+    # from the inputs, not the stored numbers: the studies' JSON writes an undefined p or CI as null
+    return claims.recompute(records), sources
 
 
 def cell(text: str) -> str:

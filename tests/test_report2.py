@@ -65,3 +65,20 @@ def test_a_claim_without_its_inputs_is_refused_before_anything_is_written(tmp_pa
     assert not results.exists() and not (tmp_path / report2.DATA).exists()
     with pytest.raises(ValueError, match="holds no study results"):
         report2.write([str(tmp_path)], str(results))
+
+
+def test_an_undefined_test_written_as_null_is_recomputed_from_its_inputs(tmp_path):
+    """The studies' JSON (co_optimization.jsonable) writes NaN as null; the family is decided from
+    the inputs, so such a claim is inconclusive with "–" in the table, not an error."""
+    from experiments.co_optimization import jsonable
+
+    u = tmp_path / "unity-pendulum"
+    u.mkdir()
+    tie = {**claims.tested("arms", a=[1.0, 1.0], b=[1.0, 1.0], better="higher"), "claim": "a tie"}  # no spread: p NaN
+    json.dump(jsonable({"study": "pendulum", "claims": claims.decide([tie]), "provenance": MADE}), open(u / "claims.json", "w"))
+    assert json.load(open(u / "claims.json"))["claims"][0]["p"] is None
+    results = tmp_path / "results.md"
+    decided = report2.write([str(u)], str(results))
+    assert decided[0]["verdict"] == "inconclusive" and np.isnan(decided[0]["p"])
+    assert "| unity pendulum | a tie | **inconclusive** | 0 (– to –) | 2 | – | – |" in results.read_text()
+
