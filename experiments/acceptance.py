@@ -1,4 +1,4 @@
-"""`python -m experiments.acceptance reach|lift|biped`: the issues' learning targets, measured.
+"""`python -m experiments.acceptance reach|lift|biped|pendulum`: the issues' learning targets, measured.
 
 Trains the task's GPU preset under a wall-clock budget (compile included), checkpointing
 every K updates, then evaluates every checkpoint with the deterministic (mean) policy on
@@ -7,6 +7,7 @@ every K updates, then evaluates every checkpoint with the deterministic (mean) p
     reach: success >= 0.95 within 5 min   (hand within 2 cm and 0.1 rad at the episode's end)
     lift:  success >= 0.80 within 20 min  (cube within 5 cm of its target at the episode's end)
     biped: distance >= 10 m within 15 min (mean distance of 20 s episodes)
+    pendulum: success >= 0.95 within 1 min (swings over the top; the campaign's tiny plan runs it)
 
 Writes to --out: the run itself (config.json, metrics.csv with a wall_s column, checkpoints/,
 learning_curve.png), acceptance.json, acceptance.md and acceptance.png (the target metric
@@ -40,6 +41,7 @@ class Target:
 TARGETS = {
     "reach": Target("reach_gpu", "success", 0.95, 5.0, "success >= 95% within 5 min"),
     "lift": Target("lift_gpu", "success", 0.80, 20.0, "success >= 80% within 20 min"),
+    "pendulum": Target("pendulum_gpu", "success", 0.95, 1.0, "swings over the top (success >= 95%) within 1 min"),
     "biped": Target("biped_gpu", "distance", 10.0, 15.0, "walks >= 10 m in a 20 s episode within 15 min"),
 }
 

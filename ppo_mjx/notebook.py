@@ -24,24 +24,19 @@ import sys
 from typing import Any, Sequence, TypeVar
 
 from ppo_mjx import compile_cache, process
+from ppo_mjx.process import TINY_ENV, tiny  # noqa: F401 - the notebooks' setting, read here as nb.tiny()
 
 process.configure()  # a notebook's first import: headless GL and the CPU's XLA flags, before mujoco and jax load
 compile_cache.enable()  # a notebook reruns the same programs: load them from the persistent cache
 
 T = TypeVar("T")
 
-TINY_ENV = "PPO_MJX_TINY"
 OUT_ENV = "PPO_MJX_OUT"
 DEFAULT_OUT = os.path.join("runs", "notebooks")
 
 # The tiny learner: the static sizes of the test suite's shared config (tests/common.py).
 TINY_CONFIG: dict[str, Any] = dict(num_envs=8, rollout_length=16, num_epochs=2, num_minibatches=2,
                                    policy_hidden=(16,), value_hidden=(16,))
-
-
-def tiny() -> bool:
-    """True when PPO_MJX_TINY is set to 1/true/yes/on (the CPU-sized setting)."""
-    return os.environ.get(TINY_ENV, "").strip().lower() in ("1", "true", "yes", "on")
 
 
 def pick(tiny_value: T, full_value: T) -> T:

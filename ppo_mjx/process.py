@@ -24,7 +24,13 @@ from importlib.util import find_spec
 #   (`sequential_vmap`), and the hang is gone even with the scheduler on (0 of 10 tries,
 #   against 1 of 3 before); the flag is kept because every CPU timing so far used it.
 CPU_XLA_FLAGS = ("--xla_cpu_use_fusion_emitters=false", "--xla_cpu_enable_concurrency_optimized_scheduler=false")
+TINY_ENV = "PPO_MJX_TINY"  # the CPU-sized setting of the notebooks and the campaign's plan
 ACCELERATOR_PLUGINS = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm60_plugin", "libtpu")
+
+
+def tiny() -> bool:
+    """True when PPO_MJX_TINY is set to 1/true/yes/on (the CPU-sized setting)."""
+    return os.environ.get(TINY_ENV, "").strip().lower() in ("1", "true", "yes", "on")
 
 
 def headless_gl() -> str:

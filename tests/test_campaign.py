@@ -1,0 +1,209 @@
+"""The GPU campaign on CPU: the tiny plan (PPO_MJX_TINY=1) goes run -> stop midway -> resume ->
+pack -> ingest into a copy of docs/; a step too long for the budget is skipped; a bundle of
+other code is refused; the bundle keeps to the device tool's limits; filed docs name the
+bundle's device and commit."""
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from experiments import campaign
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DOCS = os.path.join(ROOT, "docs")
+
+
+def _campaign(*args, env=None, check=True):
+    proc = subprocess.run([sys.executable, "-m", "experiments.campaign", *args], cwd=ROOT, capture_output=True,
+                          text=True, env=dict(os.environ, **(env or {})), timeout=600)
+    if check and proc.returncode:
+        raise AssertionError(f"campaign {args} exited {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+    return proc
+
+
+def _wait(predicate, timeout_s: float, what: str):
+    t = time.time()
+    while not predicate():
+        if time.time() - t > timeout_s:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.1)
+
+
+@pytest.fixture(scope="module")
+def cut_and_resumed(tmp_path_factory):
+    """A tiny campaign killed (the whole process session, as a lost machine would) while its
+    acceptance step trains, then resumed to the end."""
+    out = str(tmp_path_factory.mktemp("campaign") / "run")
+    docs = str(tmp_path_factory.mktemp("docs") / "docs")
+    shutil.copytree(DOCS, docs)
+    tiny = {"PPO_MJX_TINY": "1"}
+    started = _campaign("run", "--out", out, "--budget-minutes", "30", "--detach", "--docs", docs, env=tiny)
+    assert "started process" in started.stdout
+    pid = int(open(os.path.join(out, "campaign.pid")).read())
+    ckpts = os.path.join(out, "tiny_acceptance", "checkpoints")
+    _wait(lambda: os.path.isdir(ckpts) and any(s.isdigit() for s in os.listdir(ckpts)), 400, "the acceptance's first checkpoint")
+    os.killpg(pid, signal.SIGKILL)  # the campaign and the step it runs, at once
+    _wait(lambda: campaign._proc_state(pid) == "zombie" or not os.path.exists(f"/proc/{pid}"), 30, "the kill")
+    killed = json.load(open(os.path.join(out, "campaign.json")))
+    status = _campaign("status", out).stdout
+    resumed = _campaign("run", "--out", out, "--budget-minutes", "30", "--resume", "--docs", docs, env=tiny)
+    return out, docs, killed, status, resumed
+
+
+def test_run_stop_resume(cut_and_resumed):
+    out, _, killed, status, resumed = cut_and_resumed
+    steps = {s["name"]: s for s in killed["steps"]}
+    assert killed["plan"] == "tiny"  # PPO_MJX_TINY=1 turns the default plan into the tiny one
+    assert steps["tiny_sweep"]["status"] == "done" and steps["tiny_acceptance"]["status"] == "running"
+    assert "tiny_acceptance" in status and "running" in status  # status names the step in flight
+    record = json.load(open(os.path.join(out, "campaign.json")))
+    steps = {s["name"]: s for s in record["steps"]}
+    assert {n: s["status"] for n, s in steps.items()} == {
+        "tiny_sweep": "done", "tiny_points": "done", "tiny_acceptance": "done", "too_long": "skipped", "tiny_bench": "done"}
+    # the cut step went on through its own --resume, from its checkpoint
+    first, second = steps["tiny_acceptance"]["attempts"]
+    assert not first["resumed"] and second["resumed"] and second["command"].endswith("--resume")
+    assert "--set gamma=" in second["command"]  # the grid's best point, from best.json
+    log = open(os.path.join(out, "tiny_acceptance", "log.txt")).read()
+    assert "resum" in log.lower()
+    report = json.load(open(os.path.join(out, "tiny_acceptance", "acceptance.json")))
+    assert report["final"]["update"] == 1200 and len(report["checkpoints"]) == 12  # trained to the end: 153,600 / 128
+    # the step that could not fit says so; every attempt records the GPU check and provenance
+    assert steps["too_long"]["reason"].startswith("needs 999 min,") and "min left" in steps["too_long"]["reason"]
+    assert steps["too_long"]["attempts"] == []
+    for a in first, second:
+        assert a["gpu"]["exclusive"] is None and a["device"] == "cpu" and a["commit"] == record["commit"]
+    assert "ended" not in first  # the kill left it unfinished
+    assert second["wall_s"] > 0 and second["started"] <= second["ended"] and second["rc"] == 0
+    assert len(record["parts"]) == 2 and all("ended" in p for p in record["parts"][1:])
+    assert "campaign tiny" in resumed.stdout
+
+
+def test_pack_within_limits(cut_and_resumed):
+    out = cut_and_resumed[0]
+    files = campaign.pack(out)
+    sizes = [os.path.getsize(os.path.join(out, "bundle", f)) for f in files]
+    assert "campaign.json" in files and len(files) <= 8 and max(sizes) <= 16 * 2**20 and sum(sizes) <= 64 * 2**20
+    stage = os.path.join(out, "unpacked")
+    campaign.unpack(os.path.join(out, "bundle"), stage)
+    ck = os.path.join(stage, "tiny_acceptance", "checkpoints")
+    (step,) = os.listdir(ck)  # the latest checkpoint only, and only its policy: no full training state
+    assert sorted(os.listdir(os.path.join(ck, step))) == ["_CHECKPOINT_METADATA", "commit_success.txt", "meta", "policy"]
+    assert not any(d in ("tb", "state") for _, dirs, _ in os.walk(stage) for d in dirs)
+
+
+def test_pack_leaves_out_what_does_not_fit(tmp_path):
+    """Small limits stand in for the tool's: the largest results and then policies stay out,
+    are listed in the manifest, and every part keeps to the per-file size."""
+    out = tmp_path / "c"
+    (out / "a" / "checkpoints" / "7" / "policy").mkdir(parents=True)
+    (out / "a" / "checkpoints" / "7" / "state").mkdir()
+    (out / "campaign.json").write_text(json.dumps({"steps": []}))
+    rng = __import__("numpy").random.default_rng(0)
+    for name, size in (("a/small.csv", 1000), ("a/mid.json", 300_000), ("a/big.csv", 3_000_000)):
+        (out / name).write_bytes(rng.bytes(size))  # incompressible
+    (out / "a/checkpoints/7/policy/p").write_bytes(rng.bytes(400_000))
+    (out / "a/checkpoints/7/state/s").write_bytes(rng.bytes(100))
+    limits = campaign.Limits(files=4, file_bytes=200_000, total_bytes=2**20 + 800_000)
+    files = campaign.pack(str(out), limits)
+    sizes = [os.path.getsize(out / "bundle" / f) for f in files]
+    assert len(files) <= 4 and max(sizes) <= 200_000 and sum(sizes) <= limits.total_bytes
+    stage = tmp_path / "u"
+    campaign.unpack(str(out / "bundle"), str(stage))
+    manifest = json.load(open(stage / "manifest.json"))
+    assert sorted(manifest["left_out"]) == ["a/big.csv", "a/checkpoints/7/policy/p"]
+    assert (stage / "a" / "mid.json").read_bytes() == (out / "a" / "mid.json").read_bytes()
+    assert not (stage / "a" / "checkpoints" / "7" / "state").exists()
+
+
+def test_ingest_names_device_and_commit(cut_and_resumed):
+    out, docs, *_ = cut_and_resumed
+    record = json.load(open(os.path.join(out, "campaign.json")))
+    done = campaign.ingest(os.path.join(out, "bundle"), docs, video_steps=40, stage=os.path.join(out, "staged"))
+    assert sorted(done) == ["tiny_acceptance", "tiny_bench", "tiny_points", "tiny_sweep"]  # too_long was skipped
+    results = open(os.path.join(docs, "results.md")).read()
+    block = results[results.index(campaign.BEGIN):results.index(campaign.END)]
+    sha = record["commit"][:12]
+    for name in done:
+        row = next(line for line in block.splitlines() if line.startswith(f"| [{name}]"))
+        assert f"commit {sha}" in row and ", cpu;" in row and "no nvidia-smi" in row
+    assert "**met**" in next(line for line in block.splitlines() if "tiny_acceptance" in line)
+    page = open(os.path.join(docs, "campaign", "tiny_acceptance.md")).read()
+    assert f"commit {sha}" in page and "| update |" in page
+    assert os.path.getsize(os.path.join(docs, "videos", "tiny_acceptance.mp4")) > 1000
+    assert os.path.exists(os.path.join(docs, "figures", "campaign_tiny_acceptance.png"))
+    assert os.path.exists(os.path.join(docs, "data", "campaign", "tiny_sweep", "summary.json"))
+    assert "| gamma |" in open(os.path.join(docs, "campaign", "tiny_points.md")).read()
+    assert os.path.exists(os.path.join(docs, "benchmarks_quick.json"))
+    # the rest of results.md is untouched
+    original = open(os.path.join(DOCS, "results.md")).read()
+    assert results.replace(block + campaign.END, "").rstrip("\n") == original.rstrip("\n")
+    # a campaign run against these docs skips what was filed from the same code
+    again = os.path.join(out, "again")
+    _campaign("run", "--out", again, "--budget-minutes", "30", "--docs", docs, env={"PPO_MJX_TINY": "1"})
+    statuses = {s["name"]: s["status"] for s in json.load(open(os.path.join(again, "campaign.json")))["steps"]}
+    assert statuses == {"tiny_sweep": "current", "tiny_points": "current", "tiny_acceptance": "current",
+                        "too_long": "skipped", "tiny_bench": "current"}
+
+
+def test_ingest_refuses_other_code(cut_and_resumed, tmp_path):
+    out = cut_and_resumed[0]
+    bundle = tmp_path / "bundle"
+    shutil.copytree(os.path.join(out, "bundle"), bundle)
+    record = json.load(open(bundle / "campaign.json"))
+    record["code"]["ppo_mjx/gae.py"] = "0" * 64
+    del record["code"]["envs/pendulum.py"]
+    (bundle / "campaign.json").write_text(json.dumps(record))
+    docs = tmp_path / "docs"
+    shutil.copytree(DOCS, docs)
+    before = open(docs / "results.md").read()
+    with pytest.raises(ValueError, match=r"ppo_mjx/gae.py \(changed\).*envs/pendulum.py \(only here\)"):
+        campaign.ingest(str(bundle), str(docs), stage=str(tmp_path / "s1"))
+    assert open(docs / "results.md").read() == before and not (docs / "campaign").exists()  # nothing written
+    refused = _campaign("ingest", str(bundle), "--docs", str(docs), check=False)
+    assert refused.returncode != 0 and "--allow-commit" in refused.stderr
+    campaign.ingest(str(bundle), str(docs), allow_commit=True, video_steps=0, stage=str(tmp_path / "s2"))
+    assert "made by other code" in open(docs / "results.md").read()
+    filed = json.load(open(docs / "data" / "campaign" / "steps.json"))["steps"]
+    assert all(e["code_id"] is None for e in filed.values())  # never current for any code
+
+
+def test_plan_errors_name_the_field(tmp_path):
+    plan = tmp_path / "p.toml"
+    cases = [
+        ('name = "a"\nkind = "train"\ncommand = "x {out}"\nminutes = 1', r"kind 'train'; allowed: acceptance"),
+        ('name = "a"\nkind = "sweep"\ncommand = "x {out}"\nminutes = 0', r"minutes 0; allowed: a number of minutes > 0"),
+        ('name = "a"\nkind = "sweep"\ncommand = "x {out}"\nminutes = 1\nafter = "b"', r"after 'b' is not an earlier step"),
+        ('name = "a"\nkind = "sweep"\ncommand = "x"\nminutes = 1\nbudget = 3', r"unknown field\(s\) \['budget'\]"),
+        ('name = "a b"\nkind = "sweep"\ncommand = "x"\nminutes = 1', r"name 'a b'; allowed: letters"),
+    ]
+    for body, message in cases:
+        plan.write_text("[[step]]\n" + body + "\n")
+        with pytest.raises(ValueError, match=message):
+            campaign.load_plan(str(plan))
+    with pytest.raises(ValueError, match=r"no such plan; allowed: default, tiny"):
+        campaign.load_plan("nosuch")
+    refused = _campaign("run", "--plan", "nosuch", "--out", str(tmp_path / "never"), check=False)
+    assert refused.returncode != 0 and "allowed: default, tiny" in refused.stderr
+    assert not (tmp_path / "never").exists()  # refused before anything is written
+
+
+def test_default_plan_order():
+    """The committed plan's steps, in the order of value the campaign issue sets."""
+    names = [s.name for s in campaign.load_plan("default")]
+    assert names[:6] == ["lift_grid", "lift_grid_isaac_reset", "reach_acceptance_s0", "lift_acceptance_s0",
+                         "bench_franka", "report1_reach"]
+    assert names.index("report2_biped") < names.index("reach_acceptance_s1")
+    assert all(s.minutes <= 25 for s in campaign.load_plan("default"))  # each fits one GPU window
+
+
+def test_code_fingerprint_tracks_task_and_learner_code(tmp_path):
+    fp = campaign.code_fingerprint()
+    assert "ppo_mjx/train.py" in fp and "envs/franka.py" in fp and "envs/assets/franka_lift.xml" in fp
+    assert "ppo_mjx/cli.py" not in fp and not any(p.startswith("experiments/") for p in fp)
+    assert campaign.code_differences(fp, dict(fp)) == []
