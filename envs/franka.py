@@ -61,10 +61,17 @@ FrankaLift, 0.01 s physics x 2 substeps (50 Hz), 5 s episodes.
     obj_goal_track +16 (lifted * (1 - tanh(d_g / 0.3))), obj_goal_track_fine +5
     (std 0.05), action_rate -1e-4, joint_vel -1e-4 (all 9 robot joints). Curriculum
     (10,000 steps): both x1000 (-> -0.1).
-  Terminates when the cube falls off the table (cube z < -0.05).
-  Metrics: lifted, cube_target_dist (m), success (cube within 5 cm of the target).
+    cube_speed_unheld 0 (the cube's linear speed, m/s, while it is not held; off unless weighted).
+  Terminates when the cube falls off the table (cube z < FALL_Z = -0.05, Isaac Lab's object_dropping).
+  Metrics: lifted, cube_target_dist (m), success (cube within 5 cm of the target), held (`is_held`).
   grasp_gate (m, default 0 = off): lifting_object and the goal terms pay only once the TCP
     has been within this distance of the cube centre in the episode (Playground's 0.012 m latch).
+  held_gate (default False): lifting_object and the goal terms pay only while the cube is held:
+    both finger pads touch it, or the pads are closed on it (at most the cube's width plus a pad's
+    thickness plus held_width apart) with its centre between them, within held_width (m, default
+    0.01) of the axis joining them. Both gates multiply.
+  drop_termination (default False): the episode also ends when the cube leaves the WORKSPACE box
+    around the robot base (its floor is FALL_Z), e.g. when it is flung.
   pregrasp_fraction (default 0): that share of episodes starts at the pre-grasp pose (TCP at
     the cube centre, hand down, fingers open; IK table `pregrasp_table`), a CPU proxy.
   lift_height (m, default 0.04): lifted means the cube is raised more than this above its
@@ -210,6 +217,21 @@ def pregrasp_table(xml: str, cells: tuple[int, int] = (9, 21)) -> tuple[np.ndarr
             q[i, j] = arm
             qpos[:ARM_DOF] = arm
     return xs, ys, q
+
+
+def is_held(pad_dist: jax.Array, left_pad: jax.Array, right_pad: jax.Array, cube_pos: jax.Array,
+            width: jax.Array, max_gap: jax.Array) -> jax.Array:
+    """1.0 [] where the cube is held: both finger pads touch it (`pad_dist` [2], each pad's
+    nearest contact distance to the cube, m, <= 0), or the pads are closed on it: the pad
+    centres `left_pad`, `right_pad` [3] at most `max_gap` (m) apart, and the cube's centre
+    `cube_pos` [3] between them (nearer their midpoint along the axis joining them than half
+    their gap, and nearer that axis than `width`, m). An open hand around the cube holds nothing."""
+    axis = right_pad - left_pad
+    gap = jnp.linalg.norm(axis)
+    offset = cube_pos - 0.5 * (left_pad + right_pad)
+    along = offset @ axis / gap
+    between = (jnp.abs(along) < 0.5 * gap) & (jnp.linalg.norm(offset - along * axis / gap) < width) & (gap <= max_gap)
+    return (jnp.all(pad_dist <= 0.0) | between).astype(jnp.float32)
 
 
 def _uniform(key: jax.Array, low: tuple[float, ...], high: tuple[float, ...]) -> jax.Array:
@@ -465,6 +487,7 @@ class FrankaLift(_Franka):
         "obj_goal_track_fine": 5.0,
         "action_rate": -1e-4,
         "joint_vel": -1e-4,
+        "cube_speed_unheld": 0.0,  # not in Isaac Lab's table: opt in by its weight
     }
     EPISODE_SECONDS = 5.0
     CURVE_METRICS = ("success", "lifted")
@@ -477,13 +500,19 @@ class FrankaLift(_Franka):
     TARGET_LOW = (0.4, -0.25, 0.25)
     TARGET_HIGH = (0.6, 0.25, 0.5)
     FALL_Z = -0.05  # cube z below this (table top minus 5 cm) terminates
+    # drop_termination: the cube must stay in this box (m, base frame): the spawn and target
+    # region widened by 0.3 m, its floor FALL_Z
+    WORKSPACE_LOW = (0.1, -0.55, FALL_Z)
+    WORKSPACE_HIGH = (0.9, 0.55, 0.8)
     SUCCESS_DISTANCE = 0.05
-    TRACED = _Franka.TRACED + ("lift_height", "grasp_gate", "pregrasp_fraction")
+    TRACED = _Franka.TRACED + ("lift_height", "grasp_gate", "pregrasp_fraction", "held_gate", "held_width",
+                               "drop_termination")
 
     GRASP_GEOMS = ("cube", "left_pad", "right_pad")
 
     def __init__(self, lift_height: float = 0.04, grasp_gate: float = 0.0, pregrasp_fraction: float = 0.0,
-                 grasp_solref: float | None = None, **kwargs: Any):
+                 grasp_solref: float | None = None, held_gate: bool = False, held_width: float = 0.01,
+                 drop_termination: bool = False, **kwargs: Any):
         """grasp_gate (m; 0, the default, is off): the lifting and goal terms pay only once the
         TCP has come within this distance of the cube centre in the episode (a latch, as
         MuJoCo Playground's PandaPickCube gates its lift reward with 0.012 m), so a cube batted
@@ -493,7 +522,14 @@ class FrankaLift(_Franka):
         `pregrasp_table`). A CPU proxy that asks only whether grasp and lift are learnable.
         grasp_solref (s; None keeps the MJCF's): the contact time constant (solref[0]) of the
         cube and the finger pads, e.g. MuJoCo Playground's 0.01 for a stiffer grasp (MuJoCo
-        keeps it >= 2 timesteps: at lift's 0.01 s that is 0.02, so pair it with timestep=0.005)."""
+        keeps it >= 2 timesteps: at lift's 0.01 s that is 0.02, so pair it with timestep=0.005).
+        held_gate: the lifting and goal terms pay only while the cube is held (`is_held`, with
+        held_width in m), so a cube flung into the air earns nothing once it leaves the hand;
+        with grasp_gate too, both gates multiply. drop_termination: the episode also ends when
+        the cube leaves the WORKSPACE_LOW..WORKSPACE_HIGH box (FALL_Z alone ends it otherwise)."""
+        self.held_gate = bool_option("held_gate", held_gate)
+        self.held_width = number_option("held_width", held_width, lambda x: x > 0, "metres > 0")
+        self.drop_termination = bool_option("drop_termination", drop_termination)
         self.grasp_solref = None if grasp_solref is None else number_option(
             "grasp_solref", grasp_solref, lambda x: x > 0, "seconds > 0, or None (the MJCF's)")
         super().__init__(**kwargs)
@@ -509,10 +545,16 @@ class FrankaLift(_Franka):
             f"(0, {highest:.3g}) m, so that the cube counts as lifted at the lowest target, z = {self.TARGET_LOW[2]} m")
         self._cube = m.body("cube").id
         self._cube_qpos = int(m.jnt_qposadr[m.joint("cube").id])
+        self._cube_dof = int(m.jnt_dofadr[m.joint("cube").id])
+        self._pads = (m.geom("left_pad").id, m.geom("right_pad").id)
+        self._pad_cube_pairs = jnp.array([sorted((pad, m.geom("cube").id)) for pad in self._pads])  # [2, 2]
+        # pad centres closed on the cube: its width plus one pad's thickness (each pad's half on either side)
+        self._closed_gap = 2 * float(m.geom("cube").size[1]) + 2 * float(m.geom("left_pad").size[1])
 
     def options(self) -> dict[str, Any]:
         return {**super().options(), "lift_height": self.lift_height, "grasp_gate": self.grasp_gate,
-                "pregrasp_fraction": self.pregrasp_fraction, "grasp_solref": self.grasp_solref}
+                "pregrasp_fraction": self.pregrasp_fraction, "grasp_solref": self.grasp_solref,
+                "held_gate": self.held_gate, "held_width": self.held_width, "drop_termination": self.drop_termination}
 
     def _load_model(self) -> mujoco.MjModel:
         """The arm's model (`_Franka._load_model`) with the grasp_solref option on the grasp's geoms."""
@@ -562,8 +604,27 @@ class FrankaLift(_Franka):
         info = {"target_pos": self.sample_target(k_target), "last_action": jnp.zeros(self.action_size),
                 "reached": jnp.zeros(())}
         zero = jnp.zeros(())
-        metrics = {"lifted": zero, "cube_target_dist": zero, "success": zero}
+        metrics = {"lifted": zero, "cube_target_dist": zero, "success": zero, "held": zero}
         return State(data, self._obs(data, info), zero, zero, metrics, info)
+
+    def pad_cube_dist(self, data: mjx.Data) -> jax.Array:
+        """Each finger pad's (left, right) nearest contact distance to the cube [2] (m; <= 0
+        touches), from the contacts MJX found at the start of the last substep."""
+        contact = data._impl.contact
+        is_pair = jnp.all(jnp.sort(contact.geom, axis=-1)[None] == self._pad_cube_pairs[:, None], axis=-1)  # [2, ncon]
+        return jnp.min(jnp.where(is_pair, contact.dist, jnp.inf), axis=-1)
+
+    def held(self, data: mjx.Data) -> jax.Array:
+        """`is_held` [] of the cube in `data`, with the kinematics and contacts of the last substep's start."""
+        left, right = self._pads
+        return is_held(self.pad_cube_dist(data), data.geom_xpos[left], data.geom_xpos[right], data.xpos[self._cube],
+                       self.held_width, self._closed_gap + self.held_width)
+
+    def terminated(self, cube_pos: jax.Array) -> jax.Array:
+        """1.0 [] where the episode ends with the cube at `cube_pos` [3]: below FALL_Z, or with
+        drop_termination anywhere outside the WORKSPACE box."""
+        outside = jnp.any(cube_pos < jnp.array(self.WORKSPACE_LOW)) | jnp.any(cube_pos > jnp.array(self.WORKSPACE_HIGH))
+        return jnp.where(self.drop_termination, outside, cube_pos[2] < self.FALL_Z).astype(jnp.float32)
 
     def is_lifted(self, cube_pos: jax.Array) -> jax.Array:
         """1.0 where the cube [3] is raised more than lift_height above its resting height."""
@@ -573,11 +634,13 @@ class FrankaLift(_Franka):
         """The grasp gate's latch []: 1.0 once the TCP [3] has been within grasp_gate of the cube [3]."""
         return jnp.maximum(reached, (jnp.linalg.norm(tcp_pos - cube_pos) < self.grasp_gate).astype(jnp.float32))
 
-    def reward_terms(self, tcp_pos, cube_pos, target_pos, action, last_action, qvel, reached=1.0) -> dict[str, jax.Array]:
-        """Unweighted terms from TCP [3], cube [3], target [3], actions [8], robot qdot [9] and
-        the grasp gate's latch `reached` [] (the lifting and goal terms pay only where it is 1
-        or the gate is off)."""
-        lifted = self.is_lifted(cube_pos) * jnp.where(self.grasp_gate > 0, reached, 1.0)
+    def reward_terms(self, tcp_pos, cube_pos, target_pos, action, last_action, qvel, reached=1.0, held=1.0,
+                     cube_vel=(0.0, 0.0, 0.0)) -> dict[str, jax.Array]:
+        """Unweighted terms from TCP [3], cube [3], target [3], actions [8], robot qdot [9], the
+        grasp gate's latch `reached` [], `held` [] (`is_held`) and the cube's linear velocity
+        [3] (the lifting and goal terms pay only where each gate is off or its value is 1)."""
+        lifted = (self.is_lifted(cube_pos) * jnp.where(self.grasp_gate > 0, reached, 1.0)
+                  * jnp.where(self.held_gate, held, 1.0))
         goal_dist = jnp.linalg.norm(cube_pos - target_pos)
         return {
             "reaching_object": 1.0 - jnp.tanh(jnp.linalg.norm(tcp_pos - cube_pos) / 0.1),
@@ -586,6 +649,7 @@ class FrankaLift(_Franka):
             "obj_goal_track_fine": lifted * (1.0 - jnp.tanh(goal_dist / 0.05)),
             "action_rate": jnp.sum(jnp.square(action - last_action)),
             "joint_vel": jnp.sum(jnp.square(qvel)),
+            "cube_speed_unheld": (1.0 - held) * jnp.linalg.norm(jnp.asarray(cube_vel)),
         }
 
     def _step(self, state: State, action, model) -> State:
@@ -595,16 +659,19 @@ class FrankaLift(_Franka):
         info = state.info
         cube_pos, tcp_pos = data.xpos[self._cube], data.site_xpos[self._tcp]
         reached = self.reach_latch(info["reached"], tcp_pos, cube_pos)
+        held = self.held(data)
         terms = self.reward_terms(
             tcp_pos, cube_pos, info["target_pos"], action, info["last_action"], data.qvel[:self.ROBOT_DOF], reached,
+            held, data.qvel[self._cube_dof:self._cube_dof + 3],
         )
         goal_dist = jnp.linalg.norm(cube_pos - info["target_pos"])
         metrics = {
             "lifted": self.is_lifted(cube_pos),
             "cube_target_dist": goal_dist,
             "success": (goal_dist < self.success_distance).astype(jnp.float32),
+            "held": held,
         }
-        done = (data.qpos[self._cube_qpos + 2] < self.FALL_Z).astype(jnp.float32)
+        done = self.terminated(data.qpos[self._cube_qpos:self._cube_qpos + 3])
         info = {**info, "last_action": action, "reached": reached}
         return state.replace(
             pipeline_state=data, obs=self._obs(data, info),

@@ -196,8 +196,8 @@ def test_plan_errors_name_the_field(tmp_path):
 def test_default_plan_order():
     """The committed plan's steps, in the order of value the campaign issue sets."""
     names = [s.name for s in campaign.load_plan("default")]
-    assert names[:6] == ["lift_grid", "lift_grid_isaac_reset", "reach_acceptance_s0", "lift_acceptance_s0",
-                         "bench_franka", "report1_reach"]
+    assert names[:7] == ["lift_grid", "lift_grid_isaac_reset", "reach_acceptance_s0", "lift_acceptance_s0",
+                         "reach_band", "bench_franka", "report1_reach"]
     assert names.index("report2_biped") < names.index("reach_acceptance_s1")
     assert all(s.minutes <= 25 for s in campaign.load_plan("default"))  # each fits one GPU window
 

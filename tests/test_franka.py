@@ -13,6 +13,8 @@ from mujoco import mjx
 
 import envs
 from envs import franka
+from ppo_mjx import runner
+from tests.common import TINY
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -395,6 +397,163 @@ def test_grasp_gate_pays_the_lift_only_once_the_tcp_reached_the_cube():
     assert float(ungated.reward_terms(cube, cube, target, zeros8, zeros8, zeros9, 0.0)["lifting_object"]) == 1.0
     state = jax.jit(gated.reset)(jax.random.key(0))
     assert float(state.info["reached"]) == 0.0  # a new episode starts unlatched
+
+
+def _lift_qpos_qvel(arm, fingers: float, cube, cube_vel=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """qpos [16], qvel [15] of a crafted lift state: arm joints [7], both fingers at `fingers` (m),
+    the cube upright at `cube` [3] moving at `cube_vel` [3] (m/s), the robot at rest."""
+    return np.r_[arm, fingers, fingers, cube, 1.0, 0.0, 0.0, 0.0], np.r_[np.zeros(9), cube_vel, np.zeros(3)]
+
+
+def test_is_held_when_both_pads_touch_the_cube_or_it_lies_between_them():
+    """is_held by hand on pads 6 cm apart along y; then on crafted MJX states (mjx.forward's contacts
+    and kinematics), the hand down at the pre-grasp pose of a cube at (0.5, 0) (a node of
+    pregrasp_table, so exact): the fingers closed 1 mm into the 5 cm cube (both pads touch), the
+    fingers wide open around it (no contact, and the pads too far apart to hold it), and the
+    fingers closed with the cube resting 20 cm away (neither)."""
+    left, right = jnp.array([0.0, -0.03, 0.0]), jnp.array([0.0, 0.03, 0.0])
+    apart, touching, one_pad = jnp.ones(2), jnp.full(2, -1e-3), jnp.array([-1e-3, 1.0])
+
+    def held(dist, cube, width=0.01, max_gap=0.07):
+        return float(franka.is_held(dist, left, right, jnp.asarray(cube), width, max_gap))
+
+    assert held(apart, [0.0, 0.0, 0.0]) == 1.0 and held(apart, [0.009, 0.029, 0.0]) == 1.0
+    assert held(apart, [0.0, 0.031, 0.0]) == 0.0  # beyond the right pad along the axis
+    assert held(apart, [0.0, 0.0, 0.011]) == 0.0 and held(apart, [0.0, 0.0, 0.011], width=0.02) == 1.0
+    assert held(touching, [1.0, 0.0, 0.0]) == 1.0 and held(one_pad, [1.0, 0.0, 0.0]) == 0.0
+    assert held(apart, [0.0, 0.0, 0.0], max_gap=0.059) == 0.0  # pads 6 cm apart: too open to hold
+    assert envs.make("franka_lift")._closed_gap == pytest.approx(0.06)  # the 5 cm cube plus one 1 cm pad
+
+    env = envs.make("franka_lift")
+    cube = np.array([0.5, 0.0, env.cube_rest_z])
+    arm = np.asarray(env.pregrasp_arm(jnp.asarray(cube[:2])))
+    crafted = [_lift_qpos_qvel(arm, 0.024, cube), _lift_qpos_qvel(arm, franka.FINGER_OPEN, cube),
+               _lift_qpos_qvel(arm, 0.024, cube + [0.0, 0.2, 0.0])]
+    qpos, qvel = (jnp.asarray(np.stack(x), jnp.float32) for x in zip(*crafted))
+
+    @jax.jit
+    @jax.vmap
+    def probe(qpos, qvel):
+        data = mjx.forward(env.mjx_model, mjx.make_data(env.mjx_model).replace(qpos=qpos, qvel=qvel))
+        return env.pad_cube_dist(data), env.held(data)
+
+    dist, is_held = jax.device_get(probe(qpos, qvel))
+    np.testing.assert_allclose(dist[0], -1e-3, atol=2e-4)  # each pad 1 mm into the cube
+    assert (dist[1:] > 0).all()
+    np.testing.assert_array_equal(is_held, [1.0, 0.0, 0.0])  # an open hand around the cube holds nothing
+
+
+def test_held_gate_pays_the_lift_only_while_held_and_cube_speed_unheld_is_the_loose_cube_speed():
+    """The terms by hand on a cube raised 7.5 cm, 20 cm below its goal, moving at 3 m/s: held_gate
+    zeroes lifting_object and both goal terms where the cube is not held, and multiplies with
+    grasp_gate's latch; cube_speed_unheld is the speed where it is not held, 0 where it is, and
+    off (weight 0) by default."""
+    plain, gated = envs.make("franka_lift"), envs.make("franka_lift", held_gate=True)
+    both = envs.make("franka_lift", held_gate=True, grasp_gate=0.012)
+    assert envs.make("franka_lift", **both.options()).held_gate and plain.reward_weights["cube_speed_unheld"] == 0.0
+    zeros8, zeros9 = jnp.zeros(8), jnp.zeros(9)
+    cube, target, velocity = jnp.array([0.5, 0.0, 0.1]), jnp.array([0.5, 0.0, 0.3]), jnp.array([1.0, -2.0, 2.0])
+    for env, reached, held, lifted in [(plain, 0.0, 0.0, 1.0), (gated, 0.0, 0.0, 0.0), (gated, 0.0, 1.0, 1.0),
+                                       (both, 1.0, 0.0, 0.0), (both, 0.0, 1.0, 0.0), (both, 1.0, 1.0, 1.0)]:
+        t = env.reward_terms(cube, cube, target, zeros8, zeros8, zeros9, reached, held, velocity)
+        assert float(t["lifting_object"]) == lifted
+        assert float(t["obj_goal_track"]) == pytest.approx(lifted * (1 - np.tanh(0.2 / 0.3)), rel=1e-5)
+        assert float(t["obj_goal_track_fine"]) == pytest.approx(lifted * (1 - np.tanh(0.2 / 0.05)), rel=1e-4)  # float32: 1 - tanh(4)
+        assert float(t["cube_speed_unheld"]) == pytest.approx(3.0 * (1.0 - held), rel=1e-6)
+    penalised = envs.make("franka_lift", reward_weights={"cube_speed_unheld": -0.5})
+    loose = plain.reward_terms(cube, cube, target, zeros8, zeros8, zeros9, 1.0, 0.0, velocity)
+    assert float(penalised.reward(loose) - plain.reward(loose)) == pytest.approx(-1.5, rel=1e-5)
+
+
+def test_held_gate_grid_cube_speed_and_drop_termination_on_crafted_steps():
+    """One program steps crafted MJX states for both points of a grid over held_gate (their
+    task params vmapped), the hand down 10 cm above the table holding its pose, fingers
+    closing: (0) a cube between the fingers closed 1 mm into it, at rest (held, lifted);
+    (1) a cube flung 20 cm above the hand at v0 = (1, -2, 2) m/s (not held, lifted); (2) a cube
+    below the table (z -0.1 < FALL_Z); (3) one resting on the table beyond the workspace
+    (x 0.95); (4) one at rest above it (z 0.85, lifted). By hand: with every new option off, the reward
+    is a fresh default env's, bitwise, and the weighted sum of Isaac Lab's six terms of the
+    stepped state; held_gate takes the lift and goal terms off the loose lifted cubes only;
+    cube_speed_unheld is |v0 + 2 dt g| after the two free-flight substeps for the flung cube
+    and 0 for the held one; FALL_Z ends (2) always, drop_termination (3) and (4) too."""
+    grid = {"held_gate": [False, True]}
+    point_envs = runner.Experiment(env="franka_lift", configs=[TINY] * 2, seeds=[0], grid=grid).make_envs()
+    env = point_envs[0]
+    tasks = runner.stack_trees([e.task_params() for e in point_envs])
+    m = env.mj_model
+    q0 = np.asarray(m.key("home").qpos)
+    pre = np.asarray(env.pregrasp_arm(jnp.array([0.5, 0.0])))
+    arm = ik(m, np.r_[pre, q0[7:]], np.array([0.5, 0.0, 0.1]), _hand_quat(m, pre))  # the TCP 10 cm up
+    v0 = np.array([1.0, -2.0, 2.0])
+    crafted = [_lift_qpos_qvel(arm, 0.024, [0.5, 0.0, 0.1]), _lift_qpos_qvel(arm, 0.024, [0.5, 0.0, 0.3], v0),
+               _lift_qpos_qvel(arm, 0.024, [0.5, 0.0, -0.1]), _lift_qpos_qvel(arm, 0.024, [0.95, 0.0, env.cube_rest_z]),
+               _lift_qpos_qvel(arm, 0.024, [0.5, 0.0, 0.85])]
+    qpos, qvel = (jnp.asarray(np.stack(x), jnp.float32) for x in zip(*crafted))
+    action = jnp.asarray(np.r_[(arm - q0[:7]) / franka.ACTION_SCALE, -1.0], jnp.float32)
+    target = jnp.array([0.55, 0.05, 0.35])
+
+    @jax.jit
+    def step(tasks, qpos, qvel):  # [P] task params x [S] states -> stepped states [P, S]
+        def one(task, qpos, qvel):
+            bound = env.bind(task)
+            state = bound.reset(jax.random.key(0))
+            state = state.replace(pipeline_state=state.pipeline_state.replace(qpos=qpos, qvel=qvel),
+                                  info={**state.info, "target_pos": target})
+            return bound.step(state, action)
+
+        return jax.vmap(lambda task: jax.vmap(lambda q, v: one(task, q, v))(qpos, qvel))(tasks)
+
+    out = jax.device_get(step(tasks, qpos, qvel))
+    reward, metrics, data = out.reward, out.metrics, out.pipeline_state
+    np.testing.assert_array_equal(metrics["held"], [[1, 0, 0, 0, 0]] * 2)
+    np.testing.assert_array_equal(metrics["lifted"], [[1, 1, 0, 0, 1]] * 2)
+    np.testing.assert_array_equal(out.done, [[0, 0, 1, 0, 0]] * 2)  # drop_termination off: FALL_Z only
+    fresh = envs.make("franka_lift").task_params()
+    np.testing.assert_array_equal(jax.device_get(step(runner.stack_trees([fresh, fresh]), qpos, qvel)).reward[0],
+                                  reward[0])
+    for s in range(5):  # Isaac Lab's six terms of the stepped state (stale kinematics), weighted by hand
+        terms = env.reward_terms(data.site_xpos[0, s, env._tcp], data.xpos[0, s, env._cube], target, action,
+                                 jnp.zeros(8), data.qvel[0, s, :9])
+        expected = env.dt * sum(w * float(terms[k]) for k, w in franka.FrankaLift.REWARD_WEIGHTS.items() if w != 0)
+        assert float(reward[0, s]) == pytest.approx(expected, rel=1e-6), s
+    assert reward[1, [0, 2, 3]].tolist() == reward[0, [0, 2, 3]].tolist()  # held, or not lifted
+    for s in (1, 4):  # lifted, not held: held_gate takes the lift's pay off
+        d = metrics["cube_target_dist"][1, s]
+        lift_pay = env.dt * (15.0 + 16.0 * (1 - np.tanh(d / 0.3)) + 5.0 * (1 - np.tanh(d / 0.05)))
+        assert float(reward[0, s] - reward[1, s]) == pytest.approx(lift_pay, rel=1e-5), s
+
+    only_speed = {k: np.float32(k == "cube_speed_unheld") for k in env.reward_weights}
+    speed = jax.device_get(step({**tasks, "reward_weights": {k: np.full(2, w) for k, w in only_speed.items()}},
+                                qpos, qvel)).reward
+    v1 = v0 + 2 * m.opt.timestep * m.opt.gravity  # two substeps of free flight
+    np.testing.assert_allclose(speed[:, 1], env.dt * np.linalg.norm(v1), rtol=1e-5)
+    np.testing.assert_array_equal(speed[:, 0], 0.0)
+    drop = runner.stack_trees([fresh, {**fresh, "drop_termination": np.asarray(True)}])
+    np.testing.assert_array_equal(jax.device_get(step(drop, qpos, qvel)).done, [[0, 0, 1, 0, 0], [0, 0, 1, 1, 1]])
+    for z, ends in ((franka.FrankaLift.FALL_Z - 1e-3, 1.0), (franka.FrankaLift.FALL_Z + 1e-3, 0.0)):
+        for on in (False, True):
+            assert float(envs.make("franka_lift", drop_termination=on).terminated(jnp.array([0.5, 0.0, z]))) == ends
+    on = envs.make("franka_lift", drop_termination=True)
+    (x_low, y_low, _), (x_high, y_high, z_high) = on.WORKSPACE_LOW, on.WORKSPACE_HIGH
+    for pos, ends in (([x_high - 1e-3, y_low + 1e-3, z_high - 1e-3], 0.0), ([x_high + 1e-3, 0.0, 0.1], 1.0),
+                      ([x_low - 1e-3, 0.0, 0.1], 1.0), ([0.5, y_low - 1e-3, 0.1], 1.0), ([0.5, y_high + 1e-3, 0.1], 1.0),
+                      ([0.5, 0.0, z_high + 1e-3], 1.0)):
+        assert float(on.terminated(jnp.array(pos))) == ends, pos
+
+
+def test_held_and_drop_options_are_traced_and_invalid_values_are_refused_before_compiling(monkeypatch):
+    rows = {name: (kind, default) for name, kind, default in envs.describe_options("franka_lift")}
+    assert rows["held_gate"] == ("traced", False) and rows["drop_termination"] == ("traced", False)
+    assert rows["held_width"] == ("traced", 0.01) and rows["reward_weights.cube_speed_unheld"] == ("traced", 0.0)
+    assert {"held_gate", "held_width", "drop_termination"} <= set(envs.make("franka_lift").task_params())
+    monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
+    for option, value, allowed in (("held_gate", 2, "true or false"), ("held_width", -1, "metres > 0"),
+                                   ("drop_termination", "maybe", "true or false")):
+        with pytest.raises(ValueError, match=rf"env option '{option}' = {value!r} is invalid; allowed: {allowed}"):
+            envs.make("franka_lift", **{option: value})
+    bad = runner.Experiment(env="franka_lift", configs=[TINY] * 2, grid={"held_gate": [False, 2]})
+    with pytest.raises(ValueError, match=r"env option 'held_gate' = 2 is invalid"):
+        runner.run(bad, progress=False)
 
 
 def test_grasp_solref_sets_the_contact_time_constant_of_the_cube_and_pads_only():
