@@ -26,7 +26,7 @@ import jax
 import numpy as np
 
 from experiments.bench import device_info
-from ppo_mjx import cli, evaluate, logs, runner
+from ppo_mjx import cli, evaluate, logs, provenance, runner
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,9 +83,10 @@ def verdict(rows: list[dict], target: Target) -> tuple[dict | None, bool]:
 
 
 def write_report(out: str, task: str, target: Target, rows: list[dict], budget_min: float | None, note: str,
-                 by_yaw: list[dict] | None = None) -> dict:
+                 by_yaw: list[dict] | None = None, gpu: dict | None = None) -> dict:
     """acceptance.json / .md / .png in `out`; returns the JSON dict. `by_yaw`: the final
-    reach policy's success by target yaw (`reach_feasibility.success_by_yaw`)."""
+    reach policy's success by target yaw (`reach_feasibility.success_by_yaw`); `gpu`:
+    `provenance.gpu_check()` before and after training ({"before": ..., "after": ...})."""
     met, passed = verdict(rows, target)
     info = device_info()
     cfg = runner.RunDir(out).config()
@@ -95,6 +96,7 @@ def write_report(out: str, task: str, target: Target, rows: list[dict], budget_m
         "passed": passed, "first_met": met, "final": rows[-1], "checkpoints": rows,
         **info, "device": f"{info['device']} ({info['platform']})", "note": note,
         "num_envs": cfg["configs"][0]["num_envs"], "seeds": cfg["seeds"], "by_yaw": by_yaw,
+        "gpu": gpu, "gpu_alone": gpu_alone(gpu),
     }
     with open(os.path.join(out, "acceptance.json"), "w") as f:
         json.dump(report, f, indent=1)
@@ -102,6 +104,24 @@ def write_report(out: str, task: str, target: Target, rows: list[dict], budget_m
         f.write(markdown(report))
     plot(out, report)
     return report
+
+
+def gpu_alone(gpu: dict | None) -> bool | None:
+    """Whether the GPU ran nothing else before and after training (None: not checked)."""
+    found = [g["exclusive"] for g in (gpu or {}).values()]
+    if not found or None in found:
+        return None
+    return all(found)
+
+
+def _gpu_sentence(report: dict) -> str:
+    gpu = report.get("gpu") or {}
+    if report.get("gpu_alone") is None:
+        return "Whether the GPU ran anything else: not checked" + (
+            f" ({gpu['before'].get('note')})" if gpu.get("before", {}).get("note") else "") + "."
+    if report["gpu_alone"]:
+        return "The GPU ran nothing else (nvidia-smi before and after training found no other process)."
+    return "**The GPU was shared:** " + "; ".join(f"{when}: {provenance.gpu_words(g)}" for when, g in gpu.items()) + "."
 
 
 def _known(x) -> bool:
@@ -125,7 +145,7 @@ def markdown(report: dict) -> str:
         f"# Acceptance: {report['task']} ({report['target']})", "",
         f"{outcome}: {m} ≥ {report['threshold']:g} {when}. Device: {report['device']}; jax {report['jax']}, "
         f"mujoco {report['mujoco']}; {report['date']}; {report['num_envs']} envs, preset `{report['preset']}`."
-        + (f" {report['note']}" if report["note"] else ""), "",
+        + (f" {report['note']}" if report["note"] else ""), "", _gpu_sentence(report), "",
         "Wall-clock counts from the start of training, compile included. Each checkpoint is evaluated "
         "with the deterministic policy on fresh episodes (the same initial states for every checkpoint).", "",
         f"| update | env steps | wall-clock (min) | {m} | return |", "|---|---|---|---|---|",
@@ -182,17 +202,21 @@ def main(argv=None) -> None:
     budget = args.minutes if args.minutes is not None else target.minutes
     if budget <= 0:
         p.error(f"--minutes must be > 0, got {budget}")
+    gpu = None
     if not args.eval_only:
+        gpu = {"before": provenance.gpu_check()}  # before JAX's first computation: this process holds no GPU yet
         exp = runner.Experiment.load(out) if args.resume else cli.new_experiment(args, [args.seed])
         runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=0, resume=args.resume,
                    progress=not args.no_progress, max_seconds=budget * 60)
+        gpu["after"] = provenance.gpu_check(own=True)  # this process holds the GPU now: only others count
     rows = evaluate_checkpoints(out, args.eval_envs, args.seed)
     by_yaw = None
     if runner.Experiment.load(out).env == "franka_reach":
         from experiments.reach_feasibility import success_by_yaw
 
         by_yaw = success_by_yaw(evaluate.load_policy(out), args.eval_envs, seed=args.seed)
-    report = write_report(out, args.task, target, rows, args.minutes if args.eval_only else budget, args.note, by_yaw)
+    report = write_report(out, args.task, target, rows, args.minutes if args.eval_only else budget, args.note, by_yaw,
+                          gpu)
     print(markdown(report))
     print(f"[acceptance] wrote {out}/acceptance.json, acceptance.md, acceptance.png")
 

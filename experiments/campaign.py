@@ -43,6 +43,8 @@ import sys
 import tarfile
 import time
 
+from ppo_mjx import provenance
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PLANS = os.path.join(ROOT, "experiments", "campaigns")
 CODE_DIRS = ("envs", "ppo_mjx")  # the task and learner code a result depends on
@@ -156,23 +158,6 @@ def code_id(fingerprint: dict[str, str]) -> str:
     return hashlib.sha256(json.dumps(fingerprint, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def gpu_check() -> dict:
-    """What nvidia-smi finds: the GPUs' names and every compute process on them. `exclusive`
-    is True when no process runs there (this campaign's own process holds no GPU: each step
-    runs in its own process), None where there is no nvidia-smi (a CPU machine)."""
-    def query(what: str) -> list[str]:
-        out = subprocess.run(["nvidia-smi", f"--query-{what}", "--format=csv,noheader"], capture_output=True,
-                             text=True, timeout=30, check=True).stdout
-        return [line.strip() for line in out.splitlines() if line.strip()]
-
-    try:
-        names = query("gpu=name,memory.used")
-        procs = query("compute-apps=pid,process_name,used_memory")
-    except (OSError, subprocess.SubprocessError) as e:
-        return {"gpus": [], "processes": [], "exclusive": None, "note": f"nvidia-smi unavailable ({type(e).__name__})"}
-    return {"gpus": names, "processes": procs, "exclusive": not procs}
-
-
 def device_name(gpu: dict) -> str:
     """A step's device in words: the GPU(s) nvidia-smi names, or "cpu"."""
     names = sorted({g.split(",")[0].strip() for g in gpu.get("gpus", [])})
@@ -184,8 +169,6 @@ def now_iso() -> str:
 
 
 def commit() -> str:
-    from ppo_mjx import provenance
-
     return provenance.commit()
 
 
@@ -327,7 +310,7 @@ def run(plan: str, out: str, budget_minutes: float, resume: bool = False, docs: 
             for rel in step.seed_docs:
                 if os.path.exists(os.path.join(docs, rel)) and not resuming:
                     shutil.copy(os.path.join(docs, rel), os.path.join(step_dir, os.path.basename(rel)))
-            gpu = gpu_check()
+            gpu = provenance.gpu_check()
             try:
                 argv = step.argv(out, resuming)
             except FileNotFoundError as e:
@@ -343,7 +326,7 @@ def run(plan: str, out: str, budget_minutes: float, resume: bool = False, docs: 
             log(out, f"{step.name}: start ({step.minutes:g} min cap, {left / 60:.1f} min left; GPU "
                      f"{'to itself' if gpu['exclusive'] else gpu.get('note') or 'SHARED: ' + '; '.join(gpu['processes'])})")
             rc, cut, wall = run_capped(argv, min(step.minutes * 60, left), os.path.join(step_dir, "log.txt"), env)
-            attempt.update(ended=now_iso(), wall_s=round(wall, 1), rc=rc, gpu_after=gpu_check())
+            attempt.update(ended=now_iso(), wall_s=round(wall, 1), rc=rc, gpu_after=provenance.gpu_check())
             rec["wall_s"] = round(sum(a.get("wall_s", 0) for a in rec["attempts"]), 1)
             rec["status"] = "cut" if cut else ("done" if rc == 0 else "failed")
             if rec["status"] == "failed":
@@ -489,8 +472,8 @@ def stamp(record: dict, step: dict) -> str:
     """One line of provenance for a filed step: its date, commit, command, device and whether
     the GPU ran anything else, from the bundle."""
     a = step["attempts"][-1]
-    alone = {True: "nothing else on the GPU (nvidia-smi)", False: "GPU SHARED: " + "; ".join(a["gpu"]["processes"]),
-             None: "no nvidia-smi"}[a["gpu"]["exclusive"]]
+    alone = provenance.gpu_words(a["gpu"]) + (f"; after it: {provenance.gpu_words(a['gpu_after'])}"
+                                              if a.get("gpu_after", a["gpu"])["exclusive"] is False else "")
     resumed = f", {len(step['attempts'])} attempts (resumed)" if len(step["attempts"]) > 1 else ""
     sha, dirty, _ = record["commit"].partition("+")
     return (f"{a['started'][:10]}, commit {sha[:12]}{'+dirty' if dirty else ''}, `{a['command']}`, {a['device']}; {alone}; "

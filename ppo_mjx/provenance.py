@@ -50,6 +50,32 @@ def device(devices=None) -> str:
     return f"{len(devices)} x {', '.join(kinds)} ({devices[0].platform})"
 
 
+def gpu_check(own: bool = False) -> dict:
+    """What nvidia-smi finds: the GPUs' names and every compute process on them but this one
+    (`own`: leave out this process's own entry too; else call it before JAX's first
+    computation). `exclusive` is True when no other process runs there, None where there is
+    no nvidia-smi (a CPU machine)."""
+    def query(what: str) -> list[str]:
+        out = subprocess.run(["nvidia-smi", f"--query-{what}", "--format=csv,noheader"], capture_output=True,
+                             text=True, timeout=30, check=True).stdout
+        return [line.strip() for line in out.splitlines() if line.strip()]
+
+    try:
+        names = query("gpu=name,memory.used")
+        procs = [p for p in query("compute-apps=pid,process_name,used_memory")
+                 if not (own and p.split(",")[0].strip() == str(os.getpid()))]
+    except (OSError, subprocess.SubprocessError) as e:
+        return {"gpus": [], "processes": [], "exclusive": None, "note": f"nvidia-smi unavailable ({type(e).__name__})"}
+    return {"gpus": names, "processes": procs, "exclusive": not procs}
+
+
+def gpu_words(gpu: dict) -> str:
+    """`gpu_check`'s finding in words, for a report."""
+    if gpu["exclusive"] is None:
+        return f"not checked ({gpu.get('note', 'no nvidia-smi')})"
+    return "nothing else on the GPU (nvidia-smi)" if gpu["exclusive"] else "GPU SHARED: " + "; ".join(gpu["processes"])
+
+
 def collect(devices=None) -> dict:
     """{date (UTC, ISO), commit, command, device, versions} of this process, now."""
     import mujoco

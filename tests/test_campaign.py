@@ -131,7 +131,7 @@ def test_ingest_names_device_and_commit(cut_and_resumed):
     sha = record["commit"][:12]
     for name in done:
         row = next(line for line in block.splitlines() if line.startswith(f"| [{name}]"))
-        assert f"commit {sha}" in row and ", cpu;" in row and "no nvidia-smi" in row
+        assert f"commit {sha}" in row and ", cpu;" in row and "not checked (nvidia-smi unavailable" in row
     assert "**met**" in next(line for line in block.splitlines() if "tiny_acceptance" in line)
     page = open(os.path.join(docs, "campaign", "tiny_acceptance.md")).read()
     assert f"commit {sha}" in page and "| update |" in page

@@ -231,3 +231,46 @@ def test_evaluation_reward_weights_join_the_runs_weights():
     merged = envs.merge_options(run, {"reward_weights": {"action_rate": -0.5}, "curriculum": False})
     assert merged == {"curriculum": False, "reward_weights": {"end_effector_orientation_track_fine": 0.1, "action_rate": -0.5}}
     assert run["reward_weights"] == {"end_effector_orientation_track_fine": 0.1}  # the run's options are not changed
+
+
+def test_acceptance_report_names_the_gpu_and_what_else_ran(uninterrupted, tmp_path, monkeypatch):
+    """The report states the device and what nvidia-smi found before and after training: alone,
+    shared (naming the other process), or not checked (no nvidia-smi). A fake nvidia-smi on PATH
+    stands in for the GPU; this process's own entry does not count after training."""
+    import shutil
+    import stat
+
+    from experiments import acceptance
+    from ppo_mjx import provenance
+
+    src, _ = uninterrupted
+    out = str(tmp_path / "run")
+    shutil.copytree(src, out)
+    rows = acceptance.evaluate_checkpoints(out, num_envs=4)
+    target = acceptance.TARGETS["reach"]
+    fake = tmp_path / "bin" / "nvidia-smi"
+    fake.parent.mkdir()
+
+    def smi(processes: str) -> dict:
+        fake.write_text("#!/bin/sh\ncase \"$1\" in --query-gpu*) echo 'NVIDIA H100 80GB HBM3, 3 MiB';; "
+                        f"*) printf '{processes}';; esac\n")
+        fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
+        monkeypatch.setenv("PATH", f"{fake.parent}:{os.environ['PATH']}")
+        return provenance.gpu_check(own=True)
+
+    alone = smi(f"{os.getpid()}, python, 900 MiB\\n")  # only this process: alone
+    report = acceptance.write_report(out, "reach", target, rows, 5.0, "", gpu={"before": alone, "after": alone})
+    assert report["gpu_alone"] is True and report["gpu"]["before"]["gpus"] == ["NVIDIA H100 80GB HBM3, 3 MiB"]
+    md = open(os.path.join(out, "acceptance.md")).read()
+    assert "Device: " in md and "The GPU ran nothing else (nvidia-smi before and after training" in md
+    shared = smi("4242, other_job, 30000 MiB\\n")
+    report = acceptance.write_report(out, "reach", target, rows, 5.0, "", gpu={"before": alone, "after": shared})
+    assert report["gpu_alone"] is False
+    assert "**The GPU was shared:** before: nothing else" in open(os.path.join(out, "acceptance.md")).read()
+    assert "after: GPU SHARED: 4242, other_job, 30000 MiB" in open(os.path.join(out, "acceptance.md")).read()
+    monkeypatch.setenv("PATH", "/nonexistent")
+    none = provenance.gpu_check()
+    report = acceptance.write_report(out, "reach", target, rows, 5.0, "", gpu={"before": none, "after": none})
+    assert report["gpu_alone"] is None
+    assert "Whether the GPU ran anything else: not checked (nvidia-smi unavailable" in open(
+        os.path.join(out, "acceptance.md")).read()
