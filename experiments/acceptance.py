@@ -200,8 +200,12 @@ def main(argv=None) -> None:
     args.checkpoint_every = args.checkpoint_every or 100
     out = args.out or os.path.join("runs", "acceptance", args.task)
     budget = args.minutes if args.minutes is not None else target.minutes
-    if budget <= 0:
-        p.error(f"--minutes must be > 0, got {budget}")
+    if not (budget > 0 and np.isfinite(budget)):
+        p.error(f"--minutes = {budget!r} is invalid; allowed: a finite number of minutes > 0")
+    if args.eval_envs < 1:
+        p.error(f"--eval-envs = {args.eval_envs} is invalid; allowed: an integer >= 1")
+    if args.resume and not runner.RunDir(out).holds_run():
+        p.error(f"--resume: {out!r} holds no run to continue; drop --resume to start one")
     gpu = None
     if not args.eval_only:
         gpu = {"before": provenance.gpu_check()}  # before JAX's first computation: this process holds no GPU yet

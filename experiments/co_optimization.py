@@ -576,16 +576,18 @@ def main(argv=None) -> None:
     parser.add_argument("--resume", action="store_true", help="continue the stopped study in --out (same arguments)")
     args = cli.parse_args(parser, argv)
     tiny = is_tiny(True if args.tiny else None)
-    try:
-        cfg_over, env_opts = cli.config_overrides(args, args.env)
-        config = default_config(args.env, tiny, args.preset, **cfg_over)
-        seeds = args.seeds or (TINY_SEEDS if tiny else GPU_SEEDS)
-        values = [float(v) for v in args.values.split(",")] if args.values else None
-        for key in SETTINGS:
-            setting_options(args.env, key, env_opts)
-    except ValueError as e:
-        sys.exit(f"error: {e}")
+    cfg_over, env_opts = cli.config_overrides(args, args.env)
+    config = default_config(args.env, tiny, args.preset, **cfg_over)
+    seeds = (TINY_SEEDS if tiny else GPU_SEEDS) if args.seeds is None else args.seeds
+    cli.require("--seeds", seeds, seeds >= 2, "an integer >= 2 (the claims compare seeds)")
+    values = cli.number_list("--values", args.values, low=0.0) if args.values is not None else None
+    if args.eval_envs is not None:
+        cli.require("--eval-envs", args.eval_envs, args.eval_envs >= 1, "an integer >= 1")
     out = args.out or os.path.join("runs", f"co_optimization-{args.env}")
+    if args.resume and not os.path.isdir(out):
+        raise ValueError(f"--resume: {out!r} holds no study to continue; drop --resume to start one")
+    for key in SETTINGS:
+        setting_options(args.env, key, env_opts)
     run_study(args.env, out, [args.seed + i for i in range(seeds)], config, tiny, env_opts, values, args.eval_envs,
               extra=not args.no_extra, progress=not args.no_progress, max_parallel=args.max_parallel, resume=args.resume)
     print(open(os.path.join(out, "table.md")).read())

@@ -297,14 +297,18 @@ def main(argv=None) -> None:
     parser.add_argument("--keep-checkpoints", action="store_true", help="keep every snapshot's checkpoint")
     args = cli.parse_args(parser, argv)
     tiny = is_tiny(True if args.tiny else None)
-    try:
-        cfg_over, env_opts = cli.config_overrides(args, "biped")
-        config = default_config(tiny, args.preset, **cfg_over)
-        if "fall_detection" in env_opts:
-            raise ValueError("'fall_detection' is what the study varies; do not --set it")
-    except ValueError as e:
-        sys.exit(f"error: {e}")
-    seeds = args.seeds or (TINY["seeds"] if tiny else GPU_DEFAULTS["seeds"])
+    cfg_over, env_opts = cli.config_overrides(args, "biped")
+    config = default_config(tiny, args.preset, **cfg_over)
+    if "fall_detection" in env_opts:
+        raise ValueError("'fall_detection' is what the study varies; do not --set it")
+    seeds = (TINY["seeds"] if tiny else GPU_DEFAULTS["seeds"]) if args.seeds is None else args.seeds
+    cli.require("--seeds", seeds, seeds >= 2, "an integer >= 2 (the claim compares seeds)")
+    if args.snapshots is not None:
+        cli.require("--snapshots", args.snapshots, args.snapshots >= 1, "an integer >= 1")
+    if args.threshold is not None:
+        cli.require("--threshold", args.threshold, bool(np.isfinite(args.threshold)), "a finite number")
+    if args.eval_envs is not None:
+        cli.require("--eval-envs", args.eval_envs, args.eval_envs >= 1, "an integer >= 1")
     out = args.out or os.path.join("runs", "fall_detection")
     run_study(out, [args.seed + i for i in range(seeds)], config, tiny, args.threshold, args.metric, args.snapshots,
               args.eval_envs, env_opts, progress=not args.no_progress, max_parallel=args.max_parallel,

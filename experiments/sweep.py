@@ -97,8 +97,10 @@ def resolve_axis(param: str, env: str | None = None) -> str:
             return param
     env_names = (f"; env options of {env!r}: {sorted(envs.option_names(env) - {'reward_weights'})} and "
                  f"reward_weights.TERM for TERM in {sorted(envs.get_class(env).REWARD_WEIGHTS)}") if env else ""
+    known = list(PPOConfig.traced_fields() + PPOConfig.static_fields()) + list(ALIASES) + list(STUDIES) + (
+        sorted(envs.option_names(env)) if env else [])
     raise ValueError(
-        f"unknown sweep parameter {param!r}; config fields: {sorted(PPOConfig.traced_fields() + PPOConfig.static_fields())} "
+        f"unknown sweep parameter {param!r}{cli.did_you_mean(param, known)}; config fields: {sorted(PPOConfig.traced_fields() + PPOConfig.static_fields())} "
         f"(aliases: {sorted(ALIASES)}), studies: {sorted(STUDIES)}{env_names}"
     )
 
@@ -140,7 +142,13 @@ def parse_values(field: str, text: str) -> list:
     """Comma-separated grid values (";"-separated for the hidden sizes, whose values hold commas)."""
     if field in ("policy_hidden", "value_hidden"):
         return [v.replace("x", ",") for v in text.split(";") if v]
-    return [cli.parse_value(v) for v in text.split(",") if v]
+    if not text:
+        return []
+    parts = text.split(",")
+    empty = [i for i, v in enumerate(parts, 1) if not v.strip()]
+    if empty:
+        raise ValueError(f"--values {text!r}: element {empty[0]} is empty; allowed: comma-separated values")
+    return [cli.parse_value(v) for v in parts]
 
 
 def list_text(env: str | None = None) -> str:
@@ -525,41 +533,36 @@ def main(argv=None) -> None:
     cli.add_common(parser)
     cli.add_time_budget(parser)
     args = cli.parse_args(parser, argv)
-    try:
-        if args.list and args.markdown:
-            with open(args.markdown, "w") as f:
-                f.write(options_markdown())
-            print(f"[sweep] wrote {args.markdown}")
-            return
-        if args.list or not (args.param or args.grid):
-            print(list_text(args.env or (presets.get(args.preset).env if args.preset else None)))
-            return
-        if args.param and args.grid:
-            raise ValueError("give one PARAM (with --values) or --grid KEY=V1,V2 ..., not both")
-        if not (args.preset or args.env):
-            args.preset = DEFAULT_PRESET
-            print(f"[sweep] no --preset or --env: preset {DEFAULT_PRESET} ({presets.get(DEFAULT_PRESET).description})")
-        env, base, env_options = cli.build(args)
-        if args.grid:
-            grid = parse_axes(args.grid, env)
-        else:
-            key = args.param if args.param in STUDIES else resolve_axis(args.param, env)
-            grid = grid_for(args.param, None if args.values is None else parse_values(key, args.values), env)
-        what = args.param or " x ".join(grid)
-        out = args.out or os.path.join("runs", f"sweep-{args.param or '-'.join(grid)}-{env}")
-        seeds = [args.seed + i for i in range(args.seeds)]
-        for cfg in grid_configs(base, grid):  # validate every point before compiling
-            cfg.validate()
-        budget = cli.time_budget(args)
-    except ValueError as e:
-        sys.exit(f"error: {e}")
-    try:
-        summary = sweep(env, base, grid, seeds, out, env_options, name=f"{what} on {env}", threshold=args.threshold,
-                        max_parallel=args.max_parallel, progress=not args.no_progress, max_seconds=budget,
-                        resume=args.resume, checkpoint_every=args.checkpoint_every,
-                        keep=args.keep)
-    except (PartsError, ValueError, FileExistsError) as e:
-        sys.exit(f"error: {e}")
+    if args.list and args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(options_markdown())
+        print(f"[sweep] wrote {args.markdown}")
+        return
+    if args.list or not (args.param or args.grid):
+        print(list_text(args.env or (presets.get(args.preset).env if args.preset else None)))
+        return
+    if args.param and args.grid:
+        raise ValueError("give one PARAM (with --values) or --grid KEY=V1,V2 ..., not both")
+    if not (args.preset or args.env):
+        args.preset = DEFAULT_PRESET
+        print(f"[sweep] no --preset or --env: preset {DEFAULT_PRESET} ({presets.get(DEFAULT_PRESET).description})")
+    env, base, env_options = cli.build(args)
+    if args.grid:
+        grid = parse_axes(args.grid, env)
+    else:
+        key = args.param if args.param in STUDIES else resolve_axis(args.param, env)
+        grid = grid_for(args.param, None if args.values is None else parse_values(key, args.values), env)
+    what = args.param or " x ".join(grid)
+    out = args.out or os.path.join("runs", f"sweep-{args.param or '-'.join(grid)}-{env}")
+    cli.require("--seeds", args.seeds, args.seeds >= 1, "an integer >= 1")
+    seeds = [args.seed + i for i in range(args.seeds)]
+    for cfg in grid_configs(base, grid):  # validate every point before compiling
+        cfg.validate()
+    budget = cli.time_budget(args)
+    summary = sweep(env, base, grid, seeds, out, env_options, name=f"{what} on {env}", threshold=args.threshold,
+                    max_parallel=args.max_parallel, progress=not args.no_progress, max_seconds=budget,
+                    resume=args.resume, checkpoint_every=args.checkpoint_every,
+                    keep=args.keep)
     if summary is None:
         return
     print(open(os.path.join(out, "summary.md")).read())

@@ -2,7 +2,10 @@
 from __future__ import annotations
 
 import argparse
+import difflib
+import math
 import os
+import shlex
 from typing import Any, Sequence
 
 import numpy as np
@@ -27,17 +30,63 @@ def parse_value(text: str) -> Any:
         return text
 
 
+def did_you_mean(name: str, names: Sequence[str]) -> str:
+    """' (did you mean 'x'?)' for the closest of `names` to a misspelt `name`, else ''."""
+    close = difflib.get_close_matches(name, list(names), n=2, cutoff=0.75)
+    return f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
+
+
+def require(flag: str, value: Any, ok: bool, allowed: str) -> None:
+    """A ValueError naming `flag`, its `value` and what is `allowed`, unless `ok`."""
+    if not ok:
+        raise ValueError(f"{flag} = {value!r} is invalid; allowed: {allowed}")
+
+
+def number_list(flag: str, text: str, low: float | None = None) -> list[float]:
+    """Comma-separated finite numbers (each > `low` when given), checked element by element."""
+    values = []
+    for i, part in enumerate(text.split(","), 1):
+        if not part.strip():
+            raise ValueError(f"{flag} {text!r}: element {i} is empty; allowed: comma-separated numbers")
+        try:
+            v = float(part)
+        except ValueError:
+            raise ValueError(f"{flag} {text!r}: element {i} ({part!r}) is not a number") from None
+        allowed = "finite numbers" + (f" > {low:g}" if low is not None else "")
+        if not math.isfinite(v) or (low is not None and not v > low):
+            raise ValueError(f"{flag} {text!r}: element {i} ({part!r}) is invalid; allowed: {allowed}")
+        values.append(v)
+    return values
+
+
+def _overflows(text: str) -> bool:
+    """True for a number too large for a float ('1e400'), which is not the word 'inf'."""
+    try:
+        return math.isinf(float(text)) and "inf" not in text.lower()
+    except ValueError:
+        return False
+
+
 def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
     """`key=value` pairs -> (config overrides, env options). Keys that are config fields or
     aliases go to the config; env parameters and options go to the env, and
     `reward_weights.TERM=w` sets one reward term's weight (the env checks the term); others
     are errors."""
-    cfg, env_opts = {}, {}
+    cfg, env_opts, given = {}, {}, {}
     env_keys = envs_lib.option_names(env_name)
     for pair in pairs:
         if "=" not in pair:
             raise ValueError(f"--set expects key=value, got {pair!r}")
         key, text = pair.split("=", 1)
+        try:
+            name = PPOConfig.resolve(key)
+        except ValueError:
+            name = key
+        if name in given:
+            raise ValueError(f"--set {key!r} is given twice ({given[name]!r}, then {text!r}); give it once")
+        given[name] = text
+        if _overflows(text):
+            raise ValueError(f"--set {key!r} = {text!r} is invalid: it overflows a float; allowed: a finite number")
         if key.startswith("reward_weights."):
             weight = parse_value(text)
             if not isinstance(weight, (int, float)) or isinstance(weight, bool):
@@ -49,8 +98,10 @@ def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
             cfg[key] = text
         except ValueError:
             if key not in env_keys:
+                fields = PPOConfig.traced_fields() + PPOConfig.static_fields()
                 raise ValueError(
-                    f"--set {key!r}: not a config field or an option of env {env_name!r}; "
+                    f"--set {key!r}: not a config field or an option of env {env_name!r}"
+                    f"{did_you_mean(key, list(fields) + list(env_keys))}; "
                     f"config fields: {sorted(PPOConfig.traced_fields() + PPOConfig.static_fields())}; "
                     f"env options: {sorted(env_keys)}"
                 ) from None
@@ -92,6 +143,17 @@ def parse_args(parser: argparse.ArgumentParser, argv=None) -> argparse.Namespace
                         help=f"persistent compilation cache (default ${compile_cache.ENV_VAR}, else "
                              f"{compile_cache.default_dir()}; off: none)")
     args = parser.parse_args(argv)
+    for flag in ("out", "compile_cache"):
+        path = getattr(args, flag, None)
+        if isinstance(path, str) and path != "off" and os.path.exists(path) and not os.path.isdir(path):
+            parser.error(f"--{flag.replace('_', '-')} {path!r} is a file; allowed: a directory (new or existing)")
+    if isinstance(getattr(args, "out", None), str):
+        inside = os.path.abspath(args.out)
+        while os.path.dirname(inside) != inside:
+            if os.path.basename(inside) == "checkpoints" and os.path.exists(os.path.join(os.path.dirname(inside), "config.json")):
+                parser.error(f"--out {args.out!r} lies inside the checkpoints of the run in {os.path.dirname(inside)!r}; "
+                             "allowed: a directory outside any run's checkpoints/")
+            inside = os.path.dirname(inside)
     init_distributed()
     compile_cache.enable(args.compile_cache)
     return args
@@ -156,8 +218,8 @@ def time_budget(args) -> float | None:
     """Seconds of --max-minutes (None: no budget); a budget must be positive."""
     if args.max_minutes is None:
         return None
-    if args.max_minutes <= 0:
-        raise ValueError(f"--max-minutes must be > 0, got {args.max_minutes}")
+    require("--max-minutes", args.max_minutes, args.max_minutes > 0 and math.isfinite(args.max_minutes),
+            "a finite number of minutes > 0")
     return args.max_minutes * 60
 
 
@@ -242,6 +304,11 @@ def train_main(argv=None) -> None:
         if ignored:
             parser.error(f"--resume DIR continues the experiment saved in DIR; {', '.join(ignored)} would be ignored")
         exp, out = runner.Experiment.load(args.resume), args.resume
+        steps = runner.RunDir(out).checkpoint_steps()
+        if steps and steps[-1] >= exp.configs[0].num_updates:
+            print(f"[ppo_mjx] {out} is finished (update {steps[-1]}/{exp.configs[0].num_updates}); nothing to train. "
+                  f"Evaluate it: python -m ppo_mjx.evaluate {shlex.quote(out)}")
+            return
     else:
         exp = new_experiment(args, [args.seed + i for i in range(args.seeds)])
         out = args.out or os.path.join("runs", f"{exp.env}-{args.seed}")
@@ -292,6 +359,9 @@ def evaluate_main(argv=None) -> None:
     from ppo_mjx import runner
 
     env_name = runner.RunDir(args.run_dir).config()["env"]
+    steps = runner.RunDir(args.run_dir).checkpoint_steps()
+    if args.step is not None and args.step not in steps:
+        parser.error(f"--step {args.step}: {args.run_dir!r} has no checkpoint at update {args.step}; allowed: {steps}")
     config_over, env_over = split_overrides(args.set, env_name)
     if config_over:
         parser.error(f"--set {sorted(config_over)}: config fields are the training run's; evaluation pins env options only")

@@ -273,6 +273,37 @@ BAD_INPUTS = [  # (entry point, argv, what the one error line must name)
     ("sweep", ["--grid", "gamma", "--env", "pendulum"], "--grid expects KEY=V1,V2,..., got 'gamma'"),
     ("sweep", ["gamma", "--grid", "lr=1e-3", "--env", "pendulum"], "give one PARAM (with --values) or --grid"),
     ("sweep", ["lift_height", "--values", "0.02,0.5", "--env", "franka_lift"], "env option 'lift_height' = 0.5 is invalid"),
+    # issue 41: inputs that were accepted, gave tracebacks or vague errors
+    ("train", ["--env", "pendulum", "--set", "total_steps=1e400"], "--set 'total_steps' = '1e400' is invalid: it overflows"),
+    ("train", ["--env", "pendulum", "--max-minutes", "nan"], "--max-minutes = nan is invalid; allowed: a finite number"),
+    ("train", ["--env", "pendulum", "--max-minutes", "-1"], "--max-minutes = -1.0 is invalid"),
+    ("train", ["--env", "pendulum", "--set", "gamma=0.9", "--set", "gamma=0.99"], "--set 'gamma' is given twice ('0.9', then '0.99')"),
+    ("train", ["--env", "pendulum", "--set", "lr=1e-3", "--set", "learning_rate=1e-4"], "--set 'learning_rate' is given twice"),
+    ("train", ["--env", "pendulum", "--set", "gama=0.9"], "not a config field or an option of env 'pendulum' (did you mean 'gamma'?)"),
+    ("train", ["--env", "pendulum", "--set", "entropy_coeff=0.1"], "(did you mean 'entropy_coef'?)"),
+    ("train", ["--env", "franka_lift", "--set", "lift_heigth=0.1"], "(did you mean 'lift_height'?)"),
+    ("train", ["--env", "franka_lift", "--set", "held_gate=2"], "env option 'held_gate' = 2 is invalid"),
+    ("train", ["--env", "franka_lift", "--set", "held_width=-1"], "env option 'held_width' = -1 is invalid"),
+    ("sweep", ["gama", "--env", "pendulum"], "unknown sweep parameter 'gama' (did you mean 'gamma'?)"),
+    ("sweep", ["gamma", "--values", "0.9,,0.99", "--env", "pendulum"], "--values '0.9,,0.99': element 2 is empty"),
+    ("sweep", ["gamma", "--env", "pendulum", "--seeds", "0"], "--seeds = 0 is invalid; allowed: an integer >= 1"),
+    ("sweep", ["gamma", "--env", "pendulum", "--max-minutes", "nan"], "--max-minutes = nan is invalid"),
+    ("sweep", ["gamma", "--env", "pendulum", "--set", "gamma=0.9", "--set", "gamma=0.9"], "--set 'gamma' is given twice"),
+    ("co_optimization", ["pendulum", "--values", "0.1,-1"], "--values '0.1,-1': element 2 ('-1') is invalid; allowed: finite numbers > 0"),
+    ("co_optimization", ["pendulum", "--values", "0.1,abc"], "--values '0.1,abc': element 2 ('abc') is not a number"),
+    ("co_optimization", ["pendulum", "--values", "0.1,,1"], "--values '0.1,,1': element 2 is empty"),
+    ("co_optimization", ["pendulum", "--eval-envs", "-4"], "--eval-envs = -4 is invalid; allowed: an integer >= 1"),
+    ("co_optimization", ["pendulum", "--seeds", "0"], "--seeds = 0 is invalid; allowed: an integer >= 2"),
+    ("co_optimization", ["pendulum", "--set", "masss=1"], "(did you mean 'mass'?)"),
+    ("fall_detection", ["--snapshots", "0"], "--snapshots = 0 is invalid; allowed: an integer >= 1"),
+    ("fall_detection", ["--snapshots", "-1"], "--snapshots = -1 is invalid"),
+    ("fall_detection", ["--threshold", "nan"], "--threshold = nan is invalid; allowed: a finite number"),
+    ("fall_detection", ["--seeds", "1"], "--seeds = 1 is invalid; allowed: an integer >= 2"),
+    ("fall_detection", ["--set", "fall_detection=false"], "'fall_detection' is what the study varies"),
+    ("acceptance", ["reach", "--eval-envs", "0"], "--eval-envs = 0 is invalid; allowed: an integer >= 1"),
+    ("acceptance", ["reach", "--minutes", "nan"], "--minutes = nan is invalid; allowed: a finite number of minutes > 0"),
+    ("acceptance", ["reach", "--minutes", "0"], "--minutes = 0.0 is invalid"),
+    ("acceptance", ["reach", "--set", "gamma=2"], "config field 'gamma' = 2.0 is invalid"),
 ]
 
 
@@ -281,14 +312,19 @@ def test_every_bad_input_is_one_error_line_naming_the_field_before_compiling(ent
                                                                              tmp_path, capsys):
     from experiments import sweep as sweep_cli
 
-    main = {"train": cli.train_main, "sweep": sweep_cli.main}[entry]
+    from experiments import acceptance, co_optimization, fall_detection
+
+    main = {"train": cli.train_main, "sweep": sweep_cli.main, "co_optimization": co_optimization.main,
+            "fall_detection": fall_detection.main, "acceptance": acceptance.main}[entry]
     monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
     monkeypatch.setattr(sys, "argv", [entry] + argv + ["--out", str(tmp_path / "run"), "--no-progress"])
     with pytest.raises(SystemExit) as e:
         cli.command(main)
     said = str(e.value.code) + capsys.readouterr().err
     assert e.value.code not in (0, None) and message in said, said
-    assert not os.path.exists(tmp_path / "run" / "checkpoints")  # nothing was trained or written
+    errors = [line for line in said.splitlines() if "error" in line]
+    assert "Traceback" not in said and len(errors) == 1 and message in errors[0], said  # one error line (argparse may add its usage)
+    assert not os.path.exists(tmp_path / "run")  # nothing was written
 
 
 def test_a_run_directory_reads_back_what_the_run_wrote(whole, tmp_path):
@@ -304,3 +340,45 @@ def test_a_run_directory_reads_back_what_the_run_wrote(whole, tmp_path):
     assert not empty.holds_run() and empty.run_options() == {}
     with pytest.raises(checkpoint.CheckpointError, match="is not a run directory"):
         empty.experiment()
+
+
+def test_refusals_that_need_a_run_on_disk(whole, tmp_path, monkeypatch, capsys):
+    """Issue 41's path refusals, each one error line naming the flag, before compiling, writing
+    nothing: a file as --out or --compile-cache, an --out inside a run's checkpoints/, a
+    --step with no checkpoint (the steps listed), --resume of a directory holding no run."""
+    from experiments import acceptance, co_optimization
+
+    out, _ = whole
+    afile = tmp_path / "afile"
+    afile.write_text("not a directory")
+    inside = os.path.join(out, "checkpoints", "new")
+    cases = [
+        (cli.train_main, ["--env", "pendulum", "--out", str(afile)], f"--out {str(afile)!r} is a file"),
+        (cli.train_main, ["--env", "pendulum", "--out", str(tmp_path / "r"), "--compile-cache", str(afile)],
+         f"--compile-cache {str(afile)!r} is a file"),
+        (cli.train_main, ["--env", "pendulum", "--out", inside], "lies inside the checkpoints of the run in"),
+        (cli.evaluate_main, [out, "--step", "3"], f"--step 3: {out!r} has no checkpoint at update 3; allowed: [2, 4, 6]"),
+        (co_optimization.main, ["pendulum", "--resume", "--out", str(tmp_path / "notarun")], "holds no study to continue"),
+        (acceptance.main, ["reach", "--resume", "--out", str(tmp_path / "notarun")], "holds no run to continue"),
+    ]
+    monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
+    before = sorted(os.listdir(tmp_path))
+    for main, argv, message in cases:
+        monkeypatch.setattr(sys, "argv", ["cmd"] + argv)
+        with pytest.raises(SystemExit) as e:
+            cli.command(main)
+        said = str(e.value.code) + capsys.readouterr().err
+        errors = [line for line in said.splitlines() if "error" in line]
+        assert e.value.code not in (0, None) and len(errors) == 1 and message in errors[0], said
+    assert sorted(os.listdir(tmp_path)) == before and not os.path.exists(inside)
+
+
+def test_resuming_a_finished_run_says_so(whole, capsys):
+    """`train --resume` of a finished run used to crash (KeyError 'value_loss'): it says the run
+    is finished and how to evaluate it, and changes nothing."""
+    out, _ = whole
+    files = {f: os.path.getmtime(os.path.join(out, f)) for f in ("config.json", "metrics.csv")}
+    cli.train_main(["--resume", out, "--no-progress"])
+    said = capsys.readouterr().out
+    assert f"{out} is finished (update 6/6); nothing to train" in said and "python -m ppo_mjx.evaluate" in said
+    assert {f: os.path.getmtime(os.path.join(out, f)) for f in files} == files
