@@ -540,7 +540,7 @@ def file_step(kind: str, name: str, src: str, docs: str, line: str, video_steps:
         from experiments import report2
 
         report2.main(sorted(os.path.join(src, d) for d in os.listdir(src) if os.path.isdir(os.path.join(src, d)))
-                     + ["--out", os.path.join(docs, "results.md")])
+                     + ["--out", os.path.join(docs, "results.md"), "--update-docs"])
         body = "Report 2's block of [../results.md](../results.md) decided again with this step's studies.\n"
     page = os.path.join(page_dir, f"{name}.md")
     with open(page, "w") as f:

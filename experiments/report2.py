@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 
 from experiments import claims
 from experiments.co_optimization import SPECS
@@ -43,7 +44,7 @@ def study_claims(out: str) -> tuple[str, list[dict], dict | None]:
         raise ValueError(f"{out!r} holds no study results (claims.json or results.json)")
     saved = json.load(open(path))
     if "verdicts" in saved:  # co-optimization: one claim per experiment and metric, then the training curves
-        study = f"co-optimization {saved['env']}"
+        study = f"co-optimization {saved['env']}" + preset_suffix(saved.get("provenance"))
         labels = {m: label for m, label, _ in SPECS[saved["env"]]["metrics"]}
         records = [{**rec, "claim": f"{v['name']}: {v['claim']} ({labels[m]})", "unit": rec.get("unit") or labels[m]}
                    for v in saved["verdicts"] for m, rec in v["metrics"].items()] + saved.get("training_claims", [])
@@ -51,6 +52,18 @@ def study_claims(out: str) -> tuple[str, list[dict], dict | None]:
     if "claims" in saved:  # fall detection
         return "fall detection biped", undecided(saved["claims"], "fall detection biped"), saved.get("provenance")
     raise ValueError(f"{path!r} is neither a co-optimization nor a fall-detection result")
+
+
+def preset_suffix(made: dict | None) -> str:
+    """' (PRESET)' when the study's command named --preset, so that two studies of one env with
+    different hyperparameters are two studies, not one replacing the other."""
+    argv = shlex.split((made or {}).get("command", ""))
+    for i, a in enumerate(argv):
+        if a == "--preset" and i + 1 < len(argv):
+            return f" ({argv[i + 1]})"
+        if a.startswith("--preset="):
+            return f" ({a.split('=', 1)[1]})"
+    return ""
 
 
 def collect(dirs: list[str]) -> tuple[list[dict], dict[str, dict]]:
@@ -91,15 +104,19 @@ def markdown(decided: list[dict], sources: dict[str, dict], command: str) -> str
     return "\n".join(lines + [END])
 
 
-def write(dirs: list[str], results: str = "docs/results.md") -> list[dict]:
+def write(dirs: list[str], results: str = "docs/results.md", update: bool = False) -> list[dict]:
     """Decide the claims of `dirs` together with those of the studies already in the data file
-    and not given again (a study given again replaces its claims), write the data file and the
-    results block."""
+    and not given again, write the data file and the results block. A study given again
+    replaces its claims only with `update` (--update-docs); else it is refused, naming it."""
     decided, sources = collect(dirs)  # every check before anything is written
     docs = os.path.dirname(os.path.abspath(results))
     path = os.path.join(docs, DATA)
     if os.path.exists(path):  # the studies in the file keep their place; one given again is replaced there
         kept = json.load(open(path))
+        replaced = [study for study in sources if study in kept["sources"]]
+        if replaced and not update:
+            raise ValueError(f"{path} already holds the claims of {replaced} (from "
+                             f"{[kept['sources'][s]['dir'] for s in replaced]}); pass --update-docs to replace them")
         records = [c for c in kept["claims"] if c["study"] not in sources] + decided
         sources = {**kept["sources"], **sources}  # a key in both keeps the file's position
         order = list(sources)
@@ -119,8 +136,9 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m experiments.report2", description=__doc__.split("\n\n")[0])
     parser.add_argument("dirs", nargs="+", help="study output directories")
     parser.add_argument("--out", default="docs/results.md")
+    parser.add_argument("--update-docs", action="store_true", help="replace the claims of a study already in the data file")
     args = cli.parse_args(parser, argv)
-    decided = write(args.dirs, args.out)
+    decided = write(args.dirs, args.out, args.update_docs)
     print(f"[report2] {len(decided)} claims decided together into {args.out} and "
           f"{os.path.join(os.path.dirname(args.out) or '.', DATA)}")
 

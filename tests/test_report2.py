@@ -48,10 +48,26 @@ def test_claims_of_several_studies_are_decided_as_one_family(tmp_path):
     assert "2026-12-21, commit abc123, `python -m x`, 1 x cpu (cpu)" in text
     assert all(f"**{c['verdict']}**" in text for c in decided)
     shutil.rmtree(dirs[1])  # a study reported before keeps its claims in the data file
-    again = report2.write(dirs[:1], str(results))
+    before = results.read_text()
+    with pytest.raises(ValueError, match=r"already holds the claims of \['unity pendulum'\].*--update-docs"):
+        report2.write(dirs[:1], str(results))  # committed claims are replaced only when asked
+    assert results.read_text() == before
+    again = report2.write(dirs[:1], str(results), update=True)
     assert as_json(again) == as_json(decided)  # the same family, decided again: the same verdicts
     text = results.read_text()
     assert text.count(report2.BEGIN) == 1 and "| fall detection biped |" in text and "hand-written prose" in text
+
+
+def test_two_co_optimization_studies_of_one_env_are_two_studies():
+    """The study's name carries the --preset its command named: the blue-preset study and the
+    default one do not collide, and neither replaces the other's claims."""
+    made = lambda command: {**MADE, "command": command}
+    assert report2.preset_suffix(made("python -m experiments.co_optimization pendulum --preset pendulum_blue")) \
+        == " (pendulum_blue)"
+    assert report2.preset_suffix(made("python -m experiments.co_optimization pendulum --preset=pendulum_gpu")) \
+        == " (pendulum_gpu)"
+    assert report2.preset_suffix(made("python -m experiments.co_optimization pendulum")) == ""
+    assert report2.preset_suffix(None) == ""
 
 
 def test_a_claim_without_its_inputs_is_refused_before_anything_is_written(tmp_path):
