@@ -7,7 +7,7 @@ Each DIR is the --out of one study: `experiments.unity_studies` (claims.json),
 claim of report 2 given), so a verdict here can differ from the one on a study's own page,
 which corrects only over that study's claims. The data file keeps each claim's test inputs
 (per-seed values) and each study's date, commit, command and device;
-`tests/test_published_claims.py` recomputes every verdict in it. A study given again replaces
+`tests/test_claims_registry.py` recomputes every verdict in it. A study given again replaces
 its claims there; the claims of studies not given are kept and decided again with the new
 ones (so the study directories, which runs/ does not keep, are needed only once). The generated block sits
 between the markers below in results.md and replaces the block there; the rest of the file
@@ -91,8 +91,8 @@ def markdown(decided: list[dict], sources: dict[str, dict], command: str) -> str
     num = claims.num
     lines = [BEGIN, f"### Report 2's claims, decided together (generated: `{command}`)", "",
              f"Holm's correction over all {len(decided)} claims below; each study's own page corrects over its "
-             f"claims only. Per-seed data of every test: [{DATA}]({DATA}); `tests/test_published_claims.py` "
-             "recomputes each verdict from it. Made:"]
+             f"claims only. Per-seed data of every test: [{DATA}]({DATA}); `tests/test_claims_registry.py` "
+             "recomputes each verdict from it with scipy, independently of `experiments.claims`. Made:"]
     for study, s in sources.items():
         made = s["provenance"]
         lines.append(f"- {study}: " + (provenance.line(made) if made else "provenance not recorded"))
