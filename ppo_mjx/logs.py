@@ -68,11 +68,36 @@ def read_rows(path: str) -> list[dict]:
     return [{k: _num(v) for k, v in r.items()} for r in rows if None not in r and None not in r.values()]
 
 
+def missing_updates(rows: list[dict], max_update: int) -> list[str]:
+    """Where the rows of each (point, seed) miss updates 1..max_update: ["point 0 seed 1: updates
+    20-39", ...] (empty when complete)."""
+    have: dict[tuple, set] = {}
+    for r in rows:
+        have.setdefault((r["point"], r["seed"]), set()).add(int(r["update"]))
+    gaps = []
+    for (point, seed), updates in sorted(have.items()):
+        missing = sorted(set(range(1, max_update + 1)) - updates)
+        runs = []  # contiguous ranges
+        for u in missing:
+            if runs and u == runs[-1][1] + 1:
+                runs[-1][1] = u
+            else:
+                runs.append([u, u])
+        gaps += [f"point {point} seed {seed}: updates {a}" + (f"-{b}" if b > a else "") for a, b in runs]
+    return gaps
+
+
 def truncate_rows(path: str, max_update: int) -> None:
-    """Keep only rows with update <= max_update (atomic rewrite), e.g. before a resume."""
+    """Keep only rows with update <= max_update (atomic rewrite), e.g. before a resume; a file
+    missing rows of those updates (cut or edited) is refused, naming them, and left as it is."""
     if not os.path.exists(path):
         return
     rows = [r for r in read_rows(path) if r["update"] <= max_update]
+    gaps = missing_updates(rows, max_update)
+    if gaps:
+        raise ValueError(f"{path} is missing rows the checkpoint at update {max_update} has trained ({'; '.join(gaps[:6])}"
+                         f"{'; ...' if len(gaps) > 6 else ''}); a resume would report them as diverged. Restore the "
+                         "file, or start the run again in a new --out")
     tmp = path + ".tmp"
     if os.path.exists(tmp):
         os.remove(tmp)

@@ -382,3 +382,21 @@ def test_resuming_a_finished_run_says_so(whole, capsys):
     said = capsys.readouterr().out
     assert f"{out} is finished (update 6/6); nothing to train" in said and "python -m ppo_mjx.evaluate" in said
     assert {f: os.path.getmtime(os.path.join(out, f)) for f in files} == files
+
+
+def test_a_metrics_file_missing_rows_is_refused_on_resume(whole, tmp_path):
+    """Rows cut out of metrics.csv (not a last line cut mid-append) are named on resume and the
+    run is refused, so that a sweep never reports the missing updates as a divergence."""
+    import shutil
+
+    out = str(tmp_path / "run")
+    shutil.copytree(whole[0], out)
+    path = os.path.join(out, "metrics.csv")
+    rows = logs.read_rows(path)
+    kept = [r for r in rows if not (r["point"] == 1 and r["seed"] == 0 and r["update"] in (2, 3))]
+    logs.write_rows(path, kept, append=False)
+    before = open(path).read()
+    assert logs.missing_updates(kept, 6) == ["point 1 seed 0: updates 2-3"] and logs.missing_updates(rows, 6) == []
+    with pytest.raises(ValueError, match=r"missing rows the checkpoint at update 6 has trained \(point 1 seed 0: updates 2-3\)"):
+        runner.run(runner.Experiment.load(out), out, resume=True, progress=False)
+    assert open(path).read() == before
