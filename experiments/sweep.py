@@ -243,9 +243,12 @@ def train_grid(env: str, base: PPOConfig, grid: dict[str, list], seeds: list[int
                                       progress=progress, devices=devices, checkpoint_every=checkpoint_every, keep=keep))
     else:
         exp = runner.Experiment(env=env, configs=configs, seeds=seeds, env_options=env_options or {}, grid=grid, name=name)
-        if resume and runner.Experiment.load(out).to_json() != json.loads(json.dumps(exp.to_json())):
-            raise PartsError(f"--resume: {out} holds a different experiment (grid, seeds, config or env); "
-                             "resume with the same arguments, or start a new --out")
+        saved, current = runner.Experiment.load(out).to_json() if resume else None, json.loads(json.dumps(exp.to_json()))
+        if resume and saved != current:
+            diffs = [d.replace(": checkpoint ", ": config.json ").replace(", this run ", ", these arguments ")
+                     for d in runner._differences(saved, current)]
+            raise PartsError(f"--resume: {out} holds a different experiment: {'; '.join(diffs[:6])}"
+                             f"{' ...' if len(diffs) > 6 else ''}; resume with the same arguments, or start a new --out")
         print(f"[sweep] {len(configs)} points x {len(seeds)} seeds = {len(configs) * len(seeds)} runs in one program")
         result = runner.run(exp, out, max_parallel=max_parallel, progress=progress, devices=devices,
                             max_seconds=max_seconds, resume=resume, checkpoint_every=checkpoint_every, keep=keep)

@@ -8,6 +8,7 @@ import os
 import shlex
 from typing import Any, Sequence
 
+import jax
 import numpy as np
 
 import envs as envs_lib
@@ -372,8 +373,12 @@ def evaluate_main(argv=None) -> None:
         return
     policy = load_policy(args.run_dir, index=args.index, value=_grid_value(args.value), env_overrides=env_over,
                          step=args.step)
+    finite = all(bool(np.isfinite(np.asarray(x)).all()) for x in jax.tree.leaves(policy.params))
+    if not finite:
+        print(f"[ppo_mjx] this policy diverged: its parameters are not finite (the run's loss went non-finite); "
+              "its return and success below mean nothing")
     report = evaluate(policy, args.steps, args.episodes, not args.stochastic, args.seed, args.video)
-    print(format_table(report))
+    print(format_table(report) + ("" if finite else "\n(diverged)"))
     if args.video:
         print(f"video: {args.video}")
 

@@ -1,5 +1,6 @@
 """Nothing lost, nothing misleading: runs that refuse to overwrite, stop cleanly on a signal,
 resume what they checkpointed (and only that), and report a divergence as one."""
+import dataclasses
 import json
 import os
 import re
@@ -400,3 +401,33 @@ def test_a_metrics_file_missing_rows_is_refused_on_resume(whole, tmp_path):
     with pytest.raises(ValueError, match=r"missing rows the checkpoint at update 6 has trained \(point 1 seed 0: updates 2-3\)"):
         runner.run(runner.Experiment.load(out), out, resume=True, progress=False)
     assert open(path).read() == before
+
+
+def test_a_sweep_resume_names_the_edited_field(whole, tmp_path):
+    import shutil
+
+    out = str(tmp_path / "run")
+    shutil.copytree(whole[0], out)
+    path = os.path.join(out, "config.json")
+    saved = json.load(open(path))
+    saved["configs"][0]["gamma"] = 0.5
+    json.dump(saved, open(path, "w"))
+    with pytest.raises(sweep.PartsError, match=r"configs\[0\]\.gamma: config.json 0.5, these arguments 0.9"):
+        sweep.train_grid("pendulum", LONGER, GRID, [0, 1], out, resume=True, progress=False)
+
+
+def test_evaluating_a_diverged_policy_says_so(whole, monkeypatch, capsys):
+    """A policy whose parameters went non-finite is evaluated as diverged, not as 'return nan'."""
+    real = evaluate.load_policy
+
+    def poisoned(*args, **kwargs):
+        policy = real(*args, **kwargs)
+        return dataclasses.replace(policy, params=jax.tree.map(lambda x: x * np.nan, policy.params))
+
+    monkeypatch.setattr(evaluate, "load_policy", poisoned)
+    cli.evaluate_main([whole[0], "--steps", "8"])
+    said = capsys.readouterr().out
+    assert "this policy diverged: its parameters are not finite" in said and "(diverged)" in said
+    monkeypatch.setattr(evaluate, "load_policy", real)
+    cli.evaluate_main([whole[0], "--steps", "8"])
+    assert "diverged" not in capsys.readouterr().out
