@@ -129,10 +129,22 @@ def command(main) -> None:
     except runner.Interrupted as e:
         print(f"[ppo_mjx] {e}", file=sys.stderr)
         sys.exit(130)
+    except KeyboardInterrupt:  # a second Ctrl-C: stopped at once, between checkpoints
+        if debug:
+            raise
+        print("[ppo_mjx] stopped at once (a second Ctrl-C); the newest checkpoint in --out is intact: "
+              "continue with --resume (the same command with --resume, or train --resume DIR)", file=sys.stderr)
+        sys.exit(130)
     except (ValueError, FileExistsError, FileNotFoundError, checkpoint.CheckpointError) as e:
         if debug:
             raise
         sys.exit(f"error: {e}")
+    except OSError as e:  # the file system: permissions, a full disk, a file where a directory should be
+        if debug:
+            raise
+        where = f" {e.filename!r}" if e.filename else ""
+        sys.exit(f"error: cannot write or read{where}: {e.strerror or e} (a path of --out, --video or "
+                 "--compile-cache; checkpoints already written are intact)")
 
 
 def parse_args(parser: argparse.ArgumentParser, argv=None) -> argparse.Namespace:

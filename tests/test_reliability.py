@@ -431,3 +431,25 @@ def test_evaluating_a_diverged_policy_says_so(whole, monkeypatch, capsys):
     monkeypatch.setattr(evaluate, "load_policy", real)
     cli.evaluate_main([whole[0], "--steps", "8"])
     assert "diverged" not in capsys.readouterr().out
+
+
+def test_the_error_boundary_turns_os_errors_and_a_second_ctrl_c_into_one_line(tmp_path, monkeypatch, capsys):
+    """A file where a directory should be (an OSError from deep inside) is one error line naming
+    the path; a second Ctrl-C (KeyboardInterrupt) exits 130 with how to resume, no traceback."""
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+
+    def fails_on_disk(argv):
+        os.makedirs(str(afile / "sub"))
+
+    with pytest.raises(SystemExit) as e:
+        cli.command(fails_on_disk)
+    assert f"error: cannot write or read {str(afile / 'sub')!r}: Not a directory" in str(e.value.code)
+
+    def interrupted_twice(argv):
+        raise KeyboardInterrupt
+
+    with pytest.raises(SystemExit) as e:
+        cli.command(interrupted_twice)
+    err = capsys.readouterr().err
+    assert e.value.code == 130 and "continue with --resume" in err and "Traceback" not in err
