@@ -76,11 +76,11 @@ def test_unknown_or_static_env_options_are_refused_before_compiling(monkeypatch,
     bad_value = runner.Experiment(env="franka_lift", configs=[TINY] * 2, grid={"lift_height": [0.02, 0.5]})
     with pytest.raises(ValueError, match=r"env option 'lift_height' = 0.5 is invalid; allowed: \(0, 0.225\) m"):
         runner.run(bad_value, progress=False)
-    with pytest.raises(SystemExit, match=r"unknown sweep parameter 'masss'.*env options of 'pendulum': \[.*'mass'"):
+    with pytest.raises(ValueError, match=r"unknown sweep parameter 'masss'.*env options of 'pendulum': \[.*'mass'"):
         sweep.main(["masss", "--values", "0.1,0.2", "--env", "pendulum"])
-    with pytest.raises(SystemExit, match=r"unknown reward term 'heigth' of env 'pendulum'; terms: \['height'"):
+    with pytest.raises(ValueError, match=r"unknown reward term 'heigth' of env 'pendulum'; terms: \['height'"):
         sweep.main(["--grid", "reward_weights.heigth=1,2", "--env", "pendulum"])
-    with pytest.raises(SystemExit, match="the grid of 'mass' is empty"):
+    with pytest.raises(ValueError, match="the grid of 'mass' is empty"):
         sweep.main(["mass", "--values=", "--env", "pendulum"])
 
 

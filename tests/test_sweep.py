@@ -26,8 +26,8 @@ def test_list_prints_every_parameter_with_its_grid(capsys):
 
 
 def test_unknown_parameter_lists_valid_names():
-    with pytest.raises(SystemExit, match=r"unknown sweep parameter 'gama'.*gamma.*scheduler_preprocessor"):
-        sweep.main(["gama"])
+    with pytest.raises(ValueError, match=r"unknown sweep parameter 'gama' \(did you mean 'gamma'\?\).*scheduler_preprocessor"):
+        sweep.main(["gama"])  # the command's error boundary (cli.command) prints it as one line
 
 
 def test_scheduler_preprocessor_study_is_a_2x2_grid():
@@ -278,7 +278,7 @@ def test_resume_or_budget_errors_before_compiling(tmp_path, lr_sweep):
                          resume=True)
     with pytest.raises(sweep.PartsError, match=r"traced fields; \['num_envs'\] are static"):
         sweep.train_grid("pendulum", BASE, {"num_envs": [8, 16]}, [0], str(tmp_path), max_seconds=60)
-    with pytest.raises(SystemExit, match="--max-minutes must be > 0"):
+    with pytest.raises(ValueError, match=r"--max-minutes = 0.0 is invalid; allowed: a finite number of minutes > 0"):
         sweep.main(["gamma", "--env", "pendulum", "--max-minutes", "0", "--out", str(tmp_path)])
 
 
