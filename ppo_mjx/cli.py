@@ -369,12 +369,13 @@ def evaluate_main(argv=None) -> None:
             parser.error(f"{flag} = {value} is invalid; allowed: an integer >= 1")
     if args.video:
         check_writable(args.video)
-    from ppo_mjx import runner
+    from ppo_mjx import checkpoint, runner
 
     env_name = runner.RunDir(args.run_dir).config()["env"]
     steps = runner.RunDir(args.run_dir).checkpoint_steps()
     if args.step is not None and args.step not in steps:
-        parser.error(f"--step {args.step}: {args.run_dir!r} has no checkpoint at update {args.step}; allowed: {steps}")
+        raise checkpoint.CheckpointError(f"--step {args.step}: {args.run_dir!r} has no checkpoint at update {args.step}; "
+                                         f"allowed: {steps}")
     config_over, env_over = split_overrides(args.set, env_name)
     if config_over:
         parser.error(f"--set {sorted(config_over)}: config fields are the training run's; evaluation pins env options only")
