@@ -19,8 +19,8 @@ demo: install
 test: install
 	$(PY) -m pytest -n 2 --dist loadfile  # two workers, one test file each: CI has 2 cores
 
-bench: install
-	$(PY) -m experiments.bench
+bench: install  # e.g. make bench ARGS=--quick
+	$(PY) -m experiments.bench $(ARGS)
 
 clean:
 	rm -rf $(VENV) runs

@@ -22,8 +22,8 @@ unattended command, carried home in a bundle and filed into docs/ by one more.
         bench rows (merged on the GPU through the bench's --merge), sweep and study data, and
         the results.md blocks regenerated.
 
-The code fingerprint is the SHA-256 of every file of the task and learner code (CODE_DIRS,
-less FRONT_DOOR): it needs no git, so the GPU machine's copy of the tree computes it too.
+The code fingerprint is the SHA-256 of every file of the task and learner code (provenance.CODE_DIRS,
+less provenance.FRONT_DOOR): it needs no git, so the GPU machine's copy of the tree computes it too.
 """
 from __future__ import annotations
 
@@ -47,9 +47,6 @@ from ppo_mjx import provenance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PLANS = os.path.join(ROOT, "experiments", "campaigns")
-CODE_DIRS = ("envs", "ppo_mjx")  # the task and learner code a result depends on
-FRONT_DOOR = ("ppo_mjx/cli.py", "ppo_mjx/process.py", "ppo_mjx/notebook.py", "ppo_mjx/provenance.py",
-              "ppo_mjx/compile_cache.py", "ppo_mjx/logs.py")  # entry points and I/O: no result depends on them
 KINDS = ("acceptance", "sweep", "points", "bench", "studies", "report2")
 STATUSES = ("pending", "running", "done", "cut", "failed", "skipped", "current")
 STEPS_DATA = os.path.join("data", "campaign", "steps.json")  # under docs/: what each ingested step was
@@ -82,13 +79,15 @@ class Step:
     best_of: str = ""
     seed_docs: tuple[str, ...] = ()
 
-    def argv(self, campaign_dir: str, resuming: bool = False) -> list[str]:
+    def argv(self, campaign_dir: str, resuming: bool = False, best_dir: str | None = None) -> list[str]:
+        """The step's command line; `best_dir` the directory whose best.json the `best_of`
+        point comes from (default: that step's directory in this campaign)."""
         text = self.command.format(out=os.path.join(campaign_dir, self.name), dir=campaign_dir)
         argv = shlex.split(text)
         if argv and argv[0] in ("python", "python3"):
             argv[0] = sys.executable
         if self.best_of:
-            argv += best_point_args(os.path.join(campaign_dir, self.best_of))
+            argv += best_point_args(best_dir or os.path.join(campaign_dir, self.best_of))
         if resuming and self.resume:
             argv += shlex.split(self.resume)
         return argv
@@ -134,17 +133,6 @@ def load_plan(plan: str) -> list[Step]:
 
 
 # ------------------------------------------------------------------ provenance and the GPU
-
-def code_fingerprint(root: str = ROOT) -> dict[str, str]:
-    """{path: sha256} of every file of the task and learner code under `root` (no git needed)."""
-    out = {}
-    for d in CODE_DIRS:
-        for path in sorted(glob.glob(os.path.join(root, d, "**", "*"), recursive=True)):
-            rel = os.path.relpath(path, root).replace(os.sep, "/")
-            if os.path.isfile(path) and "__pycache__" not in rel and not rel.endswith(".pyc") and rel not in FRONT_DOOR:
-                out[rel] = hashlib.sha256(open(path, "rb").read()).hexdigest()
-    return out
-
 
 def code_differences(theirs: dict[str, str], ours: dict[str, str]) -> list[str]:
     """The files where two code fingerprints differ, each with how ("changed", "only here", ...)."""
@@ -202,7 +190,7 @@ def write_record(out: str, record: dict) -> None:
 
 
 def new_record(plan: str, steps: list[Step], out: str, budget_minutes: float) -> dict:
-    fp = code_fingerprint()
+    fp = provenance.code_fingerprint()
     return {"plan": plan, "out": os.path.abspath(out), "created": now_iso(), "commit": commit(), "code": fp,
             "code_id": code_id(fp), "budget_minutes": budget_minutes, "parts": [],
             "steps": [{"name": s.name, "kind": s.kind, "what": s.what, "minutes": s.minutes, "status": "pending",
@@ -232,6 +220,18 @@ def has_checkpoint(step_dir: str) -> bool:
                for name in os.listdir(d))
 
 
+def _die_with_parent() -> None:
+    """In a step's process, before it starts: SIGKILL it when the campaign dies, however it
+    dies (a `kill -9` of the campaign reaches no `finally`). Without this an orphaned step
+    would go on training and writing checkpoints beside the resumed campaign's copy."""
+    import ctypes
+
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG (Linux)
+    except OSError:  # not Linux: the `finally` below still covers a campaign stopped by a signal it handles
+        pass
+
+
 def run_capped(argv: list[str], cap_s: float, log_path: str, env: dict) -> tuple[int, bool, float]:
     """Run `argv` in its own process group, output appended to `log_path`; at `cap_s` SIGTERM
     (the project's commands checkpoint and exit), SIGKILL GRACE_S later. (rc, was cut, wall s)."""
@@ -239,7 +239,8 @@ def run_capped(argv: list[str], cap_s: float, log_path: str, env: dict) -> tuple
     with open(log_path, "a") as f:
         f.write(f"$ {shlex.join(argv)}\n")
         f.flush()
-        proc = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT, cwd=ROOT, env=env, start_new_session=True)
+        proc = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT, cwd=ROOT, env=env, start_new_session=True,
+                                preexec_fn=_die_with_parent)
         try:
             return proc.wait(timeout=max(cap_s, 1.0)), False, time.time() - t
         except subprocess.TimeoutExpired:
@@ -298,7 +299,7 @@ def run(plan: str, out: str, budget_minutes: float, resume: bool = False, docs: 
             rec.update(status="current", reason=f"filed in docs/ from this code on {current[step.name]['date']}")
         elif step.after and by_name[step.after]["status"] != "done":
             rec.update(status="skipped", reason=f"needs step {step.after!r} done (it is {by_name[step.after]['status']})")
-        elif step.best_of and by_name[step.best_of]["status"] not in ("done", "cut"):
+        elif step.best_of and by_name[step.best_of]["status"] not in ("done", "cut", "current"):
             rec.update(status="skipped", reason=f"needs step {step.best_of!r}'s best point")
         elif step.minutes * 60 > left:
             rec.update(status="skipped", reason=f"needs {step.minutes:g} min, {max(left, 0) / 60:.1f} min left")
@@ -312,7 +313,10 @@ def run(plan: str, out: str, budget_minutes: float, resume: bool = False, docs: 
                     shutil.copy(os.path.join(docs, rel), os.path.join(step_dir, os.path.basename(rel)))
             gpu = provenance.gpu_check()
             try:
-                argv = step.argv(out, resuming)
+                # a sweep filed in docs/ from this code gives its best point from there
+                best_dir = os.path.join(docs, "data", "campaign", step.best_of) \
+                    if step.best_of and by_name[step.best_of]["status"] == "current" else None
+                argv = step.argv(out, resuming, best_dir)
             except FileNotFoundError as e:
                 rec.update(status="skipped", reason=str(e))
                 log(out, f"{step.name}: skipped ({rec['reason']})")
@@ -498,6 +502,9 @@ def headline(kind: str, step_dir: str) -> str:
     return "see the page"
 
 
+STUDY_DATA = ("summary.json", "claims.json", "best.json", "summary.md")  # filed per study of a studies step
+
+
 def file_step(kind: str, name: str, src: str, docs: str, line: str, video_steps: int | None) -> list[str]:
     """File one finished step's results from `src` into `docs`; returns the paths written."""
     written = []
@@ -535,7 +542,15 @@ def file_step(kind: str, name: str, src: str, docs: str, line: str, video_steps:
         from experiments import report
 
         report.main([src, "--out", os.path.join(docs, "results.md")])
-        body = "Report 1's sections of [../results.md](../results.md) regenerated from this step's studies.\n"
+        for study in sorted(os.listdir(src)):  # each study's verdict inputs (per-seed claims), not its curves
+            if study != "all" and os.path.exists(os.path.join(src, study, "summary.json")):
+                os.makedirs(os.path.join(data_dir, study), exist_ok=True)
+                for f in STUDY_DATA:
+                    if os.path.exists(os.path.join(src, study, f)):
+                        shutil.copy(os.path.join(src, study, f), os.path.join(data_dir, study))
+                        written.append(os.path.join(data_dir, study, f))
+        body = ("Report 1's sections of [../results.md](../results.md) regenerated from this step's studies; "
+                f"each study's {', '.join(STUDY_DATA)} are in [../data/campaign/{name}/](../data/campaign/{name}/).\n")
     elif kind == "report2":
         from experiments import report2
 
@@ -572,7 +587,7 @@ def ingest(bundle: str, docs: str = "docs", allow_commit: bool = False, video_st
            stage: str | None = None) -> dict:
     """File a bundle into `docs` (see the module's doc); returns the steps filed."""
     record = json.load(open(os.path.join(bundle, "campaign.json")))
-    ours = code_fingerprint()
+    ours = provenance.code_fingerprint()
     diffs = code_differences(record["code"], ours)
     if diffs and not allow_commit:
         raise ValueError(f"bundle {bundle!r} was made by other task and learner code than this tree's (commit "

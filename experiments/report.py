@@ -89,10 +89,10 @@ def section(study_dir: str, docs: str, verdicts: list[dict]) -> str:
 
 
 def _key(section_text: str) -> str:
-    """A study section's identity: the tag of its plot (task_study, e.g. "reach_gamma"),
-    else its heading line."""
-    plot = re.search(r"^!\[([^\]]+)\]", section_text, re.M)
-    return plot.group(1) if plot else section_text.split("\n", 1)[0]
+    """A study section's identity: its heading without the seed count ("### gamma on
+    franka_reach (5 seeds)" is "### gamma on franka_reach"), so that a rerun with other seeds
+    or an older section without a plot is replaced, not kept beside it."""
+    return re.sub(r" \(\d+ seeds?\)$", "", section_text.split("\n", 1)[0])
 
 
 def _sections(block: str) -> dict[str, str]:

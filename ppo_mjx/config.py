@@ -70,6 +70,9 @@ class PPOConfig:
     value_hidden: tuple[int, ...] = struct.field(pytree_node=False, default=(64, 64))
     activation: str = struct.field(pytree_node=False, default="elu")
     init_log_std: float = struct.field(pytree_node=False, default=0.0)
+    # finished envs restart from N fresh resets drawn once per rollout (envs.wrappers);
+    # False draws N fresh resets at every step (the pre-pool behaviour, for benchmarks)
+    reset_pool: bool = struct.field(pytree_node=False, default=True)
 
     # ------------------------------------------------------------- derived
     @property
@@ -171,6 +174,8 @@ class PPOConfig:
                 f"num_envs * rollout_length = {self.num_envs} * {self.rollout_length} = {self.batch_size}; "
                 f"allowed: a divisor of {self.batch_size}"
             )
+        if not isinstance(self.reset_pool, bool):
+            raise ValueError(f"config field 'reset_pool' = {self.reset_pool!r} is invalid; allowed: true/false")
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"config field 'activation' = {self.activation!r} is invalid; allowed: {ACTIVATIONS}")
         for f in ("policy_hidden", "value_hidden"):

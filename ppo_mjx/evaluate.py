@@ -114,7 +114,7 @@ def run_episodes(env, act, key, steps: int, num_envs: int, record: bool = False)
     {return, length, **metrics} [], the number finished [], and, if `record`, the State of
     env 0 at every step (leaves [steps, ...]) for rendering.
     """
-    batched = envs_lib.wrap(env, num_envs)
+    batched = envs_lib.wrap(env, num_envs, reset_pool=False)  # every episode from a fresh reset
     k_reset, k_run = jax.random.split(key)
 
     def step(state, key):

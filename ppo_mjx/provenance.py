@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import datetime
 import functools
+import glob
+import hashlib
 import os
 import shlex
 import subprocess
@@ -17,6 +19,9 @@ import sys
 import jax
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CODE_DIRS = ("envs", "ppo_mjx")  # the task and learner code a result depends on
+FRONT_DOOR = ("ppo_mjx/cli.py", "ppo_mjx/process.py", "ppo_mjx/notebook.py", "ppo_mjx/provenance.py",
+              "ppo_mjx/compile_cache.py", "ppo_mjx/logs.py")  # entry points and I/O: no result depends on them
 
 
 def commit() -> str:
@@ -34,6 +39,19 @@ def _commit(root: str) -> str:
         return head + ("+dirty" if run("status", "--porcelain", "--untracked-files=no") else "")
     except (OSError, subprocess.SubprocessError):
         return os.environ.get("PPO_MJX_COMMIT", "unknown")
+
+
+def code_fingerprint(root: str = ROOT) -> dict[str, str]:
+    """{path: sha256} of every file of the task and learner code under `root` (CODE_DIRS, less
+    FRONT_DOOR; MJCF assets included), computed without git."""
+    out = {}
+    for d in CODE_DIRS:
+        for path in sorted(glob.glob(os.path.join(root, d, "**", "*"), recursive=True)):
+            rel = os.path.relpath(path, root).replace(os.sep, "/")
+            if os.path.isfile(path) and "__pycache__" not in rel and not rel.endswith(".pyc") and rel not in FRONT_DOOR:
+                with open(path, "rb") as f:
+                    out[rel] = hashlib.sha256(f.read()).hexdigest()
+    return out
 
 
 def command() -> str:

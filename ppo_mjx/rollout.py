@@ -27,7 +27,8 @@ def rollout(env, nets, config, params, obs_stats, value_stats, env_state, key):
     """Collect `config.rollout_length` steps from the batched `env` (an envs.TrainingWrapper)
     with `nets` (networks.PPONetworks) at `params` and the scalers' statistics.
 
-    Returns (env_state, Transition with leaves [T, N, ...]).
+    Returns (env_state, Transition with leaves [T, N, ...]). The env's reset pool is
+    refreshed first: envs finishing during these T steps restart from fresh states.
     """
 
     def bootstrap_value(final_obs):
@@ -55,6 +56,7 @@ def rollout(env, nets, config, params, obs_stats, value_stats, env_state, key):
                                       log_probs=networks.log_prob(mean, log_std, action), values=v, rewards=reward,
                                       dones=next_state.done, episode=next_state.info["episode"])
 
+    env_state = env.refresh_pool(env_state)
     return jax.lax.scan(step, env_state, jax.random.split(key, config.rollout_length))
 
 

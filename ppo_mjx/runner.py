@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs as envs_lib
-from ppo_mjx import checkpoint, logs, provenance
+from ppo_mjx import checkpoint, compile_cache, logs, provenance
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
 
@@ -311,10 +311,17 @@ def run(
     # each run's setting: its config and its env's traced options; runs are (point, seed), seed fastest
     flat_setting = [(exp.configs[b // S], point_envs[b // S].task_params()) for b in range(len(exp.configs) * S)]
     flat_keys = [jax.random.PRNGKey(exp.seeds[b % S]) for b in range(len(flat_setting))]
-    init_b = jax.jit(jax.vmap(lambda setting, key: learner.init(setting[0], key, setting[1])))
+    # compiled once per signature, or loaded whole from the executable cache by a rerun
+    task = compile_cache.task_id(point_envs[0])
+    shape = None if task is None else {"config": meta["static_config"], "env": point_envs[0].static_options(),
+                                       "task": task}
+    init_b = compile_cache.Executable(jax.vmap(lambda setting, key: learner.init(setting[0], key, setting[1])),
+                                      "init", shape)
     # the chunk length is static, the updates kept of it (`active`) are not: one program per run
-    chunk_b = jax.jit(jax.vmap(lambda setting, state, n, active: learner.updates(setting[0], state, n, active, setting[1]),
-                               in_axes=(0, 0, None, None)), static_argnums=2, donate_argnums=1)
+    chunk_b = compile_cache.Executable(
+        jax.vmap(lambda setting, state, n, active: learner.updates(setting[0], state, n, active, setting[1]),
+                 in_axes=(0, 0, None, None)),
+        "chunk", shape, static_argnums=(2,), donate_argnums=(1,))
 
     per_batch = min(len(flat_setting), max_parallel or len(flat_setting))
     if resume:  # continue with the checkpoint's split so the saved shapes match
@@ -322,7 +329,7 @@ def run(
     while True:
         batch_cfgs, batch_keys, put, split = _memory_batches(flat_setting, flat_keys, per_batch, devices, resume)
         per_batch, n_dev = split["runs_per_batch"], split["devices"]
-        abstract_state = jax.eval_shape(init_b, batch_cfgs[0], batch_keys[0])  # one batch's
+        abstract_state = init_b.out_shapes(batch_cfgs[0], put(batch_keys[0]))  # one batch's
         _check_state_fits(abstract_state, len(batch_cfgs), devices[:n_dev], cfg0)
         try:
             if resume:

@@ -114,14 +114,15 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
     """Bind a task and a config's static fields; traced fields stay arguments."""
     config.validate()
     static = config
-    batched_env = envs_lib.wrap(env, static.num_envs)
+    batched_env = envs_lib.wrap(env, static.num_envs, reset_pool=static.reset_pool)
     nets = networks.PPONetworks.of(static, env.action_size)
     adam = optax.scale_by_adam(eps=ADAM_EPS)
     obs_size = env.observation_size
 
     def env_for(task) -> envs_lib.TrainingWrapper:
         """The batched env with `task`'s traced options (None: the env's own)."""
-        return batched_env if task is None else envs_lib.wrap(env.bind(task), static.num_envs)
+        return batched_env if task is None else envs_lib.wrap(env.bind(task), static.num_envs,
+                                                              reset_pool=static.reset_pool)
 
     def init(cfg: PPOConfig, key: jax.Array, task=None) -> TrainState:
         static.check_same_static(cfg)

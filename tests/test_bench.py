@@ -10,8 +10,12 @@ from experiments.bench.__main__ import main
 
 
 def test_bench_quick_writes_json_and_markdown(tmp_path):
-    main(["--quick", "--envs", "pendulum", "--sections", "raw,fused,sweep,scaling,profile", "--workers", "2", "--out", str(tmp_path)])
+    main(["--quick", "--envs", "pendulum", "--sections", "raw,fused,resets,sweep,scaling,profile", "--workers", "2",
+          "--out", str(tmp_path)])
     res = json.load(open(tmp_path / "benchmarks_quick.json"))
+    resets = res["resets"][0]
+    assert set(resets["fused_steps_per_s"]) == set(resets["raw_steps_per_s"]) == {"pool", "per_step"}
+    assert resets["fused_speedup"] == pytest.approx(resets["fused_steps_per_s"]["pool"] / resets["fused_steps_per_s"]["per_step"])
     assert res["info"]["platform"] == "cpu"
     assert res["raw"][0]["steps_per_s"] > 0 and res["fused"][0]["ratio_to_raw"] > 0
     assert set(res["fused"][0]["breakdown_s_per_update"]) == {"physics", "policy_forward_and_sampling", "gae_and_sgd", "total"}
@@ -22,7 +26,7 @@ def test_bench_quick_writes_json_and_markdown(tmp_path):
     assert {k for k, v in prof["s_per_update"].items() if v > 0} >= {"physics", "policy", "update"}, prof
     assert prof["compiler_options"] == {"xla_gpu_enable_command_buffer": ""}  # for the profiled program only
     md = (tmp_path / "benchmarks_quick.md").read_text()
-    for heading in ("## Raw physics", "## Fused training", "## Sweep scaling", "## Scaling curve", "## Profile", "## Goals"):
+    for heading in ("## Raw physics", "## Fused training", "## Reset pool against", "## Sweep scaling", "## Scaling curve", "## Profile", "## Goals"):
         assert heading in md
     assert "(command buffers off, so that every kernel keeps its HLO op in the trace)" in md
 
@@ -45,13 +49,13 @@ def test_bench_compile_section_reports_cold_and_warm_starts_against_the_goals():
 
 def test_bench_compile_parts_time_each_part_and_each_cut_loop():
     """The compile section's breakdown, measured (quick pendulum, one fresh process): every part
-    and cut variant compiled, and the update costs more than its physics step alone."""
+    and cut variant compiled and timed, and the report's table shows them (which part takes
+    longer is the bench's finding, not a test's: a loaded machine reorders small compiles)."""
     from experiments.bench import compile as bench_compile
     from experiments.bench.report import PARTS, markdown
 
     parts = bench_compile._run(bench_compile._PARTS, "pendulum", "16", "1")
     assert set(parts) == set(PARTS) and all(v > 0 for v in parts.values())
-    assert parts["update"] > parts["physics"]
     from experiments.bench import device_info
 
     md = markdown({"info": device_info(), "compile": [{"env": "pendulum", "preset": "pendulum_gpu", "num_envs": 16,
@@ -91,7 +95,7 @@ def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
 def test_bench_rejects_an_unknown_section(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--quick", "--sections", "raw,warp", "--out", str(tmp_path)])
-    assert "allowed: raw,fused,scaling,profile,brax,race,sweep" in capsys.readouterr().err
+    assert "allowed: raw,fused,resets,scaling,profile,brax,race,sweep,compile" in capsys.readouterr().err
 
 
 def test_profile_attribution_of_a_hand_written_hlo_and_trace():

@@ -13,6 +13,7 @@ import time
 import pytest
 
 from experiments import campaign
+from ppo_mjx import provenance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOCS = os.path.join(ROOT, "docs")
@@ -141,14 +142,29 @@ def test_ingest_names_device_and_commit(cut_and_resumed):
     assert "| gamma |" in open(os.path.join(docs, "campaign", "tiny_points.md")).read()
     assert os.path.exists(os.path.join(docs, "benchmarks_quick.json"))
     # the rest of results.md is untouched
-    original = open(os.path.join(DOCS, "results.md")).read()
-    assert results.replace(block + campaign.END, "").rstrip("\n") == original.rstrip("\n")
+    def outside_block(text):  # results.md without its campaign block (the committed docs may have one)
+        if campaign.BEGIN not in text:
+            return text.rstrip("\n")
+        return (text[:text.index(campaign.BEGIN)] + text[text.index(campaign.END) + len(campaign.END):]).rstrip("\n")
+
+    assert outside_block(results) == outside_block(open(os.path.join(DOCS, "results.md")).read())
     # a campaign run against these docs skips what was filed from the same code
     again = os.path.join(out, "again")
     _campaign("run", "--out", again, "--budget-minutes", "30", "--docs", docs, env={"PPO_MJX_TINY": "1"})
     statuses = {s["name"]: s["status"] for s in json.load(open(os.path.join(again, "campaign.json")))["steps"]}
     assert statuses == {"tiny_sweep": "current", "tiny_points": "current", "tiny_acceptance": "current",
                         "too_long": "skipped", "tiny_bench": "current"}
+    # a best_of step whose sweep is current (filed) takes the best point from the filed best.json
+    steps_path = os.path.join(docs, campaign.STEPS_DATA)
+    filed = json.load(open(steps_path))
+    del filed["steps"]["tiny_acceptance"]
+    json.dump(filed, open(steps_path, "w"))
+    third = os.path.join(out, "third")
+    _campaign("run", "--out", third, "--budget-minutes", "30", "--docs", docs, env={"PPO_MJX_TINY": "1"})
+    rerun = {s["name"]: s for s in json.load(open(os.path.join(third, "campaign.json")))["steps"]}
+    assert rerun["tiny_sweep"]["status"] == "current" and rerun["tiny_acceptance"]["status"] == "done"
+    best = json.load(open(os.path.join(docs, "data", "campaign", "tiny_sweep", "best.json")))["values"]
+    assert all(f"{k}={v}" in rerun["tiny_acceptance"]["attempts"][-1]["command"] for k, v in best.items())
 
 
 def test_ingest_refuses_other_code(cut_and_resumed, tmp_path):
@@ -162,15 +178,18 @@ def test_ingest_refuses_other_code(cut_and_resumed, tmp_path):
     docs = tmp_path / "docs"
     shutil.copytree(DOCS, docs)
     before = open(docs / "results.md").read()
+    files_before = sorted(str(p.relative_to(docs)) for p in docs.rglob("*"))
     with pytest.raises(ValueError, match=r"ppo_mjx/gae.py \(changed\).*envs/pendulum.py \(only here\)"):
         campaign.ingest(str(bundle), str(docs), stage=str(tmp_path / "s1"))
-    assert open(docs / "results.md").read() == before and not (docs / "campaign").exists()  # nothing written
+    assert open(docs / "results.md").read() == before  # nothing written
+    assert sorted(str(p.relative_to(docs)) for p in docs.rglob("*")) == files_before
     refused = _campaign("ingest", str(bundle), "--docs", str(docs), check=False)
     assert refused.returncode != 0 and "--allow-commit" in refused.stderr
     campaign.ingest(str(bundle), str(docs), allow_commit=True, video_steps=0, stage=str(tmp_path / "s2"))
     assert "made by other code" in open(docs / "results.md").read()
     filed = json.load(open(docs / "data" / "campaign" / "steps.json"))["steps"]
-    assert all(e["code_id"] is None for e in filed.values())  # never current for any code
+    ours = [filed[s["name"]] for s in record["steps"] if s["name"] in filed]
+    assert ours and all(e["code_id"] is None for e in ours)  # never current for any code
 
 
 def test_plan_errors_name_the_field(tmp_path):
@@ -194,16 +213,18 @@ def test_plan_errors_name_the_field(tmp_path):
 
 
 def test_default_plan_order():
-    """The committed plan's steps, in the order of value the campaign issue sets."""
+    """The committed plan's steps in order of value: the campaign issue's order, but with the
+    lift grid at success 0 everywhere (2026-12-22), reach's band acceptance and the bench
+    (7 + 9 min) go before the 23-minute lift acceptance."""
     names = [s.name for s in campaign.load_plan("default")]
-    assert names[:7] == ["lift_grid", "lift_grid_isaac_reset", "reach_acceptance_s0", "lift_acceptance_s0",
-                         "reach_band", "bench_franka", "report1_reach"]
+    assert names[:8] == ["lift_grid", "lift_grid_isaac_reset", "reach_acceptance_s0", "reach_band",
+                         "reach_band_acceptance_s0", "bench_franka", "lift_acceptance_s0", "report1_reach"]
     assert names.index("report2_biped") < names.index("reach_acceptance_s1")
     assert all(s.minutes <= 25 for s in campaign.load_plan("default"))  # each fits one GPU window
 
 
 def test_code_fingerprint_tracks_task_and_learner_code(tmp_path):
-    fp = campaign.code_fingerprint()
+    fp = provenance.code_fingerprint()
     assert "ppo_mjx/train.py" in fp and "envs/franka.py" in fp and "envs/assets/franka_lift.xml" in fp
     assert "ppo_mjx/cli.py" not in fp and not any(p.startswith("experiments/") for p in fp)
     assert campaign.code_differences(fp, dict(fp)) == []

@@ -196,8 +196,17 @@ def test_report_collects_summaries(lr_sweep, tmp_path):
     assert '**Claim "higher η converges faster":** **' in text and "Holm-adjusted" in text
     report.main([str(tmp_path / "reach"), "--out", str(doc)])  # regenerating replaces, not appends
     assert doc.read_text().count("### ") == 1
+    # a section of the same study and task from an older run (other seeds, no plot) is replaced too
+    name = json.load(open(study / "summary.json"))["name"]
+    stale = f"### {name} (3 seeds)\n\n**No current verdict** (stale).\n"
+    doc.write_text(doc.read_text().replace("### ", stale + "\n### ", 1))
+    report.main([str(tmp_path / "reach"), "--out", str(doc)])
+    assert doc.read_text().count("### ") == 1 and "stale" not in doc.read_text()
     # another task's study is added next to it, and the first one's section is kept as it was
     shutil.copytree(study, tmp_path / "lift" / "gamma")
+    lift_summary = json.load(open(tmp_path / "lift" / "gamma" / "summary.json"))
+    lift_summary["name"] += " (another task)"
+    json.dump(lift_summary, open(tmp_path / "lift" / "gamma" / "summary.json", "w"))
     report.main([str(tmp_path / "lift"), "--out", str(doc)])
     both = doc.read_text()
     assert both.count("### ") == 2 and text[text.index("### "):text.index("<!-- /studies -->")] in both
@@ -207,6 +216,23 @@ def test_report_collects_summaries(lr_sweep, tmp_path):
     with pytest.raises(SystemExit):  # a path without studies: a clear error, and the document is untouched
         report.main([str(tmp_path / "reach"), str(tmp_path / "typo"), "--out", str(doc)])
     assert doc.read_text() == both
+
+
+def test_a_studies_step_files_each_studys_claims_data(lr_sweep, tmp_path):
+    """The GPU plan's report-1 step: its sections are regenerated, and each study's per-seed
+    claims (the verdicts' inputs) are filed under docs/data/campaign/<step>/<study>/."""
+    import shutil
+
+    from experiments import campaign
+
+    out, _ = lr_sweep
+    shutil.copytree(out, tmp_path / "step" / "learning_rate", ignore=shutil.ignore_patterns("checkpoints", "tb"))
+    docs = tmp_path / "docs"
+    written = campaign.file_step("studies", "report1_x", str(tmp_path / "step"), str(docs), "provenance", 0)
+    filed = docs / "data" / "campaign" / "report1_x" / "learning_rate"
+    assert (filed / "claims.json").read_bytes() == (tmp_path / "step" / "learning_rate" / "claims.json").read_bytes()
+    assert str(filed / "summary.json") in written and not (filed / "metrics.csv").exists()
+    assert "### " in (docs / "results.md").read_text()
 
 
 def test_five_studies_merge_into_one_grid_of_distinct_configs():

@@ -83,32 +83,28 @@ def test_grid_equals_separate_runs(pendulum):
         np.testing.assert_allclose(np.asarray(metrics["value_loss"]), result.metrics["value_loss"][p, s], rtol=1e-3)
 
 
-def test_a_shorter_last_chunk_compiles_nothing_new_and_trains_the_same():
-    """5 updates in chunks of 2 (2, 2, 1) compile exactly the programs of 4 updates in chunks of
-    2, and their first 4 updates are the same; the last chunk's skipped update changes nothing."""
-    from jax import monitoring
+def test_a_shorter_last_chunk_compiles_nothing_new_and_trains_the_same(monkeypatch):
+    """5 updates in chunks of 2 (2, 2, 1) need exactly the programs of 4 updates in chunks of
+    2 (init and one chunk program; a static length for the last chunk would need a third), and
+    their first 4 updates are the same; the last chunk's skipped update changes nothing."""
+    from ppo_mjx import compile_cache
 
-    compiles = []
-
-    def listen(name, _secs, **_):
-        if name == "/jax/core/compile/backend_compile_duration":
-            compiles.append(name)
+    built = []  # each program is traced (exported or plain-jitted) or loaded from the cache
+    for way in ("_compile", "_export", "_load"):
+        real = getattr(compile_cache.Executable, way)
+        monkeypatch.setattr(compile_cache.Executable, way,
+                            lambda self, *a, real=real, way=way: built.append((self.name, way)) or real(self, *a))
 
     def run(updates):
         cfg = TINY.replace(total_steps=TINY.batch_size * updates)
         exp = runner.Experiment(env="pendulum", configs=[cfg], seeds=[0])
-        before = len(compiles)
+        before = len(built)
         result = runner.run(exp, chunk_updates=2, progress=False, tensorboard=False)
-        return len(compiles) - before, result
+        return sorted(name for name, _ in built[before:]), result
 
-    monitoring.register_event_duration_secs_listener(listen)
-    try:
-        run(4)  # the first run in a process also compiles small helper programs
-        n4, four = run(4)
-        n5, five = run(5)
-    finally:
-        monitoring.unregister_event_duration_listener(listen)
-    assert n5 == n4 == 2  # init and one chunk program; a static length for the last chunk compiled a third
+    n4, four = run(4)
+    n5, five = run(5)
+    assert n4 == n5 == ["chunk", "init"]
     assert five.metrics["value_loss"].shape == (1, 1, 5) and int(np.asarray(five.state_of(0, 0).update)) == 5
     np.testing.assert_array_equal(five.metrics["value_loss"][..., :4], four.metrics["value_loss"])
     assert np.all(five.metrics["value_loss"][..., 4] != 0)  # the fifth update ran (not a skipped step's zeros)
@@ -244,7 +240,7 @@ def test_time_limit_bootstrap_adds_discounted_value_only_at_truncation():
     # Independent replay of the same actions to get V(s_final) before each auto-reset.
     value_of = jax.jit(lambda obs: learner.nets.policy_value(state.params, state.obs_stats,
                                                         state.value_stats, TINY, obs)[3])
-    env_state, step = state.env_state, jax.jit(learner.env.step)
+    env_state, step = learner.env.refresh_pool(state.env_state), jax.jit(learner.env.step)  # as rollout does
     for t in range(TINY.rollout_length):
         env_state = step(env_state, off.actions[t])
         expected = TINY.gamma * np.asarray(value_of(env_state.info["final_obs"]))

@@ -33,10 +33,11 @@ def _version(pkg: str) -> str:
         return "not installed"
 
 
-def bench_config(env_name: str, num_envs: int, quick: bool, brax_matched: bool = False) -> PPOConfig:
-    """The env's benchmark config (ENV_PRESETS) at `num_envs`; `quick`: tiny networks and
-    rollouts (CPU smoke runs); `brax_matched`: without the features Brax's PPO lacks."""
-    cfg = presets.get(ENV_PRESETS[env_name]).build_config(num_envs=num_envs)
+def bench_config(env_name: str, num_envs: int, quick: bool, brax_matched: bool = False,
+                 preset: str | None = None) -> PPOConfig:
+    """The env's benchmark config (`preset`, default ENV_PRESETS) at `num_envs`; `quick`: tiny
+    networks and rollouts (CPU smoke runs); `brax_matched`: without the features Brax's PPO lacks."""
+    cfg = presets.get(preset or ENV_PRESETS[env_name]).build_config(num_envs=num_envs)
     if quick:
         cfg = cfg.replace(rollout_length=8, num_minibatches=2, num_epochs=1, policy_hidden=(16,), value_hidden=(16,))
     if brax_matched:  # Brax's PPO has no value scaler, value clipping or KL-adaptive schedule

@@ -1,7 +1,11 @@
 """`python -m experiments.bench`: side-by-side speed measurements on the current device.
 
 Sections (all timings after compile, medians over repeats, one process, one device):
-  raw      env steps/s of the batched env alone (random actions, jitted lax.scan)
+  raw      env steps/s of the batched env alone (random actions, jitted lax.scan; the reset
+           pool refreshed once per rollout, as in training)
+  resets   the reset pool against a fresh reset at every step (`reset_pool=false`), side by
+           side: raw and fused env steps/s and fused/raw of each, and the task's own vmapped
+           step without the wrapper (the physics floor)
   fused    env steps/s of our whole training program, its compile time, ratio fused/raw,
            and a time breakdown by ablation: physics | + policy forward (rollout) | + update
   scaling  training steps/s and program memory as num_envs doubles
@@ -43,11 +47,11 @@ import envs
 from experiments.bench import ENV_PRESETS, bench_config, device_info
 from experiments.bench.race import (RACE_OPTIONS, RACE_SIZES, RACE_THRESHOLDS, brax_race, brax_steps_per_s,
                                     race_options, race_threshold)
-from ppo_mjx import cli, rollout, runner
+from ppo_mjx import cli, presets, rollout, runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
 
-SECTIONS = ("raw", "fused", "scaling", "profile", "brax", "race", "sweep", "compile")
+SECTIONS = ("raw", "fused", "resets", "scaling", "profile", "brax", "race", "sweep", "compile")
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -102,20 +106,31 @@ def merge_rows(kept: list[dict], rows: list[dict]) -> list[dict]:
     return [r for r in kept if (r["env"], r["num_envs"]) not in new] + fresh
 
 
-def raw_program(env_name: str, num_envs: int, steps: int) -> Program:
-    """The batched env alone: `steps` random-action steps in one jitted lax.scan."""
-    env = envs.wrap(envs.make(env_name), num_envs)
-    act = env.action_size
+def raw_program(env_name: str, num_envs: int, steps: int, rollout_length: int, mode: str = "pool") -> Program:
+    """`steps` random-action steps (a multiple of `rollout_length`) in one jitted lax.scan of
+    the batched env as trained (mode "pool": the reset pool refreshed every `rollout_length`
+    steps; "per_step": a fresh reset at every step) or of the task's own vmapped step
+    ("task": no wrapper, no time limit, no resets)."""
+    task = envs.make(env_name)
+    if mode == "task":
+        reset = jax.vmap(task.reset)
+        init = lambda key: reset(jax.random.split(key, num_envs))
+        step, refresh, act = jax.vmap(task.step), lambda s: s, task.action_size
+    else:
+        env = envs.wrap(task, num_envs, reset_pool=mode == "pool")
+        init, step, refresh, act = env.reset, env.step, env.refresh_pool, env.action_size
 
     def run(state, key):
         def body(s, k):
-            return env.step(s, jax.random.uniform(k, (num_envs, act), minval=-1, maxval=1)), None
+            return step(s, jax.random.uniform(k, (num_envs, act), minval=-1, maxval=1)), None
 
-        return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
+        def rollout(s, k):
+            return jax.lax.scan(body, refresh(s), jax.random.split(k, rollout_length))[0], None
 
-    reset = jax.jit(env.reset)
-    lowered = jax.jit(run).lower(jax.eval_shape(env.reset, jax.random.PRNGKey(0)), jax.random.PRNGKey(1))
-    return Program(lowered, lambda: (reset(jax.random.PRNGKey(0)), jax.random.PRNGKey(1)))
+        return jax.lax.scan(rollout, state, jax.random.split(key, steps // rollout_length))[0]
+
+    lowered = jax.jit(run).lower(jax.eval_shape(init, jax.random.PRNGKey(0)), jax.random.PRNGKey(1))
+    return Program(lowered, lambda: (jax.jit(init)(jax.random.PRNGKey(0)), jax.random.PRNGKey(1)))
 
 
 def measure_raw(p: Program, env_name: str, num_envs: int, steps: int, repeats: int) -> dict:
@@ -365,16 +380,47 @@ class Bench:
         self.save(section)
 
 
+def _raw_steps(b: Bench, env_name: str, num_envs: int) -> tuple[int, int]:
+    """(steps per raw call, rollout length): --steps rounded up to whole rollouts of the env's bench config."""
+    rollout_length = bench_config(env_name, num_envs, b.args.quick).rollout_length
+    return -(-b.args.steps // rollout_length) * rollout_length, rollout_length
+
+
 def run_raw(b: Bench) -> None:
     jobs = [(e, n) for e in b.env_names for n in b.counts]
-    progs = [raw_program(e, n, b.args.steps) for e, n in jobs]
+    progs = [raw_program(e, n, *_raw_steps(b, e, n)) for e, n in jobs]
     compile_all(progs, b.args.workers)
     b.results["raw"] = []
     for (e, n), prog in zip(jobs, progs):
-        row = measure_raw(prog, e, n, b.args.steps, b.args.repeats)
+        row = measure_raw(prog, e, n, _raw_steps(b, e, n)[0], b.args.repeats)
         b.raw_speed[(e, n)] = row["steps_per_s"]
         prog.compiled = None
         b.add("raw", row)
+
+
+def run_resets(b: Bench) -> None:
+    """Per env at the reference env count: raw and fused with the reset pool and with a
+    fresh reset at every step, and the task alone, compiled together and run one by one."""
+    n = 4096 if 4096 in b.counts else b.counts[0]
+    b.results["resets"] = []
+    for e in b.env_names:
+        steps, rollout_length = _raw_steps(b, e, n)
+        cfg = bench_config(e, n, b.args.quick)
+        raw = {mode: raw_program(e, n, steps, rollout_length, mode) for mode in ("task", "pool", "per_step")}
+        fused = {pool: fused_programs(e, cfg.replace(reset_pool=pool), b.args.updates, False)["train"]
+                 for pool in (True, False)}
+        compile_all(list(raw.values()) + list(fused.values()), b.args.workers)
+        speed = {m: measure_raw(p, e, n, steps, b.args.repeats)["steps_per_s"] for m, p in raw.items()}
+        trained = {("pool" if pool else "per_step"): measure_fused({"train": p}, e, cfg.replace(reset_pool=pool),
+                                                                     b.args.updates, b.args.repeats)["steps_per_s"]
+                   for pool, p in fused.items()}
+        b.add("resets", {
+            "env": e, "num_envs": n, "preset": ENV_PRESETS[e], "task_steps_per_s": speed["task"],
+            "raw_steps_per_s": {m: speed[m] for m in ("pool", "per_step")}, "fused_steps_per_s": trained,
+            "ratio_to_raw": {m: trained[m] / speed[m] for m in trained},
+            "ratio_to_task": {m: trained[m] / speed["task"] for m in trained},
+            "fused_speedup": trained["pool"] / trained["per_step"],
+        })
 
 
 def _fused_rows(b: Bench, key: str, jobs) -> None:
@@ -458,6 +504,9 @@ def run_compile(b: Bench) -> None:
     from experiments.bench.compile import measure_compile
 
     b.results["compile"] = []
+    demo = presets.get("demo")  # the README's `make demo`, at its own size
+    b.add("compile", measure_compile(demo.env, "demo", b.counts[-1] if b.args.quick else demo.build_config().num_envs,
+                                     b.args.quick, parts=False))
     for e in b.env_names:
         b.add("compile", measure_compile(e, ENV_PRESETS[e], b.counts[-1] if b.args.quick else 4096, b.args.quick))
 
@@ -477,7 +526,7 @@ def run_sweep(b: Bench) -> None:
 
 
 # every section's runner, in the order they run
-RUNNERS = {"raw": run_raw, "fused": run_fused, "scaling": run_scaling, "profile": run_profile, "brax": run_brax,
+RUNNERS = {"raw": run_raw, "fused": run_fused, "resets": run_resets, "scaling": run_scaling, "profile": run_profile, "brax": run_brax,
            "compile": run_compile, "race": run_race, "sweep": run_sweep}
 
 

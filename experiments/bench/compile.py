@@ -1,10 +1,15 @@
 """The `compile` section: what a user waits for before the first update, per task preset.
 
-Each measurement is a fresh process that trains the env's benchmark preset for one update
-through `runner.run` (as `python -m ppo_mjx.train` does): once with an empty persistent
-compilation cache (cold), then again with the same cache (warm). It reports the seconds
-XLA spent compiling (JAX's backend-compile events), the wall-clock from `runner.run` to
-the end of the first update (compile included), and the cache hits.
+Each measurement is a fresh process that trains a preset for one update through
+`runner.run` (as `python -m ppo_mjx.train` does), four times on one cache directory: the
+executable cache off, with an empty cache (cold) and again with JAX's persistent
+compilation cache filled (warm: tracing and lowering still run); then the executable cache
+on, once to store the exported programs (store: traced, and compiled afresh, since an
+exported program is a different XLA module) and once more (warm_exe: the stored programs
+are loaded, and their compile is JAX's cache's hit).
+It reports the seconds XLA spent compiling (JAX's backend-compile events), the wall-clock
+from `runner.run` and from the process start to the end of the first update, JAX's cache
+hits and the executables loaded.
 """
 from __future__ import annotations
 
@@ -17,27 +22,37 @@ import tempfile
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 _PROBE = """
-import json, sys, time
+import time
+T0 = time.perf_counter()  # before jax, mujoco and the project are imported
+import json, sys
 from jax import monitoring
-compile_s, hits = [], []
+compile_s, hits, loaded = [], [], []
 monitoring.register_event_duration_secs_listener(
     lambda name, secs, **kw: compile_s.append(secs) if name == "/jax/core/compile/backend_compile_duration" else None)
-monitoring.register_event_listener(lambda name, **kw: hits.append(name) if name.endswith("cache_hits") else None)
-env, num_envs, quick, cache = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "1", sys.argv[4]
-from ppo_mjx import compile_cache, runner
-from experiments.bench import ENV_PRESETS, bench_config
+monitoring.register_event_listener(lambda name, **kw: hits.append(name) if name.endswith("cache_hits") else
+                                   loaded.append(name) if name == "/ppo_mjx/executable_loaded" else None)
+env, preset, num_envs, quick, cache = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4] == "1", sys.argv[5]
+from ppo_mjx import compile_cache, presets, runner
+from experiments.bench import bench_config
 compile_cache.enable(cache)
-cfg = bench_config(env, num_envs, quick)
+cfg = bench_config(env, num_envs, quick, preset=preset)
 cfg = cfg.replace(total_steps=cfg.batch_size)  # one update
 t = time.perf_counter()
-runner.run(runner.Experiment(env=env, configs=[cfg], seeds=[0]), progress=False, tensorboard=False)
-print("RESULT", json.dumps({"compile_s": sum(compile_s), "first_update_s": time.perf_counter() - t,
-                            "cache_hits": len(hits)}))
+runner.run(runner.Experiment(env=env, configs=[cfg], seeds=[0], env_options=presets.get(preset).env_options),
+           progress=False, tensorboard=False)
+now = time.perf_counter()
+print("RESULT", json.dumps({"compile_s": sum(compile_s), "first_update_s": now - t, "from_start_s": now - T0,
+                            "cache_hits": len(hits), "executables_loaded": len(loaded)}))
 """
 
+# the starts of a compile row, in order on one cache: the path before programs were stored
+# (cold, then warm), then with the executable cache (store, then warm_exe)
+STARTS = {"cold": {"PPO_MJX_EXECUTABLE_CACHE": "off"}, "warm": {"PPO_MJX_EXECUTABLE_CACHE": "off"},
+          "store": {}, "warm_exe": {}}
 
-def _probe(env: str, num_envs: int, quick: bool, cache: str) -> dict:
-    return _run(_PROBE, env, str(num_envs), "1" if quick else "0", cache)
+
+def _probe(env: str, preset: str, num_envs: int, quick: bool, cache: str, environ: dict) -> dict:
+    return _run(_PROBE, env, preset, str(num_envs), "1" if quick else "0", cache, environ=environ)
 
 
 # Where a cold compile goes: the XLA compile seconds of the update's parts, and of the whole
@@ -81,10 +96,10 @@ print("RESULT", json.dumps(parts))
 """
 
 
-def _run(script: str, *args: str) -> dict:
-    """Run a probe script in a fresh process; its last "RESULT {json}" line."""
+def _run(script: str, *args: str, environ: dict | None = None) -> dict:
+    """Run a probe script in a fresh process (with `environ` added); its last "RESULT {json}" line."""
     proc = subprocess.run([sys.executable, "-c", script, *args], cwd=ROOT, capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": ROOT})
+                          env={**os.environ, "PYTHONPATH": ROOT, **(environ or {})})
     lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
     if proc.returncode or not lines:
         raise RuntimeError(f"compile probe {args} failed: {proc.stderr[-2000:]}")
@@ -92,13 +107,15 @@ def _run(script: str, *args: str) -> dict:
 
 
 def measure_compile(env: str, preset: str, num_envs: int, quick: bool, parts: bool = True) -> dict:
-    """Cold and warm compile of `env`'s benchmark preset at `num_envs`, each in a fresh process,
-    and (with `parts`) the cold compile seconds of the update's parts and cut variants (`_PARTS`)."""
+    """Cold and warm starts of `env` under `preset` at `num_envs`, each in a fresh process
+    sharing one cache (STARTS), and (with `parts`) the cold compile seconds of the update's parts and cut
+    variants (`_PARTS`)."""
     with tempfile.TemporaryDirectory() as cache:
-        cold = _probe(env, num_envs, quick, cache)
-        warm = _probe(env, num_envs, quick, cache)
-    row = {"env": env, "preset": preset, "num_envs": num_envs,
-           "cold_compile_s": cold["compile_s"], "cold_first_update_s": cold["first_update_s"],
-           "warm_compile_s": warm["compile_s"], "warm_first_update_s": warm["first_update_s"],
-           "warm_cache_hits": warm["cache_hits"]}
+        runs = {start: _probe(env, preset, num_envs, quick, cache, environ) for start, environ in STARTS.items()}
+    row = {"env": env, "preset": preset, "num_envs": num_envs}
+    for start, r in runs.items():
+        row.update({f"{start}_compile_s": r["compile_s"], f"{start}_first_update_s": r["first_update_s"],
+                    f"{start}_from_start_s": r["from_start_s"]})
+    row.update(warm_cache_hits=runs["warm"]["cache_hits"], warm_exe_loaded=runs["warm_exe"]["executables_loaded"],
+               store_exe_loaded=runs["store"]["executables_loaded"])
     return {**row, "parts_compile_s": _run(_PARTS, env, str(num_envs), "1" if quick else "0")} if parts else row

@@ -18,6 +18,9 @@ GOALS = {
     "fused": ("fused/raw ≥ 0.8 on franka_reach and franka_lift (skrl presets, 4,096 envs)",
               "fails if learning (policy forward, GAE, SGD over epochs × mini-batches) costs more than 25% "
               "of the physics time of the same rollout"),
+    "resets": ("fused/raw ≥ 0.9 on franka_reach and franka_lift with the reset pool (skrl presets, 4,096 envs)",
+               "fails if the policy forward and the update cost more than 10% of the rollout's env time, once "
+               "the per-step reset work is gone"),
     "brax": ("ours/Brax steps/s ≥ 1.5 on every env (the lowest of the speed table and the race; return: see the race)",
              "fails if Brax's fused scan is as fast per step, or if our return at the same wall-clock is lower"),
     "race": ("ours reaches the race's return threshold at least as fast as Brax (incl. compile: Brax / ours ≥ 1; "
@@ -28,9 +31,14 @@ GOALS = {
     "compile": ("cold compile ≤ 30 s on every task's preset (4,096 envs)",
                 "fails if XLA's compile of the fused program (unrolled solver iterations, epoch × mini-batch "
                 "scans) takes longer"),
-    "compile_warm": ("warm start ≤ 5 s: a rerun's wall-clock to its first update, with the persistent cache",
-                     "fails if the cache misses (a changed program, flags or versions), or tracing and lowering "
-                     "the program (which no cache skips) take longer"),
+    "compile_warm": ("warm start ≤ 5 s: a rerun's wall-clock to its first update, with both caches (rows "
+                     "measured before the executable cache: JAX's cache alone)",
+                     "fails if the caches miss (a changed program, flags or versions), or loading the stored "
+                     "executables takes longer"),
+    "compile_exe": ("stored executables: a warm rerun's time to its first update ≤ 1/5 of JAX's cache alone "
+                    "(side by side in one run; the demo preset's row is the CPU goal)",
+                    "fails if the executable cache misses, or if building the envs and the first update itself "
+                    "dominate once tracing and lowering are skipped"),
 }
 
 
@@ -160,6 +168,20 @@ def markdown(res: dict, previous: str = "") -> str:
                 out.append(f"| {r['env']} | {r['num_envs']:,} | {_f(b['physics'])} | {_f(b['policy_forward_and_sampling'])} | "
                            f"{_f(b['gae_and_sgd'])} | {_f(b['total'])} |")
         out.append("")
+    if res.get("resets"):
+        out += [f"## Reset pool against a fresh reset at every step{_stamp(res, 'resets')}", "",
+                "Env steps/s of the same env and preset, side by side in this run. *Task alone*: the task's own "
+                "vmapped step (no wrapper, no resets). *Raw*: the batched env as trained. *Fused*: the whole training "
+                "program.", "",
+                "| env | num_envs | task alone | raw, per-step reset | raw, pool | fused, per-step reset | fused, pool | "
+                "fused/raw, per-step | fused/raw, pool | fused/task, pool | pool speedup (fused) |",
+                "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in res["resets"]:
+            raw, fused, ratio = r["raw_steps_per_s"], r["fused_steps_per_s"], r["ratio_to_raw"]
+            out.append(f"| {_env(r)} | {r['num_envs']:,} | {_f(r['task_steps_per_s'])} | {_f(raw['per_step'])} | "
+                       f"{_f(raw['pool'])} | {_f(fused['per_step'])} | {_f(fused['pool'])} | {_f(ratio['per_step'])} | "
+                       f"{_f(ratio['pool'])} | {_f(r['ratio_to_task']['pool'])} | **{_f(r['fused_speedup'])}×** |")
+        out.append("")
     if "scaling" in res:
         out += [f"## Scaling curve (fused training as num_envs doubles){_stamp(res, 'scaling')}", "",
                 "Program MiB is XLA's memory analysis of the whole program (arguments + outputs + temporaries): "
@@ -222,13 +244,19 @@ def markdown(res: dict, previous: str = "") -> str:
     if "compile" in res:
         out += [f"## Compile, per task preset, fresh processes{_stamp(res, 'compile')}", "",
                 "| env | preset | envs | cold: compile s | cold: to first update s | warm: compile s | "
-                "warm: to first update s | warm cache hits |", "|---|---|---|---|---|---|---|---|"]
+                "warm: to first update s | warm cache hits | warm + executables: to first update s "
+                "(from process start) | executables loaded |", "|---|---|---|---|---|---|---|---|---|---|"]
         for r in res["compile"]:
+            exe = (f"{_f(r['warm_exe_first_update_s'])} ({_f(r['warm_exe_from_start_s'])}) | {r['warm_exe_loaded']}"
+                   if "warm_exe_first_update_s" in r else "– | –")
             out.append(f"| {r['env']} | {r['preset']} | {r['num_envs']:,} | {_f(r['cold_compile_s'])} | "
                        f"{_f(r['cold_first_update_s'])} | {_f(r['warm_compile_s'])} | {_f(r['warm_first_update_s'])} | "
-                       f"{r['warm_cache_hits']} |")
+                       f"{r['warm_cache_hits']} | {exe} |")
         out += ["", "Compile: the seconds XLA spent compiling (JAX's backend-compile events); to first update: "
-                "wall-clock from `runner.run` to the end of the first update, compile included.", ""]
+                "wall-clock from `runner.run` to the end of the first update, compile included. Warm: JAX's "
+                "persistent cache filled, the executable cache off (tracing and lowering still run); warm + "
+                "executables: the stored programs loaded (`ppo_mjx.compile_cache.Executable`, exported with "
+                "jax.export: no tracing or lowering; XLA's compile of them is a JAX-cache hit).", ""]
         parts = [r for r in res["compile"] if r.get("parts_compile_s")]
         if parts:
             names = list(PARTS)
@@ -245,17 +273,23 @@ def markdown(res: dict, previous: str = "") -> str:
     measurements = {  # goal -> (label, value, gap) per measurement
         "fused": [(r["env"], r.get("ratio_to_raw"), None) for r in res.get("fused", [])
                   if r["num_envs"] == 4096 and r["env"] in ("franka_reach", "franka_lift")],
+        "resets": [(r["env"], r["ratio_to_raw"]["pool"], None) for r in res.get("resets", [])
+                   if r["num_envs"] == 4096 and r["env"] in ("franka_reach", "franka_lift")],
         "brax": [(r["env"], r["speedup"], gap(r)) for r in res.get("brax", []) + races if "speedup" in r],
         "race": [(b["env"], _race_goal_ratio(b), gap(b, race=True)) for b in races],
         "sweep": [("", res["sweep"]["speedup"], None)] if "sweep" in res else [],
         # lower is better: stored as limit / value, so >= 1 meets it like the other goals
         "compile": [(r["env"], 30.0 / r["cold_compile_s"] if r["cold_compile_s"] else None, None)
-                    for r in res.get("compile", [])],
-        "compile_warm": [(r["env"], 5.0 / r["warm_first_update_s"], None) for r in res.get("compile", [])],
+                    for r in res.get("compile", []) if r["preset"] != "demo"],
+        "compile_warm": [(r["env"], 5.0 / r.get("warm_exe_first_update_s", r["warm_first_update_s"]), None)
+                         for r in res.get("compile", []) if r["preset"] != "demo"],
+        "compile_exe": [(f"{r['env']} ({r['preset']})", r["warm_first_update_s"] / r["warm_exe_first_update_s"], None)
+                        for r in res.get("compile", []) if "warm_exe_first_update_s" in r],
     }
-    labels = {"fused": ("franka_reach", "franka_lift"), "brax": ENVS, "race": ENVS, "sweep": ("",), "compile": ENVS,
-              "compile_warm": ENVS}
-    limits = {"fused": 0.8, "brax": 1.5, "race": 1.0, "sweep": 8.0, "compile": 1.0, "compile_warm": 1.0}
+    labels = {"fused": ("franka_reach", "franka_lift"), "resets": ("franka_reach", "franka_lift"), "brax": ENVS, "race": ENVS, "sweep": ("",), "compile": ENVS,
+              "compile_warm": ENVS,
+              "compile_exe": tuple(f"{r['env']} ({r['preset']})" for r in res.get("compile", []))}
+    limits = {"fused": 0.8, "resets": 0.9, "brax": 1.5, "race": 1.0, "sweep": 8.0, "compile": 1.0, "compile_warm": 1.0, "compile_exe": 5.0}
     for key, (goal, fail) in GOALS.items():
         valid = {}  # label -> the lowest valid value (every valid measurement must meet the goal)
         for label, v, why in measurements[key]:
