@@ -221,6 +221,7 @@ def test_default_plan_order():
                          "reach_band_acceptance_s0", "bench_franka", "lift_acceptance_s0", "report1_reach"]
     assert names.index("report2_biped") < names.index("reach_acceptance_s1")
     assert all(s.minutes <= 25 for s in campaign.load_plan("default"))  # each fits one GPU window
+    assert names[-1] == "bench_franka_throughput"  # a 4-minute window's step, after all the rest
 
 
 def test_code_fingerprint_tracks_task_and_learner_code(tmp_path):
