@@ -22,8 +22,11 @@ unattended command, carried home in a bundle and filed into docs/ by one more.
         bench rows (merged on the GPU through the bench's --merge), sweep and study data, and
         the results.md blocks regenerated.
 
-The code fingerprint is the SHA-256 of every file of the task and learner code (provenance.CODE_DIRS,
-less provenance.FRONT_DOOR): it needs no git, so the GPU machine's copy of the tree computes it too.
+The code fingerprint (provenance.code_fingerprint) hashes the task and learner code
+(provenance.CODE_DIRS, less provenance.FRONT_DOOR), Python by its syntax tree: it needs no git,
+so the GPU machine's copy of the tree computes it too. A step's `uses` (env names) scopes it:
+a step is current while the code it depends on (provenance.scoped) is unchanged, so that work
+on one task leaves the other tasks' filed results current.
 """
 from __future__ import annotations
 
@@ -68,7 +71,8 @@ class Step:
     (DIR/name) and `{dir}` the campaign's. `minutes` is its wall-clock cap; `resume` the flag
     that continues it when it was cut; `after` a step that must be done first; `best_of` a sweep
     step whose best point's grid values are appended as `--set`; `seed_docs` files of docs/
-    copied into `{out}` before it runs (the bench's --merge reads them there)."""
+    copied into `{out}` before it runs (the bench's --merge reads them there); `uses` the envs its
+    result depends on (none: all of them), which scope when it counts as current."""
     name: str
     kind: str
     command: str
@@ -78,6 +82,7 @@ class Step:
     after: str = ""
     best_of: str = ""
     seed_docs: tuple[str, ...] = ()
+    uses: tuple[str, ...] = ()
 
     def argv(self, campaign_dir: str, resuming: bool = False, best_dir: str | None = None) -> list[str]:
         """The step's command line; `best_dir` the directory whose best.json the `best_of`
@@ -126,7 +131,12 @@ def load_plan(plan: str) -> list[Step]:
                 raise ValueError(f"{where}: {ref} {s[ref]!r} is not an earlier step; allowed: {sorted(known)}")
         if s["name"] in known:
             raise ValueError(f"{where}: the name {s['name']!r} is used twice")
-        steps.append(Step(**{**s, "minutes": float(s["minutes"]), "seed_docs": tuple(s.get("seed_docs", ()))}))
+        uses = s.get("uses", [])
+        envs = provenance.task_modules()
+        if not (isinstance(uses, list) and all(u in envs for u in uses)):
+            raise ValueError(f"{where}: uses {uses!r}; allowed: a list of env names from {sorted(envs)}")
+        steps.append(Step(**{**s, "minutes": float(s["minutes"]), "seed_docs": tuple(s.get("seed_docs", ())),
+                             "uses": tuple(uses)}))
     if not steps:
         raise ValueError(f"{path}: no [[step]] tables")
     return steps
@@ -193,15 +203,26 @@ def new_record(plan: str, steps: list[Step], out: str, budget_minutes: float) ->
     fp = provenance.code_fingerprint()
     return {"plan": plan, "out": os.path.abspath(out), "created": now_iso(), "commit": commit(), "code": fp,
             "code_id": code_id(fp), "budget_minutes": budget_minutes, "parts": [],
-            "steps": [{"name": s.name, "kind": s.kind, "what": s.what, "minutes": s.minutes, "status": "pending",
-                       "reason": "", "attempts": []} for s in steps]}
+            "steps": [{"name": s.name, "kind": s.kind, "what": s.what, "minutes": s.minutes, "uses": list(s.uses),
+                       "status": "pending", "reason": "", "attempts": []} for s in steps]}
 
 
-def current_steps(docs: str, fingerprint: dict[str, str]) -> dict[str, dict]:
-    """The steps filed in `docs` from the same task and learner code: {name: their entry}."""
+def current_steps(docs: str, fingerprint: dict[str, str], steps: list[Step]) -> dict[str, dict]:
+    """The steps of `steps` filed in `docs` from the same code as far as each depends on it
+    (its `uses`): {name: their entry}. An entry filed without its fingerprint (`code`) counts
+    only where the whole code_id is the same."""
     path = os.path.join(docs, STEPS_DATA)
     filed = json.load(open(path))["steps"] if os.path.exists(path) else {}
-    return {n: e for n, e in filed.items() if e.get("code_id") == code_id(fingerprint) and e["status"] == "done"}
+    current = {}
+    for step in steps:
+        e = filed.get(step.name)
+        if e is None or e["status"] != "done":
+            continue
+        same = provenance.scoped(e["code"], step.uses) == provenance.scoped(fingerprint, step.uses) \
+            if e.get("code") else e.get("code_id") == code_id(fingerprint)
+        if same:
+            current[step.name] = e
+    return current
 
 
 # ------------------------------------------------------------------ run
@@ -285,11 +306,12 @@ def run(plan: str, out: str, budget_minutes: float, resume: bool = False, docs: 
     deadline = time.time() + budget_minutes * 60
     record["parts"].append({"started": now_iso(), "budget_minutes": budget_minutes, "commit": commit()})
     write_record(out, record)
-    current = current_steps(docs, record["code"])
+    current = current_steps(docs, record["code"], steps)
     env = dict(os.environ, PPO_MJX_COMMIT=record["commit"].split("+")[0], PYTHONUNBUFFERED="1")
     by_name = {s["name"]: s for s in record["steps"]}
     for step in steps:
         rec = by_name[step.name]
+        rec.setdefault("uses", list(step.uses))
         if rec["status"] in ("done", "current"):
             continue
         left = deadline - time.time()
@@ -588,10 +610,14 @@ def ingest(bundle: str, docs: str = "docs", allow_commit: bool = False, video_st
     """File a bundle into `docs` (see the module's doc); returns the steps filed."""
     record = json.load(open(os.path.join(bundle, "campaign.json")))
     ours = provenance.code_fingerprint()
-    diffs = code_differences(record["code"], ours)
+    step_diffs = {s["name"]: code_differences(provenance.scoped(record["code"], s.get("uses", [])),
+                                              provenance.scoped(ours, s.get("uses", [])))
+                  for s in record["steps"] if s["status"] == "done"}
+    diffs = list(dict.fromkeys(d for ds in step_diffs.values() for d in ds))
     if diffs and not allow_commit:
         raise ValueError(f"bundle {bundle!r} was made by other task and learner code than this tree's (commit "
-                         f"{record['commit'][:12]}): {', '.join(diffs[:12])}{' ...' if len(diffs) > 12 else ''}; "
+                         f"{record['commit'][:12]}), in what its steps {sorted(n for n, d in step_diffs.items() if d)} "
+                         f"depend on: {', '.join(diffs[:12])}{' ...' if len(diffs) > 12 else ''}; "
                          "pass --allow-commit to file it anyway, marked as such")
     stage = stage or os.path.join(ROOT, "runs", "campaigns", record["code_id"] + "-" + record["created"][:19].replace(":", ""))
     unpack(bundle, stage)
@@ -601,12 +627,14 @@ def ingest(bundle: str, docs: str = "docs", allow_commit: bool = False, video_st
     for step in record["steps"]:
         if step["status"] != "done":
             continue
-        line = stamp(record, step) + (f"; **made by other code** ({len(diffs)} files differ)" if diffs else "")
+        other = step_diffs[step["name"]]
+        line = stamp(record, step) + (f"; **made by other code** ({len(other)} files differ)" if other else "")
         src = os.path.join(stage, step["name"])
         written = file_step(step["kind"], step["name"], src, docs, line, video_steps)
         done[step["name"]] = {"what": step["what"], "kind": step["kind"], "status": "done",
                               "date": step["attempts"][-1]["started"][:10], "commit": record["commit"],
-                              "code_id": record["code_id"] if not diffs else None,
+                              "code_id": record["code_id"] if not other else None,
+                              "code": record["code"] if not other else None, "uses": step.get("uses", []),
                               "device": step["attempts"][-1]["device"],
                               "exclusive": step["attempts"][-1]["gpu"]["exclusive"], "line": line,
                               "headline": headline(step["kind"], src),

@@ -7,6 +7,7 @@ PPO_MJX_COMMIT names it; else it is "unknown".
 """
 from __future__ import annotations
 
+import ast
 import datetime
 import functools
 import glob
@@ -22,6 +23,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CODE_DIRS = ("envs", "ppo_mjx")  # the task and learner code a result depends on
 FRONT_DOOR = ("ppo_mjx/cli.py", "ppo_mjx/process.py", "ppo_mjx/notebook.py", "ppo_mjx/provenance.py",
               "ppo_mjx/compile_cache.py", "ppo_mjx/logs.py")  # entry points and I/O: no result depends on them
+PRESETS_FILE = "ppo_mjx/presets.py"
 
 
 def commit() -> str:
@@ -42,15 +44,118 @@ def _commit(root: str) -> str:
 
 
 def code_fingerprint(root: str = ROOT) -> dict[str, str]:
-    """{path: sha256} of every file of the task and learner code under `root` (CODE_DIRS, less
-    FRONT_DOOR; MJCF assets included), computed without git."""
+    """{key: sha256} of the task and learner code under `root` (CODE_DIRS less FRONT_DOOR; MJCF
+    assets included), computed without git. A Python file counts by its syntax tree without
+    docstrings (reformatting, comments and docs change no result); ppo_mjx/presets.py counts
+    one key per preset, `ppo_mjx/presets.py::ENV::NAME`, and one for the rest of the module, so
+    that a preset added or edited for one task leaves every other task's results current."""
     out = {}
     for d in CODE_DIRS:
         for path in sorted(glob.glob(os.path.join(root, d, "**", "*"), recursive=True)):
             rel = os.path.relpath(path, root).replace(os.sep, "/")
-            if os.path.isfile(path) and "__pycache__" not in rel and not rel.endswith(".pyc") and rel not in FRONT_DOOR:
-                with open(path, "rb") as f:
-                    out[rel] = hashlib.sha256(f.read()).hexdigest()
+            if not os.path.isfile(path) or "__pycache__" in rel or rel.endswith(".pyc") or rel in FRONT_DOOR:
+                continue
+            with open(path, "rb") as f:
+                data = f.read()
+            if rel == PRESETS_FILE:
+                out.update(_preset_digests(data))
+            elif rel.endswith(".py"):
+                out[rel] = _sha(ast.dump(_without_docstrings(ast.parse(data))))
+            else:
+                out[rel] = hashlib.sha256(data).hexdigest()
+    return out
+
+
+def scoped(fingerprint: dict[str, str], envs: tuple[str, ...] | list[str], root: str = ROOT) -> dict[str, str]:
+    """The part of a fingerprint that a result on `envs` depends on: every key but the other
+    task modules (envs/<module>.py, envs/assets/<module>*) and the other tasks' presets. No
+    `envs`: the whole fingerprint."""
+    if not envs:
+        return dict(fingerprint)
+    modules = task_modules(root)
+    unknown = sorted(set(envs) - set(modules))
+    if unknown:
+        raise ValueError(f"envs {unknown}: allowed: {', '.join(sorted(modules))}")
+    others = {modules[e] for e in modules} - {modules[e] for e in envs}
+
+    def belongs_elsewhere(key: str) -> bool:
+        if key.startswith(PRESETS_FILE + "::"):
+            return key.split("::")[1] not in envs
+        name = key.rsplit("/", 1)[-1]
+        return key.startswith("envs/") and any(
+            key == f"envs/{m}.py" or (key.startswith("envs/assets/") and (name.startswith(m + ".") or name.startswith(m + "_")))
+            for m in others)
+
+    return {k: v for k, v in fingerprint.items() if not belongs_elsewhere(k)}
+
+
+def task_modules(root: str = ROOT) -> dict[str, str]:
+    """{env name: its module's stem under envs/}, read from envs/__init__.py's _REGISTRY."""
+    tree = ast.parse(open(os.path.join(root, "envs", "__init__.py"), "rb").read())
+    for node in tree.body:
+        target = node.target if isinstance(node, ast.AnnAssign) else (node.targets[0] if isinstance(node, ast.Assign) else None)
+        if isinstance(target, ast.Name) and target.id == "_REGISTRY":
+            return {name: path.split(":")[0].split(".")[-1] for name, path in ast.literal_eval(node.value).items()}
+    raise ValueError(f"{root}/envs/__init__.py: no _REGISTRY dict")
+
+
+def _sha(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _without_docstrings(tree: ast.AST) -> ast.AST:
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body \
+                and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant) \
+                and isinstance(node.body[0].value.value, str):
+            node.body = node.body[1:] or [ast.Pass()]
+    return tree
+
+
+def _preset_digests(source: bytes) -> dict[str, str]:
+    """presets.py's keys: each `NAME: Preset("ENV", ...)` of its PRESETS dict with every
+    module-level definition it uses (transitively), and the rest of the module as one key."""
+    tree = _without_docstrings(ast.parse(source))
+    defined: dict[str, list[int]] = {}
+    table = None
+    for i, node in enumerate(tree.body):
+        if isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names = [t.id for t in targets if isinstance(t, ast.Name)]
+            if "PRESETS" in names and isinstance(node.value, ast.Dict):
+                table = i
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names = [node.name]
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names = [(a.asname or a.name).split(".")[0] for a in node.names]
+        else:
+            names = []
+        for n in names:
+            defined.setdefault(n, []).append(i)
+    if table is None:  # not the expected shape: the module counts whole
+        return {PRESETS_FILE: _sha(ast.dump(tree))}
+
+    def closure(expr: ast.AST) -> set[int]:
+        seen: set[int] = set()
+        todo = [expr]
+        while todo:
+            for n in ast.walk(todo.pop()):
+                if isinstance(n, ast.Name):
+                    for i in defined.get(n.id, ()):
+                        if i != table and i not in seen:
+                            seen.add(i)
+                            todo.append(tree.body[i])
+        return seen
+
+    out, used = {}, set()
+    for key, value in zip(tree.body[table].value.keys, tree.body[table].value.values):
+        deps = closure(value)
+        used |= deps
+        env = value.args[0].value if isinstance(value, ast.Call) and value.args and isinstance(value.args[0], ast.Constant) else "?"
+        out[f"{PRESETS_FILE}::{env}::{ast.literal_eval(key)}"] = _sha(
+            ast.dump(value) + "".join(ast.dump(tree.body[i]) for i in sorted(deps)))
+    rest = [n for i, n in enumerate(tree.body) if i != table and i not in used]
+    out[PRESETS_FILE] = _sha("".join(ast.dump(n) for n in rest))
     return out
 
 

@@ -229,3 +229,83 @@ def test_code_fingerprint_tracks_task_and_learner_code(tmp_path):
     assert "ppo_mjx/train.py" in fp and "envs/franka.py" in fp and "envs/assets/franka_lift.xml" in fp
     assert "ppo_mjx/cli.py" not in fp and not any(p.startswith("experiments/") for p in fp)
     assert campaign.code_differences(fp, dict(fp)) == []
+    assert "ppo_mjx/presets.py::franka_lift::lift_gpu" in fp and "ppo_mjx/presets.py::biped::biped_gpu" in fp
+
+
+def _tree_copy(tmp_path):
+    root = tmp_path / "tree"
+    for d in provenance.CODE_DIRS:
+        shutil.copytree(os.path.join(provenance.ROOT, d), root / d, ignore=shutil.ignore_patterns("__pycache__"))
+    return root
+
+
+def _edit(path, old, new):
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))
+
+
+def test_fingerprint_ignores_form_and_scopes_by_env(tmp_path):
+    """Comments, docstrings and layout change no key; a change of code changes its file's key,
+    and only the scopes (a step's `uses`) that depend on it."""
+    root = _tree_copy(tmp_path)
+    base = provenance.code_fingerprint(str(root))
+    assert base == provenance.code_fingerprint()  # the copy is the tree
+    gae = root / "ppo_mjx" / "gae.py"
+    text = gae.read_text()
+    body = text.split('"""', 2)[2]  # the module without its docstring
+    gae.write_text('"""Another docstring."""\n# a comment\n\n' + body.replace("\n", "\n\n", 3))
+    assert provenance.code_fingerprint(str(root)) == base
+    gae.write_text(text + "\nX = 1\n")
+    changed = provenance.code_fingerprint(str(root))
+    assert campaign.code_differences(base, changed) == ["ppo_mjx/gae.py (changed)"]
+    gae.write_text(text)
+
+    def scopes_equal(fp):
+        return {envs: provenance.scoped(fp, envs) == provenance.scoped(base, envs)
+                for envs in (("biped",), ("franka_lift",), ("franka_reach",), ("pendulum",))}
+
+    _edit(root / "envs" / "biped.py", "import", "import math\nimport")  # biped's task code
+    _edit(root / "ppo_mjx" / "presets.py", "\n}\n", '\n    "biped_new": Preset("biped", {"gamma": 0.9}),\n}\n')
+    assert scopes_equal(provenance.code_fingerprint(str(root))) == {
+        ("biped",): False, ("franka_lift",): True, ("franka_reach",): True, ("pendulum",): True}
+    _edit(root / "ppo_mjx" / "presets.py", "SKRL_LIFT = dict(_SKRL_COMMON,", "SKRL_LIFT = dict(_SKRL_COMMON, gamma=0.9,")
+    assert scopes_equal(provenance.code_fingerprint(str(root))) == {
+        ("biped",): False, ("franka_lift",): False, ("franka_reach",): True, ("pendulum",): True}
+    _edit(root / "envs" / "assets" / "franka_panda.xml", "<", "<!-- x --><", )
+    assert scopes_equal(provenance.code_fingerprint(str(root)))[("franka_reach",)] is False
+    _edit(root / "ppo_mjx" / "losses.py", "import", "import math\nimport")  # the learner: every scope
+    assert not any(scopes_equal(provenance.code_fingerprint(str(root))).values())
+    assert provenance.scoped(base, ()) == base
+    with pytest.raises(ValueError, match=r"envs \['nosuch'\]: allowed: biped, franka_lift"):
+        provenance.scoped(base, ("nosuch",))
+
+
+def test_a_filed_step_stays_current_while_the_code_it_uses_is_unchanged(tmp_path):
+    docs = tmp_path / "docs"
+    base = provenance.code_fingerprint()
+    steps = [campaign.Step("lift", "sweep", "x", 1.0, uses=("franka_lift",)),
+             campaign.Step("all", "bench", "x", 1.0), campaign.Step("old", "sweep", "x", 1.0, uses=("franka_lift",))]
+    filed = {"lift": {"status": "done", "code": base, "code_id": "x", "date": "d"},
+             "all": {"status": "done", "code": base, "code_id": "x", "date": "d"},
+             "old": {"status": "done", "code_id": campaign.code_id(base), "date": "d"}}  # filed without `code`
+    (docs / "data" / "campaign").mkdir(parents=True)
+    (docs / campaign.STEPS_DATA).write_text(json.dumps({"steps": filed}))
+    assert sorted(campaign.current_steps(str(docs), base, steps)) == ["all", "lift", "old"]
+    biped_edit = dict(base, **{"envs/biped.py": "0" * 64})
+    assert sorted(campaign.current_steps(str(docs), biped_edit, steps)) == ["lift"]
+    assert campaign.current_steps(str(docs), dict(base, **{"envs/franka.py": "0" * 64}), steps) == {}
+    plan = tmp_path / "p.toml"
+    plan.write_text('[[step]]\nname = "a"\nkind = "sweep"\ncommand = "x"\nminutes = 1\nuses = ["lift"]\n')
+    with pytest.raises(ValueError, match=r"uses \['lift'\]; allowed: a list of env names"):
+        campaign.load_plan(str(plan))
+
+
+def test_every_default_step_names_the_envs_it_uses():
+    """A step without `uses` would be rerun after work on any task; only the bench's compile
+    section (every preset) depends on all of them."""
+    for step in campaign.load_plan("default"):
+        assert step.uses or step.name == "bench_franka", step.name
+        for token, env in (("lift", "franka_lift"), ("reach", "franka_reach"), ("biped", "biped")):
+            if token in step.name:
+                assert env in step.uses or not step.uses, step.name
