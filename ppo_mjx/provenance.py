@@ -60,7 +60,7 @@ def code_fingerprint(root: str = ROOT) -> dict[str, str]:
             if rel == PRESETS_FILE:
                 out.update(_preset_digests(data))
             elif rel.endswith(".py"):
-                out[rel] = _sha(ast.dump(_without_docstrings(ast.parse(data))))
+                out[rel] = _sha(_dump(_without_docstrings(ast.parse(data))))
             else:
                 out[rel] = hashlib.sha256(data).hexdigest()
     return out
@@ -103,6 +103,17 @@ def _sha(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def _dump(node) -> str:
+    """A syntax tree as text, the same on every Python the project meets (3.11 here, 3.12 on
+    the GPU machine): fields that are unset or empty (3.12's `type_params`) are left out."""
+    if isinstance(node, ast.AST):
+        fields = ((f, getattr(node, f, None)) for f in node._fields)
+        return f"{type(node).__name__}(" + ", ".join(f"{f}={_dump(v)}" for f, v in fields if v is not None and v != []) + ")"
+    if isinstance(node, list):
+        return "[" + ", ".join(_dump(x) for x in node) + "]"
+    return repr(node)
+
+
 def _without_docstrings(tree: ast.AST) -> ast.AST:
     for node in ast.walk(tree):
         if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body \
@@ -133,7 +144,7 @@ def _preset_digests(source: bytes) -> dict[str, str]:
         for n in names:
             defined.setdefault(n, []).append(i)
     if table is None:  # not the expected shape: the module counts whole
-        return {PRESETS_FILE: _sha(ast.dump(tree))}
+        return {PRESETS_FILE: _sha(_dump(tree))}
 
     def closure(expr: ast.AST) -> set[int]:
         seen: set[int] = set()
@@ -153,9 +164,9 @@ def _preset_digests(source: bytes) -> dict[str, str]:
         used |= deps
         env = value.args[0].value if isinstance(value, ast.Call) and value.args and isinstance(value.args[0], ast.Constant) else "?"
         out[f"{PRESETS_FILE}::{env}::{ast.literal_eval(key)}"] = _sha(
-            ast.dump(value) + "".join(ast.dump(tree.body[i]) for i in sorted(deps)))
+            _dump(value) + "".join(_dump(tree.body[i]) for i in sorted(deps)))
     rest = [n for i, n in enumerate(tree.body) if i != table and i not in used]
-    out[PRESETS_FILE] = _sha("".join(ast.dump(n) for n in rest))
+    out[PRESETS_FILE] = _sha("".join(_dump(n) for n in rest))
     return out
 
 

@@ -232,6 +232,18 @@ def test_code_fingerprint_tracks_task_and_learner_code(tmp_path):
     assert "ppo_mjx/presets.py::franka_lift::lift_gpu" in fp and "ppo_mjx/presets.py::biped::biped_gpu" in fp
 
 
+def test_fingerprint_text_of_a_syntax_tree_is_the_same_on_python_3_11_to_3_13():
+    """The GPU machine runs Python 3.12 and this one 3.11, whose ast.dump differ (3.12's
+    `type_params`); a bundle from there must fingerprint like the same tree here. The text
+    below was printed by 3.11.7, 3.12.1 and 3.13.0 alike."""
+    import ast
+    tree = ast.parse('class A:\n    def f(self, x: int = 1):\n        return f"{x}"')
+    assert provenance._dump(tree) == (
+        "Module(body=[ClassDef(name='A', body=[FunctionDef(name='f', args=arguments(args=[arg(arg='self'), "
+        "arg(arg='x', annotation=Name(id='int', ctx=Load()))], defaults=[Constant(value=1)]), "
+        "body=[Return(value=JoinedStr(values=[FormattedValue(value=Name(id='x', ctx=Load()), conversion=-1)]))])])])")
+
+
 def _tree_copy(tmp_path):
     root = tmp_path / "tree"
     for d in provenance.CODE_DIRS:
