@@ -48,6 +48,12 @@ SKRL_REACH = dict(_SKRL_COMMON, num_epochs=5, learning_rate=1e-3, entropy_coef=0
 SKRL_LIFT = dict(_SKRL_COMMON, num_epochs=8, learning_rate=1e-4, entropy_coef=0.001, value_coef=2.0,
                  reward_scale=0.01, policy_hidden=(256, 128, 64), value_hidden=(256, 128, 64))
 
+_BIPED_GPU = dict(num_envs=4096, rollout_length=32, num_minibatches=8, num_epochs=4, learning_rate=3e-4,
+                  entropy_coef=1e-3, gamma=0.99, gae_lambda=0.95, total_steps=200_000_000, bootstrap_truncation=True,
+                  policy_hidden=(128, 128, 128), value_hidden=(128, 128, 128))
+# biped_gait's reward table: the gait terms of envs/biped.py weighed against the report's terms
+BIPED_GAIT_WEIGHTS = {"forward_velocity": 0.0, "alive": 1.0, "ctrl_cost": -1e-3, "speed_in_band": 1.0,
+                      "torso_upright": 0.5, "cop_centered": 0.5, "mechanical_power": -1e-3, "foot_air_time": 1.0}
 _UNITY_PENDULUM = dict(
     rollout_length=64, num_envs=160, num_minibatches=10, num_epochs=3, gamma=0.99, gae_lambda=0.95,
     lr_schedule="linear", normalize_obs=False, normalize_value=False, value_clip=0.2, max_grad_norm=0.0,
@@ -84,11 +90,14 @@ PRESETS: dict[str, Preset] = {
                                       policy_hidden=(128, 128, 128), value_hidden=(128, 128, 128), activation="tanh"),
                         description="Unity report, biped 'red': batch 32, buffer 512, horizon 64, eps 0.25, "
                                     "gamma 0.99, lambda 0.93, lr 6e-5, beta 2e-4"),
-    "biped_gpu": Preset("biped", dict(num_envs=4096, rollout_length=32, num_minibatches=8, num_epochs=4,
-                                      learning_rate=3e-4, entropy_coef=1e-3, gamma=0.99, gae_lambda=0.95,
-                                      total_steps=200_000_000, bootstrap_truncation=True,
-                                      policy_hidden=(128, 128, 128), value_hidden=(128, 128, 128)),
-                        description="GPU biped, 4096 envs"),
+    "biped_gpu": Preset("biped", _BIPED_GPU, description="GPU biped, 4096 envs"),
+    "biped_gait": Preset("biped", _BIPED_GPU, env_options={"reward_weights": BIPED_GAIT_WEIGHTS},
+                         description="GPU biped rewarded for a walk rather than distance: forward_velocity off; "
+                                     "speed_in_band (0.8-1.5 m/s; DMC walker's move tolerance), torso_upright "
+                                     "(DMC walker), cop_centered (the Unity report's ideal-ZMP suggestion), "
+                                     "mechanical_power (the report's torque penalty, as energy), foot_air_time "
+                                     "(legged_gym's feet_air_time, 0.3 s target); alive and ctrl_cost as the "
+                                     "report's reward"),
     # Isaac Lab's skrl agents: 4096 envs, trainer timesteps 24,000 (reach) / 36,000 (lift).
     "reach_skrl": Preset("franka_reach", dict(SKRL_REACH, num_envs=4096, total_steps=4096 * 24_000),
                          description="Isaac Lab skrl Reach hyperparameters and budget, 4096 envs"),
