@@ -113,12 +113,27 @@ def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
 DEBUG_ENV = "PPO_MJX_DEBUG"
 
 
+def _exit_at_once(code: int, line: str) -> None:
+    """Print `line` to stderr and end the process without its teardown: after a Ctrl-C mid-compile,
+    XLA's compile threads crash the interpreter's shutdown (rc -11), and after a disk error,
+    tensorboardX's exit hooks print tracebacks of the same failure. Checkpoints are written
+    synchronously, so none is in flight."""
+    import sys
+
+    print(line, file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def command(main) -> None:
     """Run an entry point's `main(argv)` as a command: a user error (bad input, a run that
     exists or is missing, a corrupt or incompatible checkpoint) prints one `error: ...` line
-    and exits 1, a run stopped by Ctrl-C / SIGTERM says how to resume and exits 130; the
-    traceback only with --debug or PPO_MJX_DEBUG=1."""
+    and exits 1, a run stopped by Ctrl-C / SIGTERM says how to resume and exits 130; an OS
+    error (its errno set: permissions, a full disk, a file where a directory should be) is one
+    line naming the path. The traceback only with --debug or PPO_MJX_DEBUG=1."""
     import sys
+    import traceback
 
     from ppo_mjx import checkpoint, runner
 
@@ -129,22 +144,25 @@ def command(main) -> None:
     except runner.Interrupted as e:
         print(f"[ppo_mjx] {e}", file=sys.stderr)
         sys.exit(130)
-    except KeyboardInterrupt:  # a second Ctrl-C: stopped at once, between checkpoints
+    except KeyboardInterrupt:  # Ctrl-C outside the training loop (a compile, an evaluation) or a second one
         if debug:
-            raise
-        print("[ppo_mjx] stopped at once (a second Ctrl-C); the newest checkpoint in --out is intact: "
-              "continue with --resume (the same command with --resume, or train --resume DIR)", file=sys.stderr)
-        sys.exit(130)
-    except (ValueError, FileExistsError, FileNotFoundError, checkpoint.CheckpointError) as e:
+            traceback.print_exc()
+        _exit_at_once(130, "[ppo_mjx] stopped at once (Ctrl-C); checkpoints already in --out are intact: "
+                           "continue with --resume (the same command with --resume, or train --resume DIR)")
+    except OSError as e:
+        if e.errno is None and isinstance(e, (FileExistsError, FileNotFoundError)):  # raised by us: a message
+            if debug:
+                raise
+            sys.exit(f"error: {e}")
+        if debug:
+            traceback.print_exc()
+        where = f" {e.filename!r}" if e.filename else ""
+        _exit_at_once(1, f"error: cannot write or read{where}: {e.strerror or e} (a path of --out, --video or "
+                         "--compile-cache; checkpoints already written are intact)")
+    except (ValueError, checkpoint.CheckpointError) as e:
         if debug:
             raise
         sys.exit(f"error: {e}")
-    except OSError as e:  # the file system: permissions, a full disk, a file where a directory should be
-        if debug:
-            raise
-        where = f" {e.filename!r}" if e.filename else ""
-        sys.exit(f"error: cannot write or read{where}: {e.strerror or e} (a path of --out, --video or "
-                 "--compile-cache; checkpoints already written are intact)")
 
 
 def parse_args(parser: argparse.ArgumentParser, argv=None) -> argparse.Namespace:

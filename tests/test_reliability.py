@@ -433,9 +433,20 @@ def test_evaluating_a_diverged_policy_says_so(whole, monkeypatch, capsys):
     assert "diverged" not in capsys.readouterr().out
 
 
+def _exit_raises(monkeypatch):
+    """os._exit (the boundary's exit without teardown) raising SystemExit, so a test survives it."""
+    def exit_now(code):
+        raise SystemExit(code)
+
+    monkeypatch.setattr(os, "_exit", exit_now)
+
+
 def test_the_error_boundary_turns_os_errors_and_a_second_ctrl_c_into_one_line(tmp_path, monkeypatch, capsys):
     """A file where a directory should be (an OSError from deep inside) is one error line naming
-    the path; a second Ctrl-C (KeyboardInterrupt) exits 130 with how to resume, no traceback."""
+    the path; a second Ctrl-C (KeyboardInterrupt) exits 130 with how to resume, no traceback.
+    Both end the process at once (os._exit): its teardown would add tracebacks (tensorboardX
+    flushing to a full disk) or crash (XLA compiling)."""
+    _exit_raises(monkeypatch)
     afile = tmp_path / "afile"
     afile.write_text("x")
 
@@ -444,7 +455,8 @@ def test_the_error_boundary_turns_os_errors_and_a_second_ctrl_c_into_one_line(tm
 
     with pytest.raises(SystemExit) as e:
         cli.command(fails_on_disk)
-    assert f"error: cannot write or read {str(afile / 'sub')!r}: Not a directory" in str(e.value.code)
+    err = capsys.readouterr().err
+    assert e.value.code == 1 and f"error: cannot write or read {str(afile / 'sub')!r}: Not a directory" in err
 
     def interrupted_twice(argv):
         raise KeyboardInterrupt
@@ -453,3 +465,50 @@ def test_the_error_boundary_turns_os_errors_and_a_second_ctrl_c_into_one_line(tm
         cli.command(interrupted_twice)
     err = capsys.readouterr().err
     assert e.value.code == 130 and "continue with --resume" in err and "Traceback" not in err
+
+
+def test_an_os_error_names_the_path_and_the_flags(monkeypatch, capsys):
+    """A missing or clashing path the OS reports (errno set) is an OS error naming the path and
+    the flags, not a bare '[Errno 2] ...'; one the code raises with its own message stays that message."""
+    _exit_raises(monkeypatch)
+    monkeypatch.setattr(sys, "argv", ["train", "--env", "pendulum", "--out", "/proc/run", "--no-progress"])
+    with pytest.raises(SystemExit):
+        cli.command(cli.train_main)
+    assert "error: cannot write or read '/proc/run': No such file or directory (a path of --out" in capsys.readouterr().err
+
+    def refuses(argv):
+        raise FileExistsError("'x' already holds a run")
+
+    with pytest.raises(SystemExit) as e:
+        cli.command(refuses)
+    assert e.value.code == "error: 'x' already holds a run"
+
+
+SIGINT_CHILD = """
+import atexit, sys
+atexit.register(lambda: print("teardown ran", file=sys.stderr))  # a stand-in for XLA's and tensorboardX's
+from ppo_mjx import cli
+sys.argv = ["train"] + sys.argv[1:]
+cli.command(cli.train_main)
+"""
+
+
+def test_ctrl_c_during_the_first_compile_exits_130_in_one_line(tmp_path):
+    """Issue 41 item 1: a SIGINT while the first program compiles (before the training loop's
+    handler) used to crash the interpreter's teardown (rc -11, XLA's compile threads still
+    running). It exits 130 with one line, the teardown skipped."""
+    import subprocess
+    import time
+
+    out = str(tmp_path / "run")
+    proc = subprocess.Popen([sys.executable, "-c", SIGINT_CHILD, "--preset", "demo", "--num-envs", "4", "--total-steps",
+                             "256", "--out", out, "--no-progress", "--compile-cache", "off"],
+                            cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    while not os.path.exists(os.path.join(out, "config.json")) and proc.poll() is None:  # written just before init compiles
+        time.sleep(0.02)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "[ppo_mjx] stopped at once (Ctrl-C)" in err and "Traceback" not in err and "teardown ran" not in err, err
