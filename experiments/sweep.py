@@ -145,9 +145,11 @@ def parse_values(field: str, text: str) -> list:
     if not text:
         return []
     parts = text.split(",")
-    empty = [i for i, v in enumerate(parts, 1) if not v.strip()]
-    if empty:
-        raise ValueError(f"--values {text!r}: element {empty[0]} is empty; allowed: comma-separated values")
+    for i, v in enumerate(parts, 1):
+        if not v.strip():
+            raise ValueError(f"--values {text!r}: element {i} is empty; allowed: comma-separated values")
+        if (why := cli.unusable_number(v)) is not None:
+            raise ValueError(f"--values {text!r}: element {i} is invalid: {why}; allowed: a finite number or a name")
     return [cli.parse_value(v) for v in parts]
 
 

@@ -60,12 +60,20 @@ def number_list(flag: str, text: str, low: float | None = None) -> list[float]:
     return values
 
 
-def _overflows(text: str) -> bool:
-    """True for a number too large for a float ('1e400'), which is not the word 'inf'."""
-    try:
-        return math.isinf(float(text)) and "inf" not in text.lower()
-    except ValueError:
-        return False
+def unusable_number(text: str) -> str | None:
+    """Why a --set value (or one element of a range) is no usable number: 'nan' is not a number
+    (it compares unequal to itself, so a config holding it passes no check), '1e400' overflows
+    a float (the word 'inf' is left to the field's own range check); None when it is fine."""
+    for part in text.replace(":", ",").split(","):
+        try:
+            v = float(part)
+        except ValueError:
+            continue
+        if math.isnan(v):
+            return f"{part.strip()!r} is not a number"
+        if math.isinf(v) and "inf" not in part.lower():
+            return f"{part.strip()!r} overflows a float"
+    return None
 
 
 def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
@@ -86,8 +94,8 @@ def split_overrides(pairs: Sequence[str], env_name: str) -> tuple[dict, dict]:
         if name in given:
             raise ValueError(f"--set {key!r} is given twice ({given[name]!r}, then {text!r}); give it once")
         given[name] = text
-        if _overflows(text):
-            raise ValueError(f"--set {key!r} = {text!r} is invalid: it overflows a float; allowed: a finite number")
+        if (why := unusable_number(text)) is not None:
+            raise ValueError(f"--set {key!r} = {text!r} is invalid: {why}; allowed: a finite number")
         if key.startswith("reward_weights."):
             weight = parse_value(text)
             if not isinstance(weight, (int, float)) or isinstance(weight, bool):
