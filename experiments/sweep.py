@@ -560,6 +560,8 @@ def main(argv=None) -> None:
     what = args.param or " x ".join(grid)
     out = args.out or os.path.join("runs", f"sweep-{args.param or '-'.join(grid)}-{env}")
     cli.require("--seeds", args.seeds, args.seeds >= 1, "an integer >= 1")
+    if args.threshold is not None:
+        cli.require("--threshold", args.threshold, bool(np.isfinite(args.threshold)), "a finite number")
     seeds = [args.seed + i for i in range(args.seeds)]
     for cfg in grid_configs(base, grid):  # validate every point before compiling
         cfg.validate()

@@ -296,6 +296,7 @@ BAD_INPUTS = [  # (entry point, argv, what the one error line must name)
     ("sweep", ["gamma", "--values", "0.9,,0.99", "--env", "pendulum"], "--values '0.9,,0.99': element 2 is empty"),
     ("sweep", ["gamma", "--env", "pendulum", "--seeds", "0"], "--seeds = 0 is invalid; allowed: an integer >= 1"),
     ("sweep", ["gamma", "--env", "pendulum", "--max-minutes", "nan"], "--max-minutes = nan is invalid"),
+    ("sweep", ["gamma", "--env", "pendulum", "--threshold", "nan"], "--threshold = nan is invalid; allowed: a finite number"),
     ("sweep", ["gamma", "--env", "pendulum", "--set", "gamma=0.9", "--set", "gamma=0.9"], "--set 'gamma' is given twice"),
     ("co_optimization", ["pendulum", "--values", "0.1,-1"], "--values '0.1,-1': element 2 ('-1') is invalid; allowed: finite numbers > 0"),
     ("co_optimization", ["pendulum", "--values", "0.1,abc"], "--values '0.1,abc': element 2 ('abc') is not a number"),
