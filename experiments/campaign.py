@@ -50,10 +50,11 @@ from ppo_mjx import provenance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PLANS = os.path.join(ROOT, "experiments", "campaigns")
-KINDS = ("acceptance", "sweep", "points", "bench", "studies", "report2")
+KINDS = ("acceptance", "sweep", "points", "bench", "studies", "report2", "gait")
 STATUSES = ("pending", "running", "done", "cut", "failed", "skipped", "current")
 STEPS_DATA = os.path.join("data", "campaign", "steps.json")  # under docs/: what each ingested step was
 BEGIN, END = "<!-- campaign -->", "<!-- /campaign -->"
+GAIT_BEGIN, GAIT_END = "<!-- gait -->", "<!-- /gait -->"  # results.md's gait study section
 GRACE_S = 45.0  # after a step's cap: SIGTERM (it checkpoints), then SIGKILL this much later
 
 
@@ -521,6 +522,8 @@ def headline(kind: str, step_dir: str) -> str:
         return "best point (by training return): " + ", ".join(f"{k}={v}" for k, v in b["values"].items())
     if kind == "bench":
         return "rows merged into [benchmarks.md](benchmarks.md)"
+    if kind == "gait" and os.path.exists(os.path.join(step_dir, "claims.json")):
+        return "; ".join(f"{c['claim']}: **{c['verdict']}**" for c in json.load(open(os.path.join(step_dir, "claims.json")))["claims"])
     return "see the page"
 
 
@@ -579,6 +582,23 @@ def file_step(kind: str, name: str, src: str, docs: str, line: str, video_steps:
         report2.main(sorted(os.path.join(src, d) for d in os.listdir(src) if os.path.isdir(os.path.join(src, d)))
                      + ["--out", os.path.join(docs, "results.md"), "--update-docs"])
         body = "Report 2's block of [../results.md](../results.md) decided again with this step's studies.\n"
+    elif kind == "gait":
+        from experiments import gait_study
+
+        claims_file = os.path.join(docs, "data", "gait_claims.json")
+        shutil.copy(os.path.join(src, "claims.json"), claims_file)
+        body = open(os.path.join(src, "gait.md")).read()
+        if video_steps != 0:
+            video, frames = os.path.join(docs, "videos", f"{name}.mp4"), os.path.join(docs, "figures", f"{name}.png")
+            gait_study.render(src, video, frames, video_steps)
+            written += [video, frames]
+            body += (f"\n![both gaits, seed 0](../figures/{name}.png)\n\nSide by side (report reward left), rendered "
+                     f"on CPU from the bundle's checkpoints: [../videos/{name}.mp4](../videos/{name}.mp4)\n")
+        section = body.replace("](../", "](")  # results.md sits one level up from campaign/
+        write_block(os.path.join(docs, "results.md"), GAIT_BEGIN, GAIT_END,
+                    f"{GAIT_BEGIN}\n### Gait study: the biped's gait reward against the report's (issue 44)\n\n"
+                    f"{section}\nFrom: {line}\n{GAIT_END}")
+        written.append(claims_file)
     page = os.path.join(page_dir, f"{name}.md")
     with open(page, "w") as f:
         f.write(f"# Campaign step `{name}` ({kind})\n\nFrom: {line}\n\n{body}")
@@ -595,6 +615,16 @@ def render_video(run_dir: str, path: str, steps: int | None) -> None:
     policy = load_policy(run_dir)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     evaluate(policy, steps=steps or int(policy.env.episode_length), episodes=1, video=path)
+
+
+def write_block(path: str, begin: str, end: str, block: str) -> None:
+    """`block` (which starts with `begin` and ends with `end`) in place of the one between those
+    markers in the file at `path`, or appended; the rest of the file is left as it is."""
+    text = open(path).read() if os.path.exists(path) else "# Results\n"
+    text = (text[: text.index(begin)] + block + text[text.index(end) + len(end):]) if begin in text \
+        else text.rstrip("\n") + "\n\n" + block + "\n"
+    with open(path, "w") as f:
+        f.write(text)
 
 
 def campaign_block(filed: dict) -> str:
@@ -644,13 +674,7 @@ def ingest(bundle: str, docs: str = "docs", allow_commit: bool = False, video_st
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path, "w") as f:
         json.dump(filed, f, indent=1)
-    results = os.path.join(docs, "results.md")
-    text = open(results).read() if os.path.exists(results) else "# Results\n"
-    block = campaign_block(filed["steps"])
-    text = (text[: text.index(BEGIN)] + block + text[text.index(END) + len(END):]) if BEGIN in text \
-        else text.rstrip("\n") + "\n\n" + block + "\n"
-    with open(results, "w") as f:
-        f.write(text)
+    write_block(os.path.join(docs, "results.md"), BEGIN, END, campaign_block(filed["steps"]))
     return done
 
 

@@ -28,7 +28,7 @@ TWO_SIDED = "two-sided: a result in the other direction is reported as a refutat
 
 @dataclasses.dataclass(frozen=True)
 class Registered:
-    report: str          # "report 1", "report 2" or "sweep"
+    report: str          # "report 1", "report 2", "sweep" or "gait study" (issue 44: report 2's suggested reward)
     study: str           # the study name the data files use
     claim: str           # the sentence as the data files and results.md print it
     quantity: str
@@ -122,6 +122,14 @@ REGISTRY: list[Registered] = [
                "arms", sidedness=TWO_SIDED + "; censored seeds count the whole run (conservative)",
                evaluation="both settings evaluated with fall detection, distance before falling",
                plan_step="report2_biped"),
+    *[Registered("gait study", "gait study biped", claim, quantity, arms, direction, "arms",
+                 evaluation="every (arm, seed) policy deterministic on the same 64 first episodes, fall detection on",
+                 family="gait study", plan_step="biped_gait_study")
+      for claim, quantity, arms, direction in (
+          ("the gait reward halves the time in flight", "fraction of time with no foot on the floor",
+           "gait (biped_gait) vs 0.5 x report, paired by seed", "lower"),
+          ("the gait reward keeps >= 70% of the report reward's distance", "distance (m)",
+           "gait (biped_gait) vs 0.7 x report, paired by seed", "higher"))],
     Registered("sweep", "sweep: gamma on pendulum", "the final return rises with γ", "final return", "γ grid",
                "higher", "trend", evaluation="training episodes at 0.5 kg, 3 seeds", family="sweep gamma"),
     Registered("sweep", "sweep: gamma on pendulum", "higher γ reaches the threshold in fewer env steps",
