@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install demo test bench clean
+.PHONY: install demo test lint bench clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,10 @@ demo: install
 
 test: install
 	$(PY) -m pytest -n 2 --dist loadfile  # two workers, one test file each: CI has 2 cores
+
+lint: install  # ruff (config in pyproject.toml): the lint rules, and the tree formatted
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
 
 bench: install  # e.g. make bench ARGS=--quick
 	$(PY) -m experiments.bench $(ARGS)

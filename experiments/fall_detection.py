@@ -39,7 +39,6 @@ import json
 import math
 import os
 import shutil
-import sys
 import time
 from typing import Sequence
 

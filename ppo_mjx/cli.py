@@ -414,7 +414,7 @@ def evaluate_main(argv=None) -> None:
                          step=args.step)
     finite = all(bool(np.isfinite(np.asarray(x)).all()) for x in jax.tree.leaves(policy.params))
     if not finite:
-        print(f"[ppo_mjx] this policy diverged: its parameters are not finite (the run's loss went non-finite); "
+        print("[ppo_mjx] this policy diverged: its parameters are not finite (the run's loss went non-finite); "
               "its return and success below mean nothing")
     report = evaluate(policy, args.steps, args.episodes, not args.stochastic, args.seed, args.video)
     print(format_table(report) + ("" if finite else "\n(diverged)"))
