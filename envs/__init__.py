@@ -5,6 +5,7 @@
 Importing it sets no process flags: headless rendering and the CPU's XLA flags are the entry
 points' (`ppo_mjx.process.configure()`).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -67,7 +68,7 @@ def describe_options(name: str) -> list[tuple[str, str, Any]]:
     defaults = cls().options()
     rows = []
     for key, value in sorted(defaults.items()):
-        items = ([(f"reward_weights.{t}", w) for t, w in value.items()] if key == "reward_weights" else [(key, value)])
+        items = [(f"reward_weights.{t}", w) for t, w in value.items()] if key == "reward_weights" else [(key, value)]
         rows += [(k, "traced" if cls.is_traced(k) else "static", v) for k, v in items]
     return rows
 
@@ -77,5 +78,17 @@ def make(name: str, **overrides: Any) -> MjxTask:
     return get_class(name)(**overrides)
 
 
-__all__ = ["MjxTask", "Param", "TrainingWrapper", "describe_options", "get_class", "make", "merge_options", "names",
-           "option_names", "option_override", "register", "wrap"]
+__all__ = [
+    "MjxTask",
+    "Param",
+    "TrainingWrapper",
+    "describe_options",
+    "get_class",
+    "make",
+    "merge_options",
+    "names",
+    "option_names",
+    "option_override",
+    "register",
+    "wrap",
+]

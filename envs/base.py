@@ -7,6 +7,7 @@ and can be fixed, randomised per episode, and optionally shown to the policy.
 Batching (`jax.vmap`), time limits and auto-reset live in `envs.wrappers`, so that
 Brax's own wrappers and `ppo.train` can also drive the raw task.
 """
+
 from __future__ import annotations
 
 import copy
@@ -82,7 +83,9 @@ def parse_param(name: str, value: Any) -> tuple[float, float]:
     pair = tuple(value) if isinstance(value, Sequence) and not isinstance(value, str) else (value, value)
     if len(pair) != 2:
         raise ValueError(f"env parameter {name!r} = {value!r} is invalid; allowed: a number or a (low, high) pair")
-    low, high = (number_option(name, v, lambda x: x > 0, "a positive number or a (low, high) pair of them") for v in pair)
+    low, high = (
+        number_option(name, v, lambda x: x > 0, "a positive number or a (low, high) pair of them") for v in pair
+    )
     if low > high:
         raise ValueError(f"env parameter {name!r}: range low {low} > high {high}")
     return low, high
@@ -146,14 +149,15 @@ class MjxTask(Env):
         weights = dict(self.REWARD_WEIGHTS)
         for term, w in (reward_weights or {}).items():
             if term not in weights:
-                raise ValueError(
-                    f"{type(self).__name__}: unknown reward term {term!r}; terms are {sorted(weights)}"
-                )
+                raise ValueError(f"{type(self).__name__}: unknown reward term {term!r}; terms are {sorted(weights)}")
             weights[term] = number_option(f"reward_weights.{term}", w, np.isfinite, "a finite number")
         self.reward_weights = weights
         self.observe_params = bool_option("observe_params", observe_params)
-        self.episode_seconds = (float(self.EPISODE_SECONDS) if episode_seconds is None else
-                                number_option("episode_seconds", episode_seconds, lambda x: x > 0, "seconds > 0"))
+        self.episode_seconds = (
+            float(self.EPISODE_SECONDS)
+            if episode_seconds is None
+            else number_option("episode_seconds", episode_seconds, lambda x: x > 0, "seconds > 0")
+        )
         self.param_ranges = {
             name: parse_param(name, params.get(name, spec.default)) for name, spec in self.PARAMS.items()
         }
@@ -161,7 +165,9 @@ class MjxTask(Env):
         self.friction_scale = positive("friction_scale", friction_scale)
         self.damping_scale = number_option("damping_scale", damping_scale, lambda x: x >= 0, "a number >= 0")
         if substeps is not None:
-            self.n_substeps = int(number_option("substeps", substeps, lambda x: x >= 1 and x == int(x), "an integer >= 1"))
+            self.n_substeps = int(
+                number_option("substeps", substeps, lambda x: x >= 1 and x == int(x), "an integer >= 1")
+            )
         self.mj_model = self._load_model()
         opt = self.mj_model.opt
         if timestep is not None:
@@ -219,8 +225,13 @@ class MjxTask(Env):
     def is_traced(cls, option: str) -> bool:
         """Whether env option `option` (e.g. "lift_height", "mass", "reward_weights.action_rate")
         can vary inside one compiled program; the others fix its structure (shapes, loop counts)."""
-        attr = ("reward_weights" if option.startswith("reward_weights") else
-                "param_ranges" if option in cls.PARAMS else option)
+        attr = (
+            "reward_weights"
+            if option.startswith("reward_weights")
+            else "param_ranges"
+            if option in cls.PARAMS
+            else option
+        )
         return attr in cls.TRACED
 
     def static_options(self) -> dict[str, Any]:
@@ -230,6 +241,7 @@ class MjxTask(Env):
     def task_params(self) -> dict[str, Any]:
         """This env's TRACED options as a pytree of float32 / bool arrays, for `bind` (and
         for stacking one per grid point: every env of one program gives the same structure)."""
+
         def leaf(v):
             return np.asarray(v, bool if isinstance(v, bool) else np.float32)
 
@@ -264,7 +276,9 @@ class MjxTask(Env):
         """The MJX model with friction_scale, damping_scale and this episode's physical
         parameters written in."""
         m = self.mjx_model
-        m = m.replace(geom_friction=m.geom_friction * self.friction_scale, dof_damping=m.dof_damping * self.damping_scale)
+        m = m.replace(
+            geom_friction=m.geom_friction * self.friction_scale, dof_damping=m.dof_damping * self.damping_scale
+        )
         return self._apply_params(m, params)
 
     def observed_params(self, params: Mapping[str, jax.Array]) -> jax.Array:

@@ -53,6 +53,7 @@ touchdowns), pitch_range (max - min torso angle, rad), torque_rms (N m, over
 motors and time), contact_symmetry (min / max of the two feet's floor times; 1 is
 symmetric, 0 when a foot never lands).
 """
+
 from __future__ import annotations
 
 from typing import Any, Mapping
@@ -69,8 +70,17 @@ QPOS_NOISE = 0.005
 QVEL_NOISE = 0.005
 ANGVEL_SCALE = 0.1  # rad/s -> O(1) observation
 FOOT_CONTACT_N = 1.0  # N of normal force over a foot's contacts that counts it on the floor
-GAIT_METRICS = ("mean_speed", "flight", "single_support", "double_support", "cadence", "stride_length",
-                "pitch_range", "torque_rms", "contact_symmetry")
+GAIT_METRICS = (
+    "mean_speed",
+    "flight",
+    "single_support",
+    "double_support",
+    "cadence",
+    "stride_length",
+    "pitch_range",
+    "torque_rms",
+    "contact_symmetry",
+)
 
 
 class Biped(MjxTask):
@@ -79,31 +89,62 @@ class Biped(MjxTask):
         "torso_mass": Param(default=10.0, nominal=(5.0, 20.0), unit="kg"),
         "leg_length": Param(default=1.0, nominal=(0.8, 1.2), unit="x"),
     }
-    REWARD_WEIGHTS = {"forward_velocity": 1.0, "alive": 1.0, "ctrl_cost": -1e-3, "cop_centered": 0.0,
-                      "mechanical_power": 0.0, "torso_upright": 0.0, "speed_in_band": 0.0, "foot_air_time": 0.0}
+    REWARD_WEIGHTS = {
+        "forward_velocity": 1.0,
+        "alive": 1.0,
+        "ctrl_cost": -1e-3,
+        "cop_centered": 0.0,
+        "mechanical_power": 0.0,
+        "torso_upright": 0.0,
+        "speed_in_band": 0.0,
+        "foot_air_time": 0.0,
+    }
     EPISODE_SECONDS = 20.0
     RENDER_CAMERA = "track"
     CURVE_METRICS = ("distance", "fell")
     n_substeps = 5  # 0.005 s physics, 0.025 s control
-    TRACED = MjxTask.TRACED + ("fall_detection", "fall_height_fraction", "target_speed_low", "target_speed_high",
-                               "speed_margin", "air_time_target")
+    TRACED = MjxTask.TRACED + (
+        "fall_detection",
+        "fall_height_fraction",
+        "target_speed_low",
+        "target_speed_high",
+        "speed_margin",
+        "air_time_target",
+    )
 
-    def __init__(self, fall_detection: bool = True, fall_height_fraction: float = 0.5, target_speed_low: float = 0.8,
-                 target_speed_high: float = 1.5, speed_margin: float = 1.0, air_time_target: float = 0.3, **kwargs: Any):
+    def __init__(
+        self,
+        fall_detection: bool = True,
+        fall_height_fraction: float = 0.5,
+        target_speed_low: float = 0.8,
+        target_speed_high: float = 1.5,
+        speed_margin: float = 1.0,
+        air_time_target: float = 0.3,
+        **kwargs: Any,
+    ):
         """fall_detection, fall_height_fraction: see the module docstring; target_speed_low,
         target_speed_high (m/s), speed_margin (m/s): speed_in_band's band and its fall-off;
         air_time_target (s): foot_air_time's break-even time in the air."""
         super().__init__(**kwargs)
         self.fall_detection = bool_option("fall_detection", fall_detection)
-        self.fall_height_fraction = number_option("fall_height_fraction", fall_height_fraction, lambda x: 0.0 < x < 1.0,
-                                                  "a fraction in (0, 1) of the standing torso height")
+        self.fall_height_fraction = number_option(
+            "fall_height_fraction",
+            fall_height_fraction,
+            lambda x: 0.0 < x < 1.0,
+            "a fraction in (0, 1) of the standing torso height",
+        )
         finite = lambda x: abs(x) < float("inf")
         self.target_speed_low = number_option("target_speed_low", target_speed_low, finite, "a finite speed (m/s)")
-        self.target_speed_high = number_option("target_speed_high", target_speed_high,
-                                               lambda x: finite(x) and x >= self.target_speed_low,
-                                               f"a finite speed (m/s) >= target_speed_low ({self.target_speed_low:g})")
+        self.target_speed_high = number_option(
+            "target_speed_high",
+            target_speed_high,
+            lambda x: finite(x) and x >= self.target_speed_low,
+            f"a finite speed (m/s) >= target_speed_low ({self.target_speed_low:g})",
+        )
         self.speed_margin = number_option("speed_margin", speed_margin, lambda x: finite(x) and x > 0, "m/s > 0")
-        self.air_time_target = number_option("air_time_target", air_time_target, lambda x: finite(x) and x >= 0, "s >= 0")
+        self.air_time_target = number_option(
+            "air_time_target", air_time_target, lambda x: finite(x) and x >= 0, "s >= 0"
+        )
         m = self.mj_model
         body, geom = (lambda n: m.body(n).id), (lambda n: m.geom(n).id)
         self._torso = body("torso")
@@ -208,11 +249,22 @@ class Biped(MjxTask):
         lo = jnp.min(jnp.where(loaded, x, jnp.inf))
         hi = jnp.max(jnp.where(loaded, x, -jnp.inf))
         support = jnp.where(jnp.any(loaded), jnp.stack([lo, hi]), 0.0)
-        return {"cop": cop, "support": support, "feet": (foot_force > FOOT_CONTACT_N).astype(jnp.float32),
-                "total": total}
+        return {
+            "cop": cop,
+            "support": support,
+            "feet": (foot_force > FOOT_CONTACT_N).astype(jnp.float32),
+            "total": total,
+        }
 
-    def gait_terms(self, ground: Mapping[str, jax.Array], speed: jax.Array, pitch: jax.Array, torque: jax.Array,
-                   joint_speed: jax.Array, air_time: jax.Array) -> tuple[dict[str, jax.Array], jax.Array, jax.Array]:
+    def gait_terms(
+        self,
+        ground: Mapping[str, jax.Array],
+        speed: jax.Array,
+        pitch: jax.Array,
+        torque: jax.Array,
+        joint_speed: jax.Array,
+        air_time: jax.Array,
+    ) -> tuple[dict[str, jax.Array], jax.Array, jax.Array]:
         """The gait reward terms (see the module docstring) from `ground_contacts`, the torso's x
         speed and angle [], the motor torques and joint speeds [6], and each foot's time in the
         air before this step [2]. Returns (terms, touchdown [2], air_time after this step [2])."""
@@ -235,19 +287,37 @@ class Biped(MjxTask):
 
     def _gait_start(self, pitch: jax.Array) -> dict[str, jax.Array]:
         zero = jnp.zeros(())
-        return {"time": zero, "support_time": jnp.zeros(3), "contact_time": jnp.zeros(2), "touchdowns": zero,
-                "pitch_min": pitch, "pitch_max": pitch, "torque_sq": zero}
+        return {
+            "time": zero,
+            "support_time": jnp.zeros(3),
+            "contact_time": jnp.zeros(2),
+            "touchdowns": zero,
+            "pitch_min": pitch,
+            "pitch_max": pitch,
+            "torque_sq": zero,
+        }
 
-    def gait_metrics(self, gait: Mapping[str, jax.Array], feet: jax.Array, touchdown: jax.Array, pitch: jax.Array,
-                     torque: jax.Array, distance: jax.Array) -> tuple[dict[str, jax.Array], dict[str, jax.Array]]:
+    def gait_metrics(
+        self,
+        gait: Mapping[str, jax.Array],
+        feet: jax.Array,
+        touchdown: jax.Array,
+        pitch: jax.Array,
+        torque: jax.Array,
+        distance: jax.Array,
+    ) -> tuple[dict[str, jax.Array], dict[str, jax.Array]]:
         """The episode's gait sums after one more step (feet [2] on the floor, touchdown [2],
         pitch [], torque [6]) and the metrics they give (see the module docstring)."""
         dt = self.dt
-        g = {"time": gait["time"] + dt,
-             "support_time": gait["support_time"] + dt * jax.nn.one_hot(feet.sum().astype(jnp.int32), 3),
-             "contact_time": gait["contact_time"] + dt * feet, "touchdowns": gait["touchdowns"] + touchdown.sum(),
-             "pitch_min": jnp.minimum(gait["pitch_min"], pitch), "pitch_max": jnp.maximum(gait["pitch_max"], pitch),
-             "torque_sq": gait["torque_sq"] + dt * jnp.mean(torque**2)}
+        g = {
+            "time": gait["time"] + dt,
+            "support_time": gait["support_time"] + dt * jax.nn.one_hot(feet.sum().astype(jnp.int32), 3),
+            "contact_time": gait["contact_time"] + dt * feet,
+            "touchdowns": gait["touchdowns"] + touchdown.sum(),
+            "pitch_min": jnp.minimum(gait["pitch_min"], pitch),
+            "pitch_max": jnp.maximum(gait["pitch_max"], pitch),
+            "torque_sq": gait["torque_sq"] + dt * jnp.mean(torque**2),
+        }
         longer = jnp.max(g["contact_time"])
         metrics = {
             "mean_speed": distance / g["time"],
@@ -258,7 +328,9 @@ class Biped(MjxTask):
             "stride_length": distance / jnp.maximum(g["touchdowns"] / 2.0, 1.0),
             "pitch_range": g["pitch_max"] - g["pitch_min"],
             "torque_rms": jnp.sqrt(g["torque_sq"] / g["time"]),
-            "contact_symmetry": jnp.where(longer > 0, jnp.min(g["contact_time"]) / jnp.where(longer > 0, longer, 1.0), 0.0),
+            "contact_symmetry": jnp.where(
+                longer > 0, jnp.min(g["contact_time"]) / jnp.where(longer > 0, longer, 1.0), 0.0
+            ),
         }
         return g, metrics
 
@@ -272,13 +344,15 @@ class Biped(MjxTask):
         speed = (data.qpos[0] - state.pipeline_state.qpos[0]) / self.dt
         torque, joint_speed = data.actuator_force, data.qvel[self._motor_dofs]
         ground = self.ground_contacts(model, data)
-        gait, touchdown, air_time = self.gait_terms(ground, speed, data.qpos[2], torque, joint_speed,
-                                                    state.info["air_time"])
+        gait, touchdown, air_time = self.gait_terms(
+            ground, speed, data.qpos[2], torque, joint_speed, state.info["air_time"]
+        )
         terms = {"forward_velocity": speed, "alive": 1.0 - fell, "ctrl_cost": jnp.sum(action**2), **gait}
         time_upright = state.info["time_upright"] + self.dt * (1.0 - fell)
         distance = data.qpos[0] - state.info["x0"]
-        gait_sums, gait_metrics = self.gait_metrics(state.info["gait"], ground["feet"], touchdown, data.qpos[2], torque,
-                                                    distance)
+        gait_sums, gait_metrics = self.gait_metrics(
+            state.info["gait"], ground["feet"], touchdown, data.qpos[2], torque, distance
+        )
         metrics = {"distance": distance, "time_upright": time_upright, "fell": fell, **gait_metrics}
         info = {**state.info, "time_upright": time_upright, "air_time": air_time, "gait": gait_sums}
         return state.replace(

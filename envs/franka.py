@@ -79,6 +79,7 @@ FrankaLift, 0.01 s physics x 2 substeps (50 Hz), 5 s episodes.
     the cube centre's world z with minimal_height = 0.04 on a table at z = 0, i.e. its
     4.8 cm cube is raised 1.6 cm; lift_height=0.015 is that for our 5 cm cube.
 """
+
 from __future__ import annotations
 
 import functools
@@ -107,6 +108,7 @@ REACH_SUCCESS = (0.02, 0.1)  # default: reach succeeds within this position (m) 
 
 class ArmServos(NamedTuple):
     """Position-servo gains of the seven arm joints, and whether gravity is compensated."""
+
     kp: float
     kv: float
     gravity_compensation: bool
@@ -134,12 +136,14 @@ def quat_from_euler_xyz(roll: jax.Array, pitch: jax.Array, yaw: jax.Array) -> ja
     cr, sr = jnp.cos(roll / 2), jnp.sin(roll / 2)
     cp, sp = jnp.cos(pitch / 2), jnp.sin(pitch / 2)
     cy, sy = jnp.cos(yaw / 2), jnp.sin(yaw / 2)
-    return jnp.stack([
-        cy * cp * cr + sy * sp * sr,
-        cy * cp * sr - sy * sp * cr,
-        cy * sp * cr + sy * cp * sr,
-        sy * cp * cr - cy * sp * sr,
-    ])
+    return jnp.stack(
+        [
+            cy * cp * cr + sy * sp * sr,
+            cy * cp * sr - sy * sp * cr,
+            cy * sp * cr + sy * cp * sr,
+            sy * cp * cr - cy * sp * sr,
+        ]
+    )
 
 
 def _relative_quat(q1: jax.Array, q2: jax.Array) -> jax.Array:
@@ -164,8 +168,9 @@ def quat_error(q1: jax.Array, q2: jax.Array) -> jax.Array:
     return angle_per_sin * err[1:]
 
 
-def solve_ik(m: mujoco.MjModel, qpos: np.ndarray, pos: np.ndarray, quat: np.ndarray,
-             iterations: int = 300, tol: float = 1e-7) -> tuple[np.ndarray, float, float]:
+def solve_ik(
+    m: mujoco.MjModel, qpos: np.ndarray, pos: np.ndarray, quat: np.ndarray, iterations: int = 300, tol: float = 1e-7
+) -> tuple[np.ndarray, float, float]:
     """Arm joints [7] that put the TCP at `pos` [3] with hand orientation `quat` (wxyz [4]),
     by damped least squares from `qpos` [nq] within the joint limits (MuJoCo C, host side).
     Returns (q [7], position error m, orientation error rad) of the best iterate."""
@@ -213,14 +218,22 @@ def pregrasp_table(xml: str, cells: tuple[int, int] = (9, 21)) -> tuple[np.ndarr
         for i in order:
             arm, pos_err, orient_err = solve_ik(m, qpos, np.array([xs[i], y, z]), quat)
             if pos_err > 1e-4 or orient_err > 1e-3:
-                raise RuntimeError(f"pre-grasp IK failed at cube ({xs[i]:.3f}, {y:.3f}): {pos_err:.2g} m, {orient_err:.2g} rad")
+                raise RuntimeError(
+                    f"pre-grasp IK failed at cube ({xs[i]:.3f}, {y:.3f}): {pos_err:.2g} m, {orient_err:.2g} rad"
+                )
             q[i, j] = arm
             qpos[:ARM_DOF] = arm
     return xs, ys, q
 
 
-def is_held(pad_dist: jax.Array, left_pad: jax.Array, right_pad: jax.Array, cube_pos: jax.Array,
-            width: jax.Array, max_gap: jax.Array) -> jax.Array:
+def is_held(
+    pad_dist: jax.Array,
+    left_pad: jax.Array,
+    right_pad: jax.Array,
+    cube_pos: jax.Array,
+    width: jax.Array,
+    max_gap: jax.Array,
+) -> jax.Array:
     """1.0 [] where the cube is held: both finger pads touch it (`pad_dist` [2], each pad's
     nearest contact distance to the cube, m, <= 0), or the pads are closed on it: the pad
     centres `left_pad`, `right_pad` [3] at most `max_gap` (m) apart, and the cube's centre
@@ -247,8 +260,14 @@ class _Franka(MjxTask):
     TRACED = MjxTask.TRACED + ("curriculum", "curriculum_steps", "success_distance")
     SUCCESS_DISTANCE: float = 0.0
 
-    def __init__(self, curriculum: bool = False, curriculum_steps: float | None = None, actuators: str = "panda",
-                 success_distance: float | None = None, **kwargs: Any):
+    def __init__(
+        self,
+        curriculum: bool = False,
+        curriculum_steps: float | None = None,
+        actuators: str = "panda",
+        success_distance: float | None = None,
+        **kwargs: Any,
+    ):
         """curriculum: scale the CURRICULUM terms once an env has taken `curriculum_steps`
         steps (default CURRICULUM_STEPS, Isaac Lab's); success_distance (m, default
         SUCCESS_DISTANCE): the position error under which an episode's end counts as a success."""
@@ -257,10 +276,16 @@ class _Franka(MjxTask):
         self.actuators = actuators
         super().__init__(**kwargs)
         self.curriculum = bool_option("curriculum", curriculum)
-        self.curriculum_steps = (float(self.CURRICULUM_STEPS) if curriculum_steps is None else
-                                 number_option("curriculum_steps", curriculum_steps, lambda x: x >= 0, "env steps >= 0"))
-        self.success_distance = (self.SUCCESS_DISTANCE if success_distance is None else
-                                 number_option("success_distance", success_distance, lambda x: x > 0, "metres > 0"))
+        self.curriculum_steps = (
+            float(self.CURRICULUM_STEPS)
+            if curriculum_steps is None
+            else number_option("curriculum_steps", curriculum_steps, lambda x: x >= 0, "env steps >= 0")
+        )
+        self.success_distance = (
+            self.SUCCESS_DISTANCE
+            if success_distance is None
+            else number_option("success_distance", success_distance, lambda x: x > 0, "metres > 0")
+        )
         m = self.mj_model
         self._tcp = m.site("tcp").id
         self._hand = m.body("hand").id
@@ -270,8 +295,13 @@ class _Franka(MjxTask):
         self._arm_range = jnp.asarray(m.jnt_range[:ARM_DOF], dtype=jnp.float32)
 
     def options(self) -> dict[str, Any]:
-        return {**super().options(), "curriculum": self.curriculum, "curriculum_steps": self.curriculum_steps,
-                "actuators": self.actuators, "success_distance": self.success_distance}
+        return {
+            **super().options(),
+            "curriculum": self.curriculum,
+            "curriculum_steps": self.curriculum_steps,
+            "actuators": self.actuators,
+            "success_distance": self.success_distance,
+        }
 
     def _load_model(self) -> mujoco.MjModel:
         """The scene's MJCF with the arm servos of the `actuators` option (ARM_ACTUATORS)."""
@@ -293,8 +323,9 @@ class _Franka(MjxTask):
         data = mjx.step(model, data)
         limit = jnp.asarray(JOINT_SPEED_LIMITS, data.qvel.dtype)
         v = jnp.clip(data.qvel[:ARM_DOF], -limit, limit)
-        return data.replace(qvel=data.qvel.at[:ARM_DOF].set(v),
-                            qpos=data.qpos.at[:ARM_DOF].set(q_before + v * model.opt.timestep))
+        return data.replace(
+            qvel=data.qvel.at[:ARM_DOF].set(v), qpos=data.qpos.at[:ARM_DOF].set(q_before + v * model.opt.timestep)
+        )
 
     def arm_targets(self, action: jax.Array) -> jax.Array:
         """Servo targets [7] = q_default + 0.5 * action[:7]."""
@@ -334,9 +365,16 @@ class FrankaReach(_Franka):
     SUCCESS_DISTANCE = REACH_SUCCESS[0]
     TRACED = _Franka.TRACED + ("target_quat_flip_yaw", "success_angle", "fine_width", "orientation_fine_width")
 
-    def __init__(self, target_quat_flip_yaw: float = np.pi, observe_pose_error: bool = False,
-                 success_angle: float = REACH_SUCCESS[1], observe_branch: bool = False, fine_width: float = 0.1,
-                 orientation_fine_width: float = 0.1, **kwargs: Any):
+    def __init__(
+        self,
+        target_quat_flip_yaw: float = np.pi,
+        observe_pose_error: bool = False,
+        success_angle: float = REACH_SUCCESS[1],
+        observe_branch: bool = False,
+        fine_width: float = 0.1,
+        orientation_fine_width: float = 0.1,
+        **kwargs: Any,
+    ):
         """target_quat_flip_yaw (rad, in [-pi, pi]): a target orientation is q or -q alike, and
         the policy observes -quat_from_euler_xyz(0, pi, yaw) for target yaws >= it, so the
         observed quaternion jumps there and nowhere else (not at the wrap from +pi to -pi).
@@ -361,22 +399,29 @@ class FrankaReach(_Franka):
         fine_width (m), orientation_fine_width (rad): the widths of the fine terms,
         1 - tanh(distance / fine_width) and 1 - tanh(angle / orientation_fine_width) (Isaac
         Lab's 0.1 for the position term; the orientation one is ours, default 0.1)."""
-        flip_yaw = number_option("target_quat_flip_yaw", target_quat_flip_yaw, lambda x: -np.pi <= x <= np.pi,
-                                 "a yaw in [-pi, pi] rad")
+        flip_yaw = number_option(
+            "target_quat_flip_yaw", target_quat_flip_yaw, lambda x: -np.pi <= x <= np.pi, "a yaw in [-pi, pi] rad"
+        )
         super().__init__(**kwargs)
         self.target_quat_flip_yaw = flip_yaw
         self.observe_pose_error = bool_option("observe_pose_error", observe_pose_error)
         self.observe_branch = bool_option("observe_branch", observe_branch)
         self.success_angle = number_option("success_angle", success_angle, lambda x: x > 0, "radians > 0")
         self.fine_width = number_option("fine_width", fine_width, lambda x: x > 0, "metres > 0")
-        self.orientation_fine_width = number_option("orientation_fine_width", orientation_fine_width, lambda x: x > 0,
-                                                    "radians > 0")
+        self.orientation_fine_width = number_option(
+            "orientation_fine_width", orientation_fine_width, lambda x: x > 0, "radians > 0"
+        )
 
     def options(self) -> dict[str, Any]:
-        return {**super().options(), "target_quat_flip_yaw": self.target_quat_flip_yaw,
-                "observe_pose_error": self.observe_pose_error, "success_angle": self.success_angle,
-                "observe_branch": self.observe_branch, "fine_width": self.fine_width,
-                "orientation_fine_width": self.orientation_fine_width}
+        return {
+            **super().options(),
+            "target_quat_flip_yaw": self.target_quat_flip_yaw,
+            "observe_pose_error": self.observe_pose_error,
+            "success_angle": self.success_angle,
+            "observe_branch": self.observe_branch,
+            "fine_width": self.fine_width,
+            "orientation_fine_width": self.orientation_fine_width,
+        }
 
     @property
     def action_size(self) -> int:
@@ -397,11 +442,18 @@ class FrankaReach(_Franka):
     def _obs(self, data: mjx.Data, info: Mapping[str, jax.Array]) -> jax.Array:
         """Observation [28], +6 with observe_pose_error, +4 with observe_branch (layout in the
         module docstring)."""
-        parts = [data.qpos[:ARM_DOF] - self._q0, data.qvel[:ARM_DOF],
-                 info["target_pos"], info["target_quat"], info["last_action"]]
+        parts = [
+            data.qpos[:ARM_DOF] - self._q0,
+            data.qvel[:ARM_DOF],
+            info["target_pos"],
+            info["target_quat"],
+            info["last_action"],
+        ]
         if self.observe_pose_error:
-            parts += [info["target_pos"] - data.site_xpos[self._tcp],
-                      quat_error(info["target_quat"], data.xquat[self._hand])]
+            parts += [
+                info["target_pos"] - data.site_xpos[self._tcp],
+                quat_error(info["target_quat"], data.xquat[self._hand]),
+            ]
         if self.observe_branch:
             q7, (low, high) = data.qpos[ARM_DOF - 1], self._arm_range[ARM_DOF - 1]
             parts += [jnp.stack([*target_yaw_sin_cos(info["target_quat"]), q7 - low, high - q7])]
@@ -446,8 +498,13 @@ class FrankaReach(_Franka):
         data = self.physics_step(model, state.pipeline_state, ctrl)
         info = state.info
         terms = self.reward_terms(
-            data.site_xpos[self._tcp], data.xquat[self._hand], info["target_pos"], info["target_quat"],
-            action, info["last_action"], data.qvel[:ARM_DOF],
+            data.site_xpos[self._tcp],
+            data.xquat[self._hand],
+            info["target_pos"],
+            info["target_quat"],
+            action,
+            info["last_action"],
+            data.qvel[:ARM_DOF],
         )
         pos_err = terms["end_effector_pos_track"]
         orient_err = terms["end_effector_orientation_track"]
@@ -472,8 +529,12 @@ class FrankaReach(_Franka):
             "last_action": action,
         }
         return state.replace(
-            pipeline_state=data, obs=self._obs(data, info), reward=reward,
-            done=jnp.zeros(()), metrics=metrics, info=info,
+            pipeline_state=data,
+            obs=self._obs(data, info),
+            reward=reward,
+            done=jnp.zeros(()),
+            metrics=metrics,
+            info=info,
         )
 
 
@@ -505,14 +566,28 @@ class FrankaLift(_Franka):
     WORKSPACE_LOW = (0.1, -0.55, FALL_Z)
     WORKSPACE_HIGH = (0.9, 0.55, 0.8)
     SUCCESS_DISTANCE = 0.05
-    TRACED = _Franka.TRACED + ("lift_height", "grasp_gate", "pregrasp_fraction", "held_gate", "held_width",
-                               "drop_termination")
+    TRACED = _Franka.TRACED + (
+        "lift_height",
+        "grasp_gate",
+        "pregrasp_fraction",
+        "held_gate",
+        "held_width",
+        "drop_termination",
+    )
 
     GRASP_GEOMS = ("cube", "left_pad", "right_pad")
 
-    def __init__(self, lift_height: float = 0.04, grasp_gate: float = 0.0, pregrasp_fraction: float = 0.0,
-                 grasp_solref: float | None = None, held_gate: bool = False, held_width: float = 0.01,
-                 drop_termination: bool = False, **kwargs: Any):
+    def __init__(
+        self,
+        lift_height: float = 0.04,
+        grasp_gate: float = 0.0,
+        pregrasp_fraction: float = 0.0,
+        grasp_solref: float | None = None,
+        held_gate: bool = False,
+        held_width: float = 0.01,
+        drop_termination: bool = False,
+        **kwargs: Any,
+    ):
         """grasp_gate (m; 0, the default, is off): the lifting and goal terms pay only once the
         TCP has come within this distance of the cube centre in the episode (a latch, as
         MuJoCo Playground's PandaPickCube gates its lift reward with 0.012 m), so a cube batted
@@ -530,19 +605,26 @@ class FrankaLift(_Franka):
         self.held_gate = bool_option("held_gate", held_gate)
         self.held_width = number_option("held_width", held_width, lambda x: x > 0, "metres > 0")
         self.drop_termination = bool_option("drop_termination", drop_termination)
-        self.grasp_solref = None if grasp_solref is None else number_option(
-            "grasp_solref", grasp_solref, lambda x: x > 0, "seconds > 0, or None (the MJCF's)")
+        self.grasp_solref = (
+            None
+            if grasp_solref is None
+            else number_option("grasp_solref", grasp_solref, lambda x: x > 0, "seconds > 0, or None (the MJCF's)")
+        )
         super().__init__(**kwargs)
         self.grasp_gate = number_option("grasp_gate", grasp_gate, lambda x: x >= 0, "metres >= 0 (0: off)")
-        self.pregrasp_fraction = number_option("pregrasp_fraction", pregrasp_fraction, lambda x: 0 <= x <= 1,
-                                               "a fraction in [0, 1]")
+        self.pregrasp_fraction = number_option(
+            "pregrasp_fraction", pregrasp_fraction, lambda x: 0 <= x <= 1, "a fraction in [0, 1]"
+        )
         self._pregrasp_q = jnp.asarray(pregrasp_table(self.XML)[2], jnp.float32)
         m = self.mj_model
         self.cube_rest_z = float(m.geom("cube").size[2])  # half size above the table top
         highest = self.TARGET_LOW[2] - self.cube_rest_z  # lifted must hold at the lowest target
         self.lift_height = number_option(
-            "lift_height", lift_height, lambda x: 0.0 < x < highest,
-            f"(0, {highest:.3g}) m, so that the cube counts as lifted at the lowest target, z = {self.TARGET_LOW[2]} m")
+            "lift_height",
+            lift_height,
+            lambda x: 0.0 < x < highest,
+            f"(0, {highest:.3g}) m, so that the cube counts as lifted at the lowest target, z = {self.TARGET_LOW[2]} m",
+        )
         self._cube = m.body("cube").id
         self._cube_qpos = int(m.jnt_qposadr[m.joint("cube").id])
         self._cube_dof = int(m.jnt_dofadr[m.joint("cube").id])
@@ -552,9 +634,16 @@ class FrankaLift(_Franka):
         self._closed_gap = 2 * float(m.geom("cube").size[1]) + 2 * float(m.geom("left_pad").size[1])
 
     def options(self) -> dict[str, Any]:
-        return {**super().options(), "lift_height": self.lift_height, "grasp_gate": self.grasp_gate,
-                "pregrasp_fraction": self.pregrasp_fraction, "grasp_solref": self.grasp_solref,
-                "held_gate": self.held_gate, "held_width": self.held_width, "drop_termination": self.drop_termination}
+        return {
+            **super().options(),
+            "lift_height": self.lift_height,
+            "grasp_gate": self.grasp_gate,
+            "pregrasp_fraction": self.pregrasp_fraction,
+            "grasp_solref": self.grasp_solref,
+            "held_gate": self.held_gate,
+            "held_width": self.held_width,
+            "drop_termination": self.drop_termination,
+        }
 
     def _load_model(self) -> mujoco.MjModel:
         """The arm's model (`_Franka._load_model`) with the grasp_solref option on the grasp's geoms."""
@@ -575,10 +664,15 @@ class FrankaLift(_Franka):
     def _obs(self, data: mjx.Data, info: Mapping[str, jax.Array]) -> jax.Array:
         """Observation [32] (layout in the module docstring)."""
         n, c = self.ROBOT_DOF, self._cube_qpos
-        return jnp.concatenate([
-            data.qpos[:n] - self._qpos0[:n], data.qvel[:n], data.qpos[c:c + 3],
-            info["target_pos"], info["last_action"],
-        ])
+        return jnp.concatenate(
+            [
+                data.qpos[:n] - self._qpos0[:n],
+                data.qvel[:n],
+                data.qpos[c : c + 3],
+                info["target_pos"],
+                info["last_action"],
+            ]
+        )
 
     def pregrasp_arm(self, cube_xy: jax.Array) -> jax.Array:
         """Arm joints [7] of the pre-grasp pose over a cube at `cube_xy` [2] (in the spawn
@@ -590,8 +684,9 @@ class FrankaLift(_Franka):
         i = jnp.minimum(jnp.floor(u).astype(jnp.int32), cells - 1)
         f = u - i
         (i0, j0), (i1, j1) = i, i + 1
-        return ((1 - f[0]) * ((1 - f[1]) * q[i0, j0] + f[1] * q[i0, j1])
-                + f[0] * ((1 - f[1]) * q[i1, j0] + f[1] * q[i1, j1]))
+        return (1 - f[0]) * ((1 - f[1]) * q[i0, j0] + f[1] * q[i0, j1]) + f[0] * (
+            (1 - f[1]) * q[i1, j0] + f[1] * q[i1, j1]
+        )
 
     def _reset(self, key, model, params) -> State:
         k_cube, k_target, k_pre = jax.random.split(key, 3)
@@ -599,10 +694,13 @@ class FrankaLift(_Franka):
         cube = self.sample_cube(k_cube)
         pregrasp = jax.random.uniform(k_pre) < self.pregrasp_fraction
         arm = jnp.where(pregrasp, self.pregrasp_arm(cube[:2]), self._q0)
-        qpos = self._qpos0.at[c:c + 3].set(cube).at[:ARM_DOF].set(arm)
+        qpos = self._qpos0.at[c : c + 3].set(cube).at[:ARM_DOF].set(arm)
         data = mjx.make_data(model).replace(qpos=qpos)
-        info = {"target_pos": self.sample_target(k_target), "last_action": jnp.zeros(self.action_size),
-                "reached": jnp.zeros(())}
+        info = {
+            "target_pos": self.sample_target(k_target),
+            "last_action": jnp.zeros(self.action_size),
+            "reached": jnp.zeros(()),
+        }
         zero = jnp.zeros(())
         metrics = {"lifted": zero, "cube_target_dist": zero, "success": zero, "held": zero}
         return State(data, self._obs(data, info), zero, zero, metrics, info)
@@ -617,8 +715,14 @@ class FrankaLift(_Franka):
     def held(self, data: mjx.Data) -> jax.Array:
         """`is_held` [] of the cube in `data`, with the kinematics and contacts of the last substep's start."""
         left, right = self._pads
-        return is_held(self.pad_cube_dist(data), data.geom_xpos[left], data.geom_xpos[right], data.xpos[self._cube],
-                       self.held_width, self._closed_gap + self.held_width)
+        return is_held(
+            self.pad_cube_dist(data),
+            data.geom_xpos[left],
+            data.geom_xpos[right],
+            data.xpos[self._cube],
+            self.held_width,
+            self._closed_gap + self.held_width,
+        )
 
     def terminated(self, cube_pos: jax.Array) -> jax.Array:
         """1.0 [] where the episode ends with the cube at `cube_pos` [3]: below FALL_Z, or with
@@ -634,13 +738,17 @@ class FrankaLift(_Franka):
         """The grasp gate's latch []: 1.0 once the TCP [3] has been within grasp_gate of the cube [3]."""
         return jnp.maximum(reached, (jnp.linalg.norm(tcp_pos - cube_pos) < self.grasp_gate).astype(jnp.float32))
 
-    def reward_terms(self, tcp_pos, cube_pos, target_pos, action, last_action, qvel, reached=1.0, held=1.0,
-                     cube_vel=(0.0, 0.0, 0.0)) -> dict[str, jax.Array]:
+    def reward_terms(
+        self, tcp_pos, cube_pos, target_pos, action, last_action, qvel, reached=1.0, held=1.0, cube_vel=(0.0, 0.0, 0.0)
+    ) -> dict[str, jax.Array]:
         """Unweighted terms from TCP [3], cube [3], target [3], actions [8], robot qdot [9], the
         grasp gate's latch `reached` [], `held` [] (`is_held`) and the cube's linear velocity
         [3] (the lifting and goal terms pay only where each gate is off or its value is 1)."""
-        lifted = (self.is_lifted(cube_pos) * jnp.where(self.grasp_gate > 0, reached, 1.0)
-                  * jnp.where(self.held_gate, held, 1.0))
+        lifted = (
+            self.is_lifted(cube_pos)
+            * jnp.where(self.grasp_gate > 0, reached, 1.0)
+            * jnp.where(self.held_gate, held, 1.0)
+        )
         goal_dist = jnp.linalg.norm(cube_pos - target_pos)
         return {
             "reaching_object": 1.0 - jnp.tanh(jnp.linalg.norm(tcp_pos - cube_pos) / 0.1),
@@ -661,8 +769,15 @@ class FrankaLift(_Franka):
         reached = self.reach_latch(info["reached"], tcp_pos, cube_pos)
         held = self.held(data)
         terms = self.reward_terms(
-            tcp_pos, cube_pos, info["target_pos"], action, info["last_action"], data.qvel[:self.ROBOT_DOF], reached,
-            held, data.qvel[self._cube_dof:self._cube_dof + 3],
+            tcp_pos,
+            cube_pos,
+            info["target_pos"],
+            action,
+            info["last_action"],
+            data.qvel[: self.ROBOT_DOF],
+            reached,
+            held,
+            data.qvel[self._cube_dof : self._cube_dof + 3],
         )
         goal_dist = jnp.linalg.norm(cube_pos - info["target_pos"])
         metrics = {
@@ -671,10 +786,13 @@ class FrankaLift(_Franka):
             "success": (goal_dist < self.success_distance).astype(jnp.float32),
             "held": held,
         }
-        done = self.terminated(data.qpos[self._cube_qpos:self._cube_qpos + 3])
+        done = self.terminated(data.qpos[self._cube_qpos : self._cube_qpos + 3])
         info = {**info, "last_action": action, "reached": reached}
         return state.replace(
-            pipeline_state=data, obs=self._obs(data, info),
+            pipeline_state=data,
+            obs=self._obs(data, info),
             reward=self.reward(self.curriculum_terms(terms, info), scale=self.dt),
-            done=done, metrics=metrics, info=info,
+            done=done,
+            metrics=metrics,
+            info=info,
         )

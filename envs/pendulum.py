@@ -25,6 +25,7 @@ and a faster swing-up always has the higher return.
 Metrics: reset_time_s (time since episode start; at the final step, time to reach
 the top or the time limit), success (passed the top), height.
 """
+
 from __future__ import annotations
 
 import jax
@@ -98,6 +99,10 @@ class Pendulum(MjxTask):
         metrics = {"reset_time_s": time, "success": over, "height": terms["height"]}
         info = {**state.info, "time": time}
         return state.replace(
-            pipeline_state=data, obs=self._obs(data), reward=self.reward(terms, scale=self.dt),
-            done=over, metrics=metrics, info=info,
+            pipeline_state=data,
+            obs=self._obs(data),
+            reward=self.reward(terms, scale=self.dt),
+            done=over,
+            metrics=metrics,
+            info=info,
         )

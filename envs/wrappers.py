@@ -15,6 +15,7 @@ episode's start has exactly the reset distribution; the only cost is that a seco
 within one rollout (episodes shorter than a rollout) can share a start with another env's
 episode. `reset_pool=False` restores a fresh reset computed at every step.
 """
+
 from __future__ import annotations
 
 import jax
@@ -22,12 +23,22 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
 
 # Keys this wrapper owns in `State.info`; the task's own info is everything else.
-WRAPPER_KEYS = ("steps", "total_steps", "truncation", "episode_return", "episode", "final_obs", "reset_key",
-                "reset_pool", "pool_uses")
+WRAPPER_KEYS = (
+    "steps",
+    "total_steps",
+    "truncation",
+    "episode_return",
+    "episode",
+    "final_obs",
+    "reset_key",
+    "reset_pool",
+    "pool_uses",
+)
 
 
 def tree_where(mask: jax.Array, on_true, on_false):
     """Leafwise where(mask, a, b); `mask` [N] (or []) broadcasts over each leaf's trailing axes."""
+
     def select(x, y):
         m = mask.reshape(mask.shape + (1,) * (x.ndim - mask.ndim))
         return jnp.where(m, x, y)
@@ -86,8 +97,12 @@ class TrainingWrapper(Wrapper):
         if not self.reset_pool:
             return state
         pool, reset_key = self._fresh(state.info["reset_key"])
-        info = {**state.info, "reset_pool": pool, "reset_key": reset_key,
-                "pool_uses": jnp.zeros((self.num_envs,), jnp.int32)}
+        info = {
+            **state.info,
+            "reset_pool": pool,
+            "reset_key": reset_key,
+            "pool_uses": jnp.zeros((self.num_envs,), jnp.int32),
+        }
         return state.replace(info=info)
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -104,8 +119,11 @@ class TrainingWrapper(Wrapper):
             uses = state.info["pool_uses"]
             entry = (jnp.arange(self.num_envs) + uses) % self.num_envs
             fresh = jax.tree.map(lambda x: x[entry], state.info["reset_pool"])
-            wrapper_info = {"reset_pool": state.info["reset_pool"], "pool_uses": uses + done,
-                            "reset_key": state.info["reset_key"]}
+            wrapper_info = {
+                "reset_pool": state.info["reset_pool"],
+                "pool_uses": uses + done,
+                "reset_key": state.info["reset_key"],
+            }
         else:
             fresh, reset_key = self._fresh(state.info["reset_key"])
             wrapper_info = {"reset_key": reset_key}

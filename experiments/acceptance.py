@@ -15,6 +15,7 @@ and the training return against wall-clock). `--resume` continues a stopped run 
 same or a larger `--minutes` (its clock goes on); `--eval-only` re-evaluates an existing
 run. Every checkpoint is kept (`--keep` does not apply).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -53,8 +54,11 @@ def evaluate_checkpoints(run_dir: str, num_envs: int, seed: int = 0) -> list[dic
     steps = runner.RunDir(run_dir).checkpoint_steps()
     if not steps:
         raise FileNotFoundError(f"no checkpoints in {run_dir!r}")
-    logged = {int(r["update"]): r for r in logs.read_rows(os.path.join(run_dir, "metrics.csv")) if r["point"] == 0
-              and r["seed"] == 0}
+    logged = {
+        int(r["update"]): r
+        for r in logs.read_rows(os.path.join(run_dir, "metrics.csv"))
+        if r["point"] == 0 and r["seed"] == 0
+    }
     first = evaluate.load_policies(run_dir, step=steps[0])  # its env and config serve every step: one compile
     key = jax.random.PRNGKey(seed)
     rows = []
@@ -62,7 +66,11 @@ def evaluate_checkpoints(run_dir: str, num_envs: int, seed: int = 0) -> list[dic
         batch = first if step == steps[0] else evaluate.load_policies(run_dir, step=step)
         out = evaluate.evaluate_at_params_jit(first.env, first.config, batch.params, batch.obs_stats, {}, key, num_envs)
         out = jax.device_get(out)  # each [R, 1, num_envs]
-        row = {"update": step, "env_steps": logged.get(step, {}).get("env_steps"), "wall_s": logged.get(step, {}).get("wall_s")}
+        row = {
+            "update": step,
+            "env_steps": logged.get(step, {}).get("env_steps"),
+            "wall_s": logged.get(step, {}).get("wall_s"),
+        }
         for name, values in out.items():
             per_run = logs.nanmean(values.reshape(values.shape[0], -1), 1)
             row[name] = float(logs.nanmean(per_run))
@@ -82,8 +90,16 @@ def verdict(rows: list[dict], target: Target) -> tuple[dict | None, bool]:
     return met, met is not None and _known(met["wall_s"]) and met["wall_s"] <= target.minutes * 60
 
 
-def write_report(out: str, task: str, target: Target, rows: list[dict], budget_min: float | None, note: str,
-                 by_yaw: list[dict] | None = None, gpu: dict | None = None) -> dict:
+def write_report(
+    out: str,
+    task: str,
+    target: Target,
+    rows: list[dict],
+    budget_min: float | None,
+    note: str,
+    by_yaw: list[dict] | None = None,
+    gpu: dict | None = None,
+) -> dict:
     """acceptance.json / .md / .png in `out`; returns the JSON dict. `by_yaw`: the final
     reach policy's success by target yaw (`reach_feasibility.success_by_yaw`); `gpu`:
     `provenance.gpu_check()` before and after training ({"before": ..., "after": ...})."""
@@ -91,12 +107,26 @@ def write_report(out: str, task: str, target: Target, rows: list[dict], budget_m
     info = device_info()
     cfg = runner.RunDir(out).config()
     report = {
-        "task": task, "env": cfg["env"], "preset": cfg.get("name"), "target": target.text, "metric": target.metric,
-        "threshold": target.threshold, "minutes": target.minutes, "budget_minutes": budget_min,
-        "passed": passed, "first_met": met, "final": rows[-1], "checkpoints": rows,
-        **info, "device": f"{info['device']} ({info['platform']})", "note": note,
-        "num_envs": cfg["configs"][0]["num_envs"], "seeds": cfg["seeds"], "by_yaw": by_yaw,
-        "gpu": gpu, "gpu_alone": gpu_alone(gpu),
+        "task": task,
+        "env": cfg["env"],
+        "preset": cfg.get("name"),
+        "target": target.text,
+        "metric": target.metric,
+        "threshold": target.threshold,
+        "minutes": target.minutes,
+        "budget_minutes": budget_min,
+        "passed": passed,
+        "first_met": met,
+        "final": rows[-1],
+        "checkpoints": rows,
+        **info,
+        "device": f"{info['device']} ({info['platform']})",
+        "note": note,
+        "num_envs": cfg["configs"][0]["num_envs"],
+        "seeds": cfg["seeds"],
+        "by_yaw": by_yaw,
+        "gpu": gpu,
+        "gpu_alone": gpu_alone(gpu),
     }
     with open(os.path.join(out, "acceptance.json"), "w") as f:
         json.dump(report, f, indent=1)
@@ -117,8 +147,11 @@ def gpu_alone(gpu: dict | None) -> bool | None:
 def _gpu_sentence(report: dict) -> str:
     gpu = report.get("gpu") or {}
     if report.get("gpu_alone") is None:
-        return "Whether the GPU ran anything else: not checked" + (
-            f" ({gpu['before'].get('note')})" if gpu.get("before", {}).get("note") else "") + "."
+        return (
+            "Whether the GPU ran anything else: not checked"
+            + (f" ({gpu['before'].get('note')})" if gpu.get("before", {}).get("note") else "")
+            + "."
+        )
     if report["gpu_alone"]:
         return "The GPU ran nothing else (nvidia-smi before and after training found no other process)."
     return "**The GPU was shared:** " + "; ".join(f"{when}: {provenance.gpu_words(g)}" for when, g in gpu.items()) + "."
@@ -139,24 +172,40 @@ def _steps(steps) -> str:
 def markdown(report: dict) -> str:
     m, met = report["metric"], report["first_met"]
     outcome = "**met**" if report["passed"] else "**not met**"
-    when = (f"first at {_minutes(met['wall_s'])} min ({_steps(met['env_steps'])} env steps, update {met['update']})"
-            if met else "not reached in the run")
+    when = (
+        f"first at {_minutes(met['wall_s'])} min ({_steps(met['env_steps'])} env steps, update {met['update']})"
+        if met
+        else "not reached in the run"
+    )
     lines = [
-        f"# Acceptance: {report['task']} ({report['target']})", "",
+        f"# Acceptance: {report['task']} ({report['target']})",
+        "",
         f"{outcome}: {m} ≥ {report['threshold']:g} {when}. Device: {report['device']}; jax {report['jax']}, "
         f"mujoco {report['mujoco']}; {report['date']}; {report['num_envs']} envs, preset `{report['preset']}`."
-        + (f" {report['note']}" if report["note"] else ""), "", _gpu_sentence(report), "",
+        + (f" {report['note']}" if report["note"] else ""),
+        "",
+        _gpu_sentence(report),
+        "",
         "Wall-clock counts from the start of training, compile included. Each checkpoint is evaluated "
-        "with the deterministic policy on fresh episodes (the same initial states for every checkpoint).", "",
-        f"| update | env steps | wall-clock (min) | {m} | return |", "|---|---|---|---|---|",
+        "with the deterministic policy on fresh episodes (the same initial states for every checkpoint).",
+        "",
+        f"| update | env steps | wall-clock (min) | {m} | return |",
+        "|---|---|---|---|---|",
     ]
     for r in report["checkpoints"]:
-        lines.append(f"| {r['update']} | {_steps(r['env_steps'])} | {_minutes(r['wall_s'])} | {r[m]:.3g} | {r['return']:.4g} |")
+        lines.append(
+            f"| {r['update']} | {_steps(r['env_steps'])} | {_minutes(r['wall_s'])} | {r[m]:.3g} | {r['return']:.4g} |"
+        )
     if report.get("by_yaw"):
         from experiments.reach_feasibility import yaw_table
 
-        lines += ["", "Where the final policy misses: its errors at the episode's last step, by the yaw of the "
-                  "target then held (deterministic policy, one episode per env).", "", yaw_table(report["by_yaw"])]
+        lines += [
+            "",
+            "Where the final policy misses: its errors at the episode's last step, by the yaw of the "
+            "target then held (deterministic policy, one episode per env).",
+            "",
+            yaw_table(report["by_yaw"]),
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -210,8 +259,15 @@ def main(argv=None) -> None:
     if not args.eval_only:
         gpu = {"before": provenance.gpu_check()}  # before JAX's first computation: this process holds no GPU yet
         exp = runner.Experiment.load(out) if args.resume else cli.new_experiment(args, [args.seed])
-        runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=0, resume=args.resume,
-                   progress=not args.no_progress, max_seconds=budget * 60)
+        runner.run(
+            exp,
+            out,
+            checkpoint_every=args.checkpoint_every,
+            keep=0,
+            resume=args.resume,
+            progress=not args.no_progress,
+            max_seconds=budget * 60,
+        )
         gpu["after"] = provenance.gpu_check(own=True)  # this process holds the GPU now: only others count
     rows = evaluate_checkpoints(out, args.eval_envs, args.seed)
     by_yaw = None
@@ -219,8 +275,9 @@ def main(argv=None) -> None:
         from experiments.reach_feasibility import success_by_yaw
 
         by_yaw = success_by_yaw(evaluate.load_policy(out), args.eval_envs, seed=args.seed)
-    report = write_report(out, args.task, target, rows, args.minutes if args.eval_only else budget, args.note, by_yaw,
-                          gpu)
+    report = write_report(
+        out, args.task, target, rows, args.minutes if args.eval_only else budget, args.note, by_yaw, gpu
+    )
     print(markdown(report))
     print(f"[acceptance] wrote {out}/acceptance.json, acceptance.md, acceptance.png")
 

@@ -28,6 +28,7 @@ so the GPU machine's copy of the tree computes it too. A step's `uses` (env name
 a step is current while the code it depends on (provenance.scoped) is unchanged, so that work
 on one task leaves the other tasks' filed results current.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -61,6 +62,7 @@ GRACE_S = 45.0  # after a step's cap: SIGTERM (it checkpoints), then SIGKILL thi
 @dataclasses.dataclass(frozen=True)
 class Limits:
     """What a bundle may hold: the device tool's limits on the files it brings back."""
+
     files: int = 8
     file_bytes: int = 16 * 2**20
     total_bytes: int = 64 * 2**20
@@ -74,6 +76,7 @@ class Step:
     step whose best point's grid values are appended as `--set`; `seed_docs` files of docs/
     copied into `{out}` before it runs (the bench's --merge reads them there); `uses` the envs its
     result depends on (none: all of them), which scope when it counts as current."""
+
     name: str
     kind: str
     command: str
@@ -136,14 +139,18 @@ def load_plan(plan: str) -> list[Step]:
         envs = provenance.task_modules()
         if not (isinstance(uses, list) and all(u in envs for u in uses)):
             raise ValueError(f"{where}: uses {uses!r}; allowed: a list of env names from {sorted(envs)}")
-        steps.append(Step(**{**s, "minutes": float(s["minutes"]), "seed_docs": tuple(s.get("seed_docs", ())),
-                             "uses": tuple(uses)}))
+        steps.append(
+            Step(
+                **{**s, "minutes": float(s["minutes"]), "seed_docs": tuple(s.get("seed_docs", ())), "uses": tuple(uses)}
+            )
+        )
     if not steps:
         raise ValueError(f"{path}: no [[step]] tables")
     return steps
 
 
 # ------------------------------------------------------------------ provenance and the GPU
+
 
 def code_differences(theirs: dict[str, str], ours: dict[str, str]) -> list[str]:
     """The files where two code fingerprints differ, each with how ("changed", "only here", ...)."""
@@ -182,6 +189,7 @@ def best_point_args(sweep_dir: str) -> list[str]:
 
 # ------------------------------------------------------------------ the record
 
+
 def record_path(out: str) -> str:
     return os.path.join(out, "campaign.json")
 
@@ -202,10 +210,29 @@ def write_record(out: str, record: dict) -> None:
 
 def new_record(plan: str, steps: list[Step], out: str, budget_minutes: float) -> dict:
     fp = provenance.code_fingerprint()
-    return {"plan": plan, "out": os.path.abspath(out), "created": now_iso(), "commit": commit(), "code": fp,
-            "code_id": code_id(fp), "budget_minutes": budget_minutes, "parts": [],
-            "steps": [{"name": s.name, "kind": s.kind, "what": s.what, "minutes": s.minutes, "uses": list(s.uses),
-                       "status": "pending", "reason": "", "attempts": []} for s in steps]}
+    return {
+        "plan": plan,
+        "out": os.path.abspath(out),
+        "created": now_iso(),
+        "commit": commit(),
+        "code": fp,
+        "code_id": code_id(fp),
+        "budget_minutes": budget_minutes,
+        "parts": [],
+        "steps": [
+            {
+                "name": s.name,
+                "kind": s.kind,
+                "what": s.what,
+                "minutes": s.minutes,
+                "uses": list(s.uses),
+                "status": "pending",
+                "reason": "",
+                "attempts": [],
+            }
+            for s in steps
+        ],
+    }
 
 
 def current_steps(docs: str, fingerprint: dict[str, str], steps: list[Step]) -> dict[str, dict]:
@@ -219,14 +246,18 @@ def current_steps(docs: str, fingerprint: dict[str, str], steps: list[Step]) -> 
         e = filed.get(step.name)
         if e is None or e["status"] != "done":
             continue
-        same = provenance.scoped(e["code"], step.uses) == provenance.scoped(fingerprint, step.uses) \
-            if e.get("code") else e.get("code_id") == code_id(fingerprint)
+        same = (
+            provenance.scoped(e["code"], step.uses) == provenance.scoped(fingerprint, step.uses)
+            if e.get("code")
+            else e.get("code_id") == code_id(fingerprint)
+        )
         if same:
             current[step.name] = e
     return current
 
 
 # ------------------------------------------------------------------ run
+
 
 def log(out: str, text: str) -> None:
     """A line on the console and in OUT/campaign.log (what `status` shows)."""
@@ -238,8 +269,11 @@ def log(out: str, text: str) -> None:
 
 def has_checkpoint(step_dir: str) -> bool:
     """Whether a run under `step_dir` has written a checkpoint (so its --resume can continue it)."""
-    return any(name.isdigit() for d in glob.glob(os.path.join(step_dir, "**", "checkpoints"), recursive=True)
-               for name in os.listdir(d))
+    return any(
+        name.isdigit()
+        for d in glob.glob(os.path.join(step_dir, "**", "checkpoints"), recursive=True)
+        for name in os.listdir(d)
+    )
 
 
 def _die_with_parent() -> None:
@@ -261,8 +295,15 @@ def run_capped(argv: list[str], cap_s: float, log_path: str, env: dict) -> tuple
     with open(log_path, "a") as f:
         f.write(f"$ {shlex.join(argv)}\n")
         f.flush()
-        proc = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT, cwd=ROOT, env=env, start_new_session=True,
-                                preexec_fn=_die_with_parent)
+        proc = subprocess.Popen(
+            argv,
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            cwd=ROOT,
+            env=env,
+            start_new_session=True,
+            preexec_fn=_die_with_parent,
+        )
         try:
             return proc.wait(timeout=max(cap_s, 1.0)), False, time.time() - t
         except subprocess.TimeoutExpired:
@@ -297,8 +338,19 @@ def run(plan: str, out: str, budget_minutes: float, resume: bool = False, docs: 
         if record["plan"] != plan:
             raise ValueError(f"--resume: {out!r} ran plan {record['plan']!r}, not {plan!r}")
         known = {s["name"] for s in record["steps"]}
-        record["steps"] += [{"name": s.name, "kind": s.kind, "what": s.what, "minutes": s.minutes,
-                             "status": "pending", "reason": "", "attempts": []} for s in steps if s.name not in known]
+        record["steps"] += [
+            {
+                "name": s.name,
+                "kind": s.kind,
+                "what": s.what,
+                "minutes": s.minutes,
+                "status": "pending",
+                "reason": "",
+                "attempts": [],
+            }
+            for s in steps
+            if s.name not in known
+        ]
     else:
         if os.path.exists(record_path(out)):
             raise FileExistsError(f"--out {out!r} already holds a campaign; continue it with --resume, or pick another")
@@ -316,12 +368,15 @@ def run(plan: str, out: str, budget_minutes: float, resume: bool = False, docs: 
         if rec["status"] in ("done", "current"):
             continue
         left = deadline - time.time()
-        resuming = rec["status"] in ("running", "cut") and bool(step.resume) and \
-            has_checkpoint(os.path.join(out, step.name))
+        resuming = (
+            rec["status"] in ("running", "cut") and bool(step.resume) and has_checkpoint(os.path.join(out, step.name))
+        )
         if step.name in current:
             rec.update(status="current", reason=f"filed in docs/ from this code on {current[step.name]['date']}")
         elif step.after and by_name[step.after]["status"] != "done":
-            rec.update(status="skipped", reason=f"needs step {step.after!r} done (it is {by_name[step.after]['status']})")
+            rec.update(
+                status="skipped", reason=f"needs step {step.after!r} done (it is {by_name[step.after]['status']})"
+            )
         elif step.best_of and by_name[step.best_of]["status"] not in ("done", "cut", "current"):
             rec.update(status="skipped", reason=f"needs step {step.best_of!r}'s best point")
         elif step.minutes * 60 > left:
@@ -337,21 +392,33 @@ def run(plan: str, out: str, budget_minutes: float, resume: bool = False, docs: 
             gpu = provenance.gpu_check()
             try:
                 # a sweep filed in docs/ from this code gives its best point from there
-                best_dir = os.path.join(docs, "data", "campaign", step.best_of) \
-                    if step.best_of and by_name[step.best_of]["status"] == "current" else None
+                best_dir = (
+                    os.path.join(docs, "data", "campaign", step.best_of)
+                    if step.best_of and by_name[step.best_of]["status"] == "current"
+                    else None
+                )
                 argv = step.argv(out, resuming, best_dir)
             except FileNotFoundError as e:
                 rec.update(status="skipped", reason=str(e))
                 log(out, f"{step.name}: skipped ({rec['reason']})")
                 write_record(out, record)
                 continue
-            attempt = {"started": now_iso(), "command": shlex.join(["python"] + argv[1:]), "gpu": gpu,
-                       "device": device_name(gpu), "commit": record["commit"], "resumed": resuming}
+            attempt = {
+                "started": now_iso(),
+                "command": shlex.join(["python"] + argv[1:]),
+                "gpu": gpu,
+                "device": device_name(gpu),
+                "commit": record["commit"],
+                "resumed": resuming,
+            }
             rec["attempts"].append(attempt)
             rec.update(status="running", reason="", results=step.name)
             write_record(out, record)
-            log(out, f"{step.name}: start ({step.minutes:g} min cap, {left / 60:.1f} min left; GPU "
-                     f"{'to itself' if gpu['exclusive'] else gpu.get('note') or 'SHARED: ' + '; '.join(gpu['processes'])})")
+            log(
+                out,
+                f"{step.name}: start ({step.minutes:g} min cap, {left / 60:.1f} min left; GPU "
+                f"{'to itself' if gpu['exclusive'] else gpu.get('note') or 'SHARED: ' + '; '.join(gpu['processes'])})",
+            )
             rc, cut, wall = run_capped(argv, min(step.minutes * 60, left), os.path.join(step_dir, "log.txt"), env)
             attempt.update(ended=now_iso(), wall_s=round(wall, 1), rc=rc, gpu_after=provenance.gpu_check())
             rec["wall_s"] = round(sum(a.get("wall_s", 0) for a in rec["attempts"]), 1)
@@ -372,9 +439,15 @@ def detach(argv: list[str], out: str) -> int:
     OUT/campaign.out, its log in OUT/campaign.log); returns its pid at once."""
     os.makedirs(out, exist_ok=True)
     logf = open(os.path.join(out, "campaign.out"), "a")  # the process's own output (tracebacks)
-    proc = subprocess.Popen([sys.executable, "-m", "experiments.campaign", *argv], stdout=logf, stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL, cwd=ROOT, start_new_session=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "experiments.campaign", *argv],
+        stdout=logf,
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        cwd=ROOT,
+        start_new_session=True,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )
     with open(os.path.join(out, "campaign.pid"), "w") as f:
         f.write(str(proc.pid))
     return proc.pid
@@ -382,8 +455,10 @@ def detach(argv: list[str], out: str) -> int:
 
 def status_text(out: str, tail: int = 15) -> str:
     record = read_record(out)
-    lines = [f"campaign {record['plan']} in {out} (commit {record['commit'][:12]}, code {record['code_id']})",
-             f"{'step':24} {'status':8} {'wall s':>7}  reason"]
+    lines = [
+        f"campaign {record['plan']} in {out} (commit {record['commit'][:12]}, code {record['code_id']})",
+        f"{'step':24} {'status':8} {'wall s':>7}  reason",
+    ]
     for s in record["steps"]:
         lines.append(f"{s['name']:24} {s['status']:8} {s.get('wall_s', ''):>7}  {s['reason']}")
     pid_path = os.path.join(out, "campaign.pid")
@@ -425,8 +500,11 @@ def bundle_members(out: str) -> tuple[list[str], list[str]]:
             dirs[:] = []
             continue
         dirs[:] = sorted(d for d in dirs if d not in ("tb", "checkpoints"))
-        results += sorted(os.path.normpath(os.path.join(rel_root, f)) for f in files
-                          if f.endswith(RESULT_SUFFIXES) and f not in ("campaign.json",))
+        results += sorted(
+            os.path.normpath(os.path.join(rel_root, f))
+            for f in files
+            if f.endswith(RESULT_SUFFIXES) and f not in ("campaign.json",)
+        )
         if os.path.isdir(os.path.join(root, "checkpoints")):
             steps = sorted(int(s) for s in os.listdir(os.path.join(root, "checkpoints")) if s.isdigit())
             if steps:
@@ -464,7 +542,7 @@ def pack(out: str, limits: Limits = Limits()) -> list[str]:
         for rel in kept:
             tar.add(os.path.join(out, rel), arcname=rel)
     blob = buf.getvalue()
-    parts = [blob[i:i + limits.file_bytes] for i in range(0, len(blob), limits.file_bytes)] or [b""]
+    parts = [blob[i : i + limits.file_bytes] for i in range(0, len(blob), limits.file_bytes)] or [b""]
     if len(parts) > max_parts:
         raise RuntimeError(f"bundle of {len(blob)} bytes needs {len(parts)} parts, more than {max_parts}")
     bundle = os.path.join(out, "bundle")
@@ -481,6 +559,7 @@ def pack(out: str, limits: Limits = Limits()) -> list[str]:
 
 
 # ------------------------------------------------------------------ ingest
+
 
 def unpack(bundle: str, into: str) -> dict:
     """Extract BUNDLE (a directory of campaign.json and bundle.tar.gz.NN) into `into`; returns
@@ -499,12 +578,17 @@ def stamp(record: dict, step: dict) -> str:
     """One line of provenance for a filed step: its date, commit, command, device and whether
     the GPU ran anything else, from the bundle."""
     a = step["attempts"][-1]
-    alone = provenance.gpu_words(a["gpu"]) + (f"; after it: {provenance.gpu_words(a['gpu_after'])}"
-                                              if a.get("gpu_after", a["gpu"])["exclusive"] is False else "")
+    alone = provenance.gpu_words(a["gpu"]) + (
+        f"; after it: {provenance.gpu_words(a['gpu_after'])}"
+        if a.get("gpu_after", a["gpu"])["exclusive"] is False
+        else ""
+    )
     resumed = f", {len(step['attempts'])} attempts (resumed)" if len(step["attempts"]) > 1 else ""
     sha, dirty, _ = record["commit"].partition("+")
-    return (f"{a['started'][:10]}, commit {sha[:12]}{'+dirty' if dirty else ''}, `{a['command']}`, {a['device']}; {alone}; "
-            f"{step.get('wall_s', a.get('wall_s'))} s{resumed}; campaign bundle {record['code_id']}")
+    return (
+        f"{a['started'][:10]}, commit {sha[:12]}{'+dirty' if dirty else ''}, `{a['command']}`, {a['device']}; {alone}; "
+        f"{step.get('wall_s', a.get('wall_s'))} s{resumed}; campaign bundle {record['code_id']}"
+    )
 
 
 def headline(kind: str, step_dir: str) -> str:
@@ -514,16 +598,21 @@ def headline(kind: str, step_dir: str) -> str:
         met = r["first_met"]
         when = f"first at {met['wall_s'] / 60:.2f} min" if met and met.get("wall_s") is not None else "not reached"
         final = r["final"]
-        return (f"**{'met' if r['passed'] else 'not met'}**: {r['metric']} ≥ {r['threshold']:g} {when}; final "
-                f"{r['metric']} {final[r['metric']]:.3g} at {final['wall_s'] / 60 if final.get('wall_s') else float('nan'):.2f} min "
-                f"(update {final['update']})")
+        return (
+            f"**{'met' if r['passed'] else 'not met'}**: {r['metric']} ≥ {r['threshold']:g} {when}; final "
+            f"{r['metric']} {final[r['metric']]:.3g} at {final['wall_s'] / 60 if final.get('wall_s') else float('nan'):.2f} min "
+            f"(update {final['update']})"
+        )
     if kind == "sweep" and os.path.exists(os.path.join(step_dir, "best.json")):
         b = json.load(open(os.path.join(step_dir, "best.json")))
         return "best point (by training return): " + ", ".join(f"{k}={v}" for k, v in b["values"].items())
     if kind == "bench":
         return "rows merged into [benchmarks.md](benchmarks.md)"
     if kind == "gait" and os.path.exists(os.path.join(step_dir, "claims.json")):
-        return "; ".join(f"{c['claim']}: **{c['verdict']}**" for c in json.load(open(os.path.join(step_dir, "claims.json")))["claims"])
+        return "; ".join(
+            f"{c['claim']}: **{c['verdict']}**"
+            for c in json.load(open(os.path.join(step_dir, "claims.json")))["claims"]
+        )
     return "see the page"
 
 
@@ -559,7 +648,9 @@ def file_step(kind: str, name: str, src: str, docs: str, line: str, video_steps:
         text = open(os.path.join(src, "log.txt"), errors="replace").read()
         body = "\n".join(l for l in text.splitlines() if l.startswith("|")) + "\n"
     elif kind == "bench":
-        for f in sorted(glob.glob(os.path.join(src, "benchmarks*.json")) + glob.glob(os.path.join(src, "benchmarks*.md"))):
+        for f in sorted(
+            glob.glob(os.path.join(src, "benchmarks*.json")) + glob.glob(os.path.join(src, "benchmarks*.md"))
+        ):
             shutil.copy(f, docs)
             written.append(os.path.join(docs, os.path.basename(f)))
         body = "Rows merged into [../benchmarks.md](../benchmarks.md) through the bench's `--merge`.\n"
@@ -574,13 +665,17 @@ def file_step(kind: str, name: str, src: str, docs: str, line: str, video_steps:
                     if os.path.exists(os.path.join(src, study, f)):
                         shutil.copy(os.path.join(src, study, f), os.path.join(data_dir, study))
                         written.append(os.path.join(data_dir, study, f))
-        body = ("Report 1's sections of [../results.md](../results.md) regenerated from this step's studies; "
-                f"each study's {', '.join(STUDY_DATA)} are in [../data/campaign/{name}/](../data/campaign/{name}/).\n")
+        body = (
+            "Report 1's sections of [../results.md](../results.md) regenerated from this step's studies; "
+            f"each study's {', '.join(STUDY_DATA)} are in [../data/campaign/{name}/](../data/campaign/{name}/).\n"
+        )
     elif kind == "report2":
         from experiments import report2
 
-        report2.main(sorted(os.path.join(src, d) for d in os.listdir(src) if os.path.isdir(os.path.join(src, d)))
-                     + ["--out", os.path.join(docs, "results.md"), "--update-docs"])
+        report2.main(
+            sorted(os.path.join(src, d) for d in os.listdir(src) if os.path.isdir(os.path.join(src, d)))
+            + ["--out", os.path.join(docs, "results.md"), "--update-docs"]
+        )
         body = "Report 2's block of [../results.md](../results.md) decided again with this step's studies.\n"
     elif kind == "gait":
         from experiments import gait_study
@@ -592,12 +687,18 @@ def file_step(kind: str, name: str, src: str, docs: str, line: str, video_steps:
             video, frames = os.path.join(docs, "videos", f"{name}.mp4"), os.path.join(docs, "figures", f"{name}.png")
             gait_study.render(src, video, frames, video_steps)
             written += [video, frames]
-            body += (f"\n![both gaits, seed 0](../figures/{name}.png)\n\nSide by side (report reward left), rendered "
-                     f"on CPU from the bundle's checkpoints: [../videos/{name}.mp4](../videos/{name}.mp4)\n")
+            body += (
+                f"\n![both gaits, seed 0](../figures/{name}.png)\n\nSide by side (report reward left), rendered "
+                f"on CPU from the bundle's checkpoints: [../videos/{name}.mp4](../videos/{name}.mp4)\n"
+            )
         section = body.replace("](../", "](")  # results.md sits one level up from campaign/
-        write_block(os.path.join(docs, "results.md"), GAIT_BEGIN, GAIT_END,
-                    f"{GAIT_BEGIN}\n### Gait study: the biped's gait reward against the report's (issue 44)\n\n"
-                    f"{section}\nFrom: {line}\n{GAIT_END}")
+        write_block(
+            os.path.join(docs, "results.md"),
+            GAIT_BEGIN,
+            GAIT_END,
+            f"{GAIT_BEGIN}\n### Gait study: the biped's gait reward against the report's (issue 44)\n\n"
+            f"{section}\nFrom: {line}\n{GAIT_END}",
+        )
         written.append(claims_file)
     page = os.path.join(page_dir, f"{name}.md")
     with open(page, "w") as f:
@@ -621,35 +722,56 @@ def write_block(path: str, begin: str, end: str, block: str) -> None:
     """`block` (which starts with `begin` and ends with `end`) in place of the one between those
     markers in the file at `path`, or appended; the rest of the file is left as it is."""
     text = open(path).read() if os.path.exists(path) else "# Results\n"
-    text = (text[: text.index(begin)] + block + text[text.index(end) + len(end):]) if begin in text \
+    text = (
+        (text[: text.index(begin)] + block + text[text.index(end) + len(end) :])
+        if begin in text
         else text.rstrip("\n") + "\n\n" + block + "\n"
+    )
     with open(path, "w") as f:
         f.write(text)
 
 
 def campaign_block(filed: dict) -> str:
-    lines = [BEGIN, "### GPU campaign steps (generated by `python -m experiments.campaign ingest`)", "",
-             "| step | what | status | result | provenance |", "|---|---|---|---|---|"]
+    lines = [
+        BEGIN,
+        "### GPU campaign steps (generated by `python -m experiments.campaign ingest`)",
+        "",
+        "| step | what | status | result | provenance |",
+        "|---|---|---|---|---|",
+    ]
     for name, e in filed.items():
         lines.append(f"| [{name}](campaign/{name}.md) | {e['what']} | {e['status']} | {e['headline']} | {e['line']} |")
     return "\n".join(lines + ["", END])
 
 
-def ingest(bundle: str, docs: str = "docs", allow_commit: bool = False, video_steps: int | None = None,
-           stage: str | None = None) -> dict:
+def ingest(
+    bundle: str,
+    docs: str = "docs",
+    allow_commit: bool = False,
+    video_steps: int | None = None,
+    stage: str | None = None,
+) -> dict:
     """File a bundle into `docs` (see the module's doc); returns the steps filed."""
     record = json.load(open(os.path.join(bundle, "campaign.json")))
     ours = provenance.code_fingerprint()
-    step_diffs = {s["name"]: code_differences(provenance.scoped(record["code"], s.get("uses", [])),
-                                              provenance.scoped(ours, s.get("uses", [])))
-                  for s in record["steps"] if s["status"] == "done"}
+    step_diffs = {
+        s["name"]: code_differences(
+            provenance.scoped(record["code"], s.get("uses", [])), provenance.scoped(ours, s.get("uses", []))
+        )
+        for s in record["steps"]
+        if s["status"] == "done"
+    }
     diffs = list(dict.fromkeys(d for ds in step_diffs.values() for d in ds))
     if diffs and not allow_commit:
-        raise ValueError(f"bundle {bundle!r} was made by other task and learner code than this tree's (commit "
-                         f"{record['commit'][:12]}), in what its steps {sorted(n for n, d in step_diffs.items() if d)} "
-                         f"depend on: {', '.join(diffs[:12])}{' ...' if len(diffs) > 12 else ''}; "
-                         "pass --allow-commit to file it anyway, marked as such")
-    stage = stage or os.path.join(ROOT, "runs", "campaigns", record["code_id"] + "-" + record["created"][:19].replace(":", ""))
+        raise ValueError(
+            f"bundle {bundle!r} was made by other task and learner code than this tree's (commit "
+            f"{record['commit'][:12]}), in what its steps {sorted(n for n, d in step_diffs.items() if d)} "
+            f"depend on: {', '.join(diffs[:12])}{' ...' if len(diffs) > 12 else ''}; "
+            "pass --allow-commit to file it anyway, marked as such"
+        )
+    stage = stage or os.path.join(
+        ROOT, "runs", "campaigns", record["code_id"] + "-" + record["created"][:19].replace(":", "")
+    )
     unpack(bundle, stage)
     path = os.path.join(docs, STEPS_DATA)
     filed = json.load(open(path)) if os.path.exists(path) else {"steps": {}}
@@ -661,14 +783,21 @@ def ingest(bundle: str, docs: str = "docs", allow_commit: bool = False, video_st
         line = stamp(record, step) + (f"; **made by other code** ({len(other)} files differ)" if other else "")
         src = os.path.join(stage, step["name"])
         written = file_step(step["kind"], step["name"], src, docs, line, video_steps)
-        done[step["name"]] = {"what": step["what"], "kind": step["kind"], "status": "done",
-                              "date": step["attempts"][-1]["started"][:10], "commit": record["commit"],
-                              "code_id": record["code_id"] if not other else None,
-                              "code": record["code"] if not other else None, "uses": step.get("uses", []),
-                              "device": step["attempts"][-1]["device"],
-                              "exclusive": step["attempts"][-1]["gpu"]["exclusive"], "line": line,
-                              "headline": headline(step["kind"], src),
-                              "files": [os.path.relpath(w, docs) for w in written]}
+        done[step["name"]] = {
+            "what": step["what"],
+            "kind": step["kind"],
+            "status": "done",
+            "date": step["attempts"][-1]["started"][:10],
+            "commit": record["commit"],
+            "code_id": record["code_id"] if not other else None,
+            "code": record["code"] if not other else None,
+            "uses": step.get("uses", []),
+            "device": step["attempts"][-1]["device"],
+            "exclusive": step["attempts"][-1]["gpu"]["exclusive"],
+            "line": line,
+            "headline": headline(step["kind"], src),
+            "files": [os.path.relpath(w, docs) for w in written],
+        }
         print(f"[campaign] filed {step['name']}: {done[step['name']]['headline']}")
     filed["steps"].update(done)
     os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -679,6 +808,7 @@ def ingest(bundle: str, docs: str = "docs", allow_commit: bool = False, video_st
 
 
 # ------------------------------------------------------------------ command line
+
 
 def main(argv=None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -699,7 +829,9 @@ def main(argv=None) -> None:
     i.add_argument("bundle")
     i.add_argument("--docs", default="docs")
     i.add_argument("--allow-commit", action="store_true", help="file a bundle made by other task and learner code")
-    i.add_argument("--video-steps", type=int, default=None, help="video length in env steps (default: one episode; 0: none)")
+    i.add_argument(
+        "--video-steps", type=int, default=None, help="video length in env steps (default: one episode; 0: none)"
+    )
     args = p.parse_args(argv)
     try:
         if args.verb == "run":

@@ -25,6 +25,7 @@ A claim made with `tested(kind, **inputs)` also keeps the per-seed inputs of its
 published verdict can be recomputed from its record alone (`recompute`); the studies write
 those records, and `experiments.report2` commits them under docs/data/.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,8 +39,15 @@ ALPHA = 0.05
 
 def _result(effect: float, ci_half: float, p: float, n: int, direction: int, test: str, unit: str) -> dict:
     """A claim's test: effect (sign per the claim's own direction: > 0 is the claimed way), CI, p."""
-    return {"test": test, "effect": float(effect), "ci": [float(effect - ci_half), float(effect + ci_half)],
-            "p": float(p), "n": int(n), "direction": int(direction), "unit": unit}
+    return {
+        "test": test,
+        "effect": float(effect),
+        "ci": [float(effect - ci_half), float(effect + ci_half)],
+        "p": float(p),
+        "n": int(n),
+        "direction": int(direction),
+        "unit": unit,
+    }
 
 
 def trend(x: Sequence[float], y: np.ndarray, direction: str) -> dict:
@@ -55,11 +63,11 @@ def trend(x: Sequence[float], y: np.ndarray, direction: str) -> dict:
         return _result(float("nan"), float("nan"), float("nan"), S, sign, "trend", "per grid step")
     yc = (y - y.mean(0, keepdims=True)).ravel()  # seed effects removed
     xc = np.repeat(rank - rank.mean(), S)
-    sxx = float((xc ** 2).sum())
+    sxx = float((xc**2).sum())
     slope = float((xc * yc).sum() / sxx)
     df = P * S - S - 1
     resid = yc - slope * xc
-    se = math.sqrt(float((resid ** 2).sum()) / df / sxx) if df > 0 else float("nan")
+    se = math.sqrt(float((resid**2).sum()) / df / sxx) if df > 0 else float("nan")
     if not se > 0:
         return _result(sign * slope, float("nan"), float("nan"), S, sign, "trend", "per grid step")
     t = slope / se
@@ -84,20 +92,24 @@ def arms(a: Sequence[float], b: Sequence[float], better: str = "higher", paired:
         p = 2 * stats.t.sf(abs(d.mean() / se), n - 1)
         return _result(sign * d.mean(), stats.t.ppf(0.975, n - 1) * se, p, n, sign, "paired", "")
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
-    return from_stats(a.mean(), a.std(ddof=1), a.size, b.mean(), b.std(ddof=1), b.size, better) \
-        if a.size > 1 and b.size > 1 else _result(float("nan"), float("nan"), float("nan"), min(a.size, b.size), sign,
-                                                  "welch", "")
+    return (
+        from_stats(a.mean(), a.std(ddof=1), a.size, b.mean(), b.std(ddof=1), b.size, better)
+        if a.size > 1 and b.size > 1
+        else _result(float("nan"), float("nan"), float("nan"), min(a.size, b.size), sign, "welch", "")
+    )
 
 
-def from_stats(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float, n_b: int, better: str = "higher") -> dict:
+def from_stats(
+    mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float, n_b: int, better: str = "higher"
+) -> dict:
     """`arms` from published summaries (mean, sample sd with ddof 1, n per arm): Welch's test
     and the Welch–Satterthwaite CI of the difference."""
     sign = 1 if better == "higher" else -1
-    va, vb = sd_a ** 2 / n_a, sd_b ** 2 / n_b
+    va, vb = sd_a**2 / n_a, sd_b**2 / n_b
     se = math.sqrt(va + vb)
     if not se > 0:
         return _result(sign * (mean_a - mean_b), float("nan"), float("nan"), min(n_a, n_b), sign, "welch", "")
-    df = (va + vb) ** 2 / (va ** 2 / (n_a - 1) + vb ** 2 / (n_b - 1))
+    df = (va + vb) ** 2 / (va**2 / (n_a - 1) + vb**2 / (n_b - 1))
     diff = mean_a - mean_b
     p = 2 * stats.t.sf(abs(diff / se), df)
     return _result(sign * diff, stats.t.ppf(0.975, df) * se, p, min(n_a, n_b), sign, "welch", "")
@@ -157,7 +169,9 @@ def tested(kind: str, **inputs) -> dict:
 def recompute(records: list[dict]) -> list[dict]:
     """Every record's test rerun from its stored inputs, all decided together (Holm): what a
     published set of verdicts must equal."""
-    rerun = lambda r: {k: v for k, v in TESTS[r["kind"]](**r["inputs"]).items() if k != "unit"}  # the caller's unit stays
+    rerun = lambda r: {
+        k: v for k, v in TESTS[r["kind"]](**r["inputs"]).items() if k != "unit"
+    }  # the caller's unit stays
     return decide([{**r, **rerun(r)} for r in records])
 
 
@@ -168,12 +182,29 @@ def save(path: str, decided: list[dict], sources: dict[str, dict]) -> None:
     import os
 
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    clean = lambda x: ({k: clean(v) for k, v in x.items()} if isinstance(x, dict) else
-                       [clean(v) for v in x] if isinstance(x, (list, tuple)) else
-                       float(x) if isinstance(x, np.floating) else int(x) if isinstance(x, np.integer) else x)
+    clean = lambda x: (
+        {k: clean(v) for k, v in x.items()}
+        if isinstance(x, dict)
+        else [clean(v) for v in x]
+        if isinstance(x, (list, tuple))
+        else float(x)
+        if isinstance(x, np.floating)
+        else int(x)
+        if isinstance(x, np.integer)
+        else x
+    )
     with open(path, "w") as f:
-        json.dump(clean({"rule": "Holm over every claim in this file; agrees / disagrees at adjusted p < 0.05",
-                         "sources": sources, "claims": decided}), f, indent=1)
+        json.dump(
+            clean(
+                {
+                    "rule": "Holm over every claim in this file; agrees / disagrees at adjusted p < 0.05",
+                    "sources": sources,
+                    "claims": decided,
+                }
+            ),
+            f,
+            indent=1,
+        )
         f.write("\n")
 
 
@@ -210,9 +241,15 @@ def num(v: float) -> str:
 def describe(r: dict) -> str:
     """One line: verdict, effect with its 95% CI, the test, n, p and the adjusted p."""
     unit = f" {r['unit']}" if r.get("unit") else ""
-    test = {"trend": "slope over the grid, seeds as blocks", "paired": "paired t-test by seed",
-            "welch": "Welch's t-test", "spread": "per-seed sd over the settings, paired t-test by seed",
-            "best": f"against each alternative, paired by seed; decided by {r.get('against')}"}[r["test"]]
-    return (f"**{r['verdict']}**: effect {num(r['effect'])}{unit} in the claimed direction "
-            f"(95% CI {num(r['ci'][0])} to {num(r['ci'][1])}; {test}, n = {r['n']} seeds; "
-            f"p = {num(r['p'])}, Holm-adjusted {num(r['p_holm'])})")
+    test = {
+        "trend": "slope over the grid, seeds as blocks",
+        "paired": "paired t-test by seed",
+        "welch": "Welch's t-test",
+        "spread": "per-seed sd over the settings, paired t-test by seed",
+        "best": f"against each alternative, paired by seed; decided by {r.get('against')}",
+    }[r["test"]]
+    return (
+        f"**{r['verdict']}**: effect {num(r['effect'])}{unit} in the claimed direction "
+        f"(95% CI {num(r['ci'][0])} to {num(r['ci'][1])}; {test}, n = {r['n']} seeds; "
+        f"p = {num(r['p'])}, Holm-adjusted {num(r['p_holm'])})"
+    )

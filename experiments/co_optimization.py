@@ -45,6 +45,7 @@ GPU defaults (10 seeds): pendulum = preset pendulum_gpu (2048 envs, 20M env step
 ~7.5M env steps/s per program on one H100, the study ~4 min), biped = preset biped_gpu cut
 to 1024 envs and 4M env steps per seed (measured with 5 seeds: ~5 min on a shared H100).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -65,26 +66,47 @@ from ppo_mjx.config import PPOConfig
 # ---------------------------------------------------------------------- setup
 SPECS: dict[str, dict[str, Any]] = {
     "pendulum": dict(
-        param="mass", unit="kg", train_range=(0.1, 1.0), low=0.1, high=1.0,
-        sweep=list(np.round(np.linspace(0.1, 1.5, 15), 6)), tiny_sweep=[0.1, 0.55, 1.0, 1.5],
+        param="mass",
+        unit="kg",
+        train_range=(0.1, 1.0),
+        low=0.1,
+        high=1.0,
+        sweep=list(np.round(np.linspace(0.1, 1.5, 15), 6)),
+        tiny_sweep=[0.1, 0.55, 1.0, 1.5],
         # (metric key, label, "lower"/"higher" is better); the first two are the report's columns
         metrics=[("reset_time_s", "reset time (s)", "lower"), ("return", "cumulative reward", "higher")],
         extra_metrics=[("success", "success rate", "higher")],
-        curve_metric="reset_time_s", preset="pendulum_gpu", overrides={}, eval_envs=64,
+        curve_metric="reset_time_s",
+        preset="pendulum_gpu",
+        overrides={},
+        eval_envs=64,
         # Unity report's table (ten runs, "approximated average"): (reset time s, cumulative reward)
-        report={("fixed", "low"): (17, 78), ("co_opt", "low"): (19, 75), ("co_opt", "high"): (20, 66),
-                ("fixed", "high"): (31, 45), ("random_blind", "high"): (28, 49)},
+        report={
+            ("fixed", "low"): (17, 78),
+            ("co_opt", "low"): (19, 75),
+            ("co_opt", "high"): (20, 66),
+            ("fixed", "high"): (31, 45),
+            ("random_blind", "high"): (28, 49),
+        },
     ),
     "biped": dict(
-        param="torso_mass", unit="kg", train_range=(5.0, 15.0), low=5.0, high=15.0,
-        sweep=list(np.round(np.linspace(5.0, 20.0, 16), 6)), tiny_sweep=[5.0, 10.0, 15.0, 20.0],
+        param="torso_mass",
+        unit="kg",
+        train_range=(5.0, 15.0),
+        low=5.0,
+        high=15.0,
+        sweep=list(np.round(np.linspace(5.0, 20.0, 16), 6)),
+        tiny_sweep=[5.0, 10.0, 15.0, 20.0],
         metrics=[("distance", "distance (m)", "higher"), ("return", "cumulative reward", "higher")],
         extra_metrics=[("time_upright", "time upright (s)", "higher")],
-        curve_metric="distance", preset="biped_gpu",
+        curve_metric="distance",
+        preset="biped_gpu",
         # biped_gpu (4096 envs, 200M steps) resized for the study: 1024 envs and 4M steps per
         # seed. Measured on one H100 with 5 seeds: every setting walks 50-140 m and the
         # study took ~5 min (GPU shared); 10 seeds (10240 envs per program) should take ~6.
-        overrides={"total_steps": 4_000_000, "num_envs": 1024}, eval_envs=32, report={},
+        overrides={"total_steps": 4_000_000, "num_envs": 1024},
+        eval_envs=32,
+        report={},
     ),
 }
 SETTINGS = {  # key -> (report number, description, random mass?, mass input?)
@@ -93,8 +115,15 @@ SETTINGS = {  # key -> (report number, description, random mass?, mass input?)
     "random_blind": ("(5)", "random mass, no mass input (extra)", True, False),
 }
 ROWS = [("fixed", "low"), ("co_opt", "low"), ("co_opt", "high"), ("fixed", "high"), ("random_blind", "high")]
-TINY_CONFIG = dict(num_envs=16, rollout_length=16, num_epochs=2, num_minibatches=2, total_steps=16 * 16 * 4,
-                   policy_hidden=(16,), value_hidden=(16,))
+TINY_CONFIG = dict(
+    num_envs=16,
+    rollout_length=16,
+    num_epochs=2,
+    num_minibatches=2,
+    total_steps=16 * 16 * 4,
+    policy_hidden=(16,),
+    value_hidden=(16,),
+)
 TINY_SEEDS, TINY_EVAL_ENVS, GPU_SEEDS = 2, 4, 10
 
 
@@ -174,7 +203,7 @@ def convergence(result: runner.Result, fraction: float = 0.9) -> dict:
     steps = result.metrics["env_steps"][0, 0]
     wall = wall_per_update(result)
     sm = smooth(ret, max(1, U // 20))
-    final = logs.nanmean(ret[:, -max(1, U // 10):], -1)
+    final = logs.nanmean(ret[:, -max(1, U // 10) :], -1)
     out_steps, out_wall, targets, updates = [], [], [], []
     for s in range(S):
         if not np.isfinite(final[s]):
@@ -188,9 +217,15 @@ def convergence(result: runner.Result, fraction: float = 0.9) -> dict:
         updates.append(hit if hit < U else None)
         out_steps.append(float(steps[hit]) if hit < U else float("nan"))
         out_wall.append(float(wall[hit]) if hit < U else float("nan"))
-    return {"fraction": fraction, "target_return": targets, "final_return": [float(v) for v in final], "update": updates,
-            "steps": {**ci95(out_steps), "per_seed": out_steps}, "wall_s": {**ci95(out_wall), "per_seed": out_wall},
-            "total_wall_s": float(result.wall_s)}
+    return {
+        "fraction": fraction,
+        "target_return": targets,
+        "final_return": [float(v) for v in final],
+        "update": updates,
+        "steps": {**ci95(out_steps), "per_seed": out_steps},
+        "wall_s": {**ci95(out_wall), "per_seed": out_wall},
+        "total_wall_s": float(result.wall_s),
+    }
 
 
 def instability(result: runner.Result, conv: dict) -> list[float]:
@@ -212,15 +247,21 @@ def training_claims(results: dict[str, runner.Result], conv: dict) -> list[dict]
     co, fixed = conv["co_opt"], conv["fixed"]
     unstable = {k: instability(results[k], conv[k]) for k in ("co_opt", "fixed")}
     return [
-        {**claims_lib.tested("arms", a=co["steps"]["per_seed"], b=fixed["steps"]["per_seed"], better="lower"),
-         "unit": "env steps to 90% of the final return",
-         "claim": "co-optimization (1) converges faster than (2) (the report: ~20%, 25 vs 34 min)"},
-        {**claims_lib.tested("arms", a=unstable["co_opt"], b=unstable["fixed"], better="higher"),
-         "unit": "mean |return change| per update before convergence / |final return|",
-         "claim": "co-optimization's learning is less stable before convergence"},
-        {**claims_lib.tested("arms", a=co["final_return"], b=fixed["final_return"], better="higher"),
-         "unit": "final training return",
-         "claim": "co-optimization converges to a slightly higher reward"},
+        {
+            **claims_lib.tested("arms", a=co["steps"]["per_seed"], b=fixed["steps"]["per_seed"], better="lower"),
+            "unit": "env steps to 90% of the final return",
+            "claim": "co-optimization (1) converges faster than (2) (the report: ~20%, 25 vs 34 min)",
+        },
+        {
+            **claims_lib.tested("arms", a=unstable["co_opt"], b=unstable["fixed"], better="higher"),
+            "unit": "mean |return change| per update before convergence / |final return|",
+            "claim": "co-optimization's learning is less stable before convergence",
+        },
+        {
+            **claims_lib.tested("arms", a=co["final_return"], b=fixed["final_return"], better="higher"),
+            "unit": "final training return",
+            "claim": "co-optimization converges to a slightly higher reward",
+        },
     ]
 
 
@@ -229,11 +270,21 @@ def _value_index(values: Sequence[float], v: float) -> int:
     return int(np.flatnonzero(np.isclose(values, v))[0])
 
 
-def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | Sequence[int] | None = None,
-              config: PPOConfig | None = None, tiny: bool | None = None, env_options: dict | None = None,
-              values: Sequence[float] | None = None, eval_envs: int | None = None, extra: bool = True,
-              progress: bool = True, max_parallel: int | None = None, eval_seed: int = 12345,
-              resume: bool = False) -> dict:
+def run_study(
+    env_name: str = "pendulum",
+    out: str | None = None,
+    seeds: int | Sequence[int] | None = None,
+    config: PPOConfig | None = None,
+    tiny: bool | None = None,
+    env_options: dict | None = None,
+    values: Sequence[float] | None = None,
+    eval_envs: int | None = None,
+    extra: bool = True,
+    progress: bool = True,
+    max_parallel: int | None = None,
+    eval_seed: int = 12345,
+    resume: bool = False,
+) -> dict:
     """Train the settings, evaluate them at pinned masses, write table.md, generalization.png,
     training_curves.png and results.json into `out`; returns the results dict. `resume`
     continues each setting's run from its checkpoint (a finished one is only loaded), so an
@@ -253,38 +304,63 @@ def run_study(env_name: str = "pendulum", out: str | None = None, seeds: int | S
     settings = [k for k in SETTINGS if extra or k != "random_blind"]
     param = spec["param"]
     os.makedirs(out, exist_ok=True)
-    print(f"[co-opt] {env_name}: {len(settings)} settings x {len(seeds)} seeds (vmapped), "
-          f"{config.num_envs} envs x {config.num_updates} updates = {config.num_updates * config.batch_size:,} "
-          f"env steps per seed; evaluation at {len(values)} {param} values x {eval_envs} envs")
+    print(
+        f"[co-opt] {env_name}: {len(settings)} settings x {len(seeds)} seeds (vmapped), "
+        f"{config.num_envs} envs x {config.num_updates} updates = {config.num_updates * config.batch_size:,} "
+        f"env steps per seed; evaluation at {len(values)} {param} values x {eval_envs} envs"
+    )
 
     results = train_settings(env_name, settings, config, seeds, env_options, out, resume, progress, max_parallel)
-    per_seed, eval_wall = evaluate_settings(env_name, settings, results, config, values, eval_envs, env_options,
-                                            eval_seed)
-    summary, curves = summarize(env_name, settings, results, per_seed, eval_wall, values, config, seeds, eval_envs,
-                                tiny, out, extra, eval_seed)
+    per_seed, eval_wall = evaluate_settings(
+        env_name, settings, results, config, values, eval_envs, env_options, eval_seed
+    )
+    summary, curves = summarize(
+        env_name, settings, results, per_seed, eval_wall, values, config, seeds, eval_envs, tiny, out, extra, eval_seed
+    )
     write_report(summary, curves, results, out)
     return summary
 
 
-def train_settings(env_name: str, settings: Sequence[str], config: PPOConfig, seeds: list[int],
-                   env_options: dict | None, out: str, resume: bool = False, progress: bool = True,
-                   max_parallel: int | None = None) -> dict[str, runner.Result]:
+def train_settings(
+    env_name: str,
+    settings: Sequence[str],
+    config: PPOConfig,
+    seeds: list[int],
+    env_options: dict | None,
+    out: str,
+    resume: bool = False,
+    progress: bool = True,
+    max_parallel: int | None = None,
+) -> dict[str, runner.Result]:
     """Each setting's seeds as one vmapped run in out/<setting>/ (resumed or only loaded with `resume`)."""
     results: dict[str, runner.Result] = {}
     for key in settings:
         opts = setting_options(env_name, key, env_options)
-        exp = runner.Experiment(env=env_name, configs=[config], seeds=seeds, env_options=opts,
-                                name=f"{env_name} {SETTINGS[key][0]} {key}")
-        results[key] = runner.resume_or_run(exp, os.path.join(out, key), resume, progress=progress,
-                                            max_parallel=max_parallel)
+        exp = runner.Experiment(
+            env=env_name, configs=[config], seeds=seeds, env_options=opts, name=f"{env_name} {SETTINGS[key][0]} {key}"
+        )
+        results[key] = runner.resume_or_run(
+            exp, os.path.join(out, key), resume, progress=progress, max_parallel=max_parallel
+        )
         sps = results[key].metrics["steps_per_s"][0, 0]
-        print(f"[co-opt] trained {SETTINGS[key][0]} {key} in {results[key].wall_s:.1f} s "
-              f"({np.median(sps[1:] if sps.size > 1 else sps):,.0f} env steps/s after the first chunk)", flush=True)
+        print(
+            f"[co-opt] trained {SETTINGS[key][0]} {key} in {results[key].wall_s:.1f} s "
+            f"({np.median(sps[1:] if sps.size > 1 else sps):,.0f} env steps/s after the first chunk)",
+            flush=True,
+        )
     return results
 
 
-def evaluate_settings(env_name: str, settings: Sequence[str], results: dict[str, runner.Result], config: PPOConfig,
-                      values: list[float], eval_envs: int, env_options: dict | None, eval_seed: int):
+def evaluate_settings(
+    env_name: str,
+    settings: Sequence[str],
+    results: dict[str, runner.Result],
+    config: PPOConfig,
+    values: list[float],
+    eval_envs: int,
+    env_options: dict | None,
+    eval_seed: int,
+):
     """Every seed's policy of every setting at every pinned mass (one program per setting) ->
     ({setting: {metric: [S, V] per-seed means over the envs}}, {setting: evaluation seconds})."""
     spec = SPECS[env_name]
@@ -299,9 +375,16 @@ def evaluate_settings(env_name: str, settings: Sequence[str], results: dict[str,
         env = eval_envs_by_observe[observe]
         batch = evaluate.stack_policies(results[key])
         t0 = time.time()
-        stats = evaluate.evaluate_at_params_jit(env, config, batch.params, batch.obs_stats,
-                                                {spec["param"]: np.asarray(values, np.float32)},
-                                                jax.random.PRNGKey(eval_seed), eval_envs, None)
+        stats = evaluate.evaluate_at_params_jit(
+            env,
+            config,
+            batch.params,
+            batch.obs_stats,
+            {spec["param"]: np.asarray(values, np.float32)},
+            jax.random.PRNGKey(eval_seed),
+            eval_envs,
+            None,
+        )
         stats = jax.device_get(stats)
         eval_wall[key] = time.time() - t0
         print(f"[co-opt] evaluated {key} in {eval_wall[key]:.1f} s", flush=True)
@@ -309,17 +392,30 @@ def evaluate_settings(env_name: str, settings: Sequence[str], results: dict[str,
     return per_seed, eval_wall
 
 
-def summarize(env_name: str, settings: Sequence[str], results: dict[str, runner.Result], per_seed: dict,
-              eval_wall: dict, values: list[float], config: PPOConfig, seeds: list[int], eval_envs: int, tiny: bool,
-              out: str, extra: bool, eval_seed: int) -> tuple[dict, dict]:
+def summarize(
+    env_name: str,
+    settings: Sequence[str],
+    results: dict[str, runner.Result],
+    per_seed: dict,
+    eval_wall: dict,
+    values: list[float],
+    config: PPOConfig,
+    seeds: list[int],
+    eval_envs: int,
+    tiny: bool,
+    out: str,
+    extra: bool,
+    eval_seed: int,
+) -> tuple[dict, dict]:
     """(The study's results: the report's table rows, every claim tested and decided, Holm over
     all of them, convergence and the per-seed evaluation; the generalization curves
     {setting: {metric: [ci95 per value]}})."""
     spec = SPECS[env_name]
     param, unit = spec["param"], spec["unit"]
     metric_keys = [m for m, _, _ in spec["metrics"] + spec["extra_metrics"]]
-    curves = {key: {m: [ci95(per_seed[key][m][:, v]) for v in range(len(values))] for m in metric_keys}
-              for key in settings}
+    curves = {
+        key: {m: [ci95(per_seed[key][m][:, v]) for v in range(len(values))] for m in metric_keys} for key in settings
+    }
 
     def cell(key: str, which: str, metric: str) -> dict:
         v = _value_index(values, spec[which])
@@ -330,18 +426,36 @@ def summarize(env_name: str, settings: Sequence[str], results: dict[str, runner.
     for key, which in ROWS:
         if key not in settings:
             continue
-        rows.append({"setting": key, "policy": SETTINGS[key][0], "description": SETTINGS[key][1], "at": which,
-                     "value": spec[which], "metrics": {m: cell(key, which, m) for m in metric_keys},
-                     "report": spec["report"].get((key, which))})
+        rows.append(
+            {
+                "setting": key,
+                "policy": SETTINGS[key][0],
+                "description": SETTINGS[key][1],
+                "at": which,
+                "value": spec[which],
+                "metrics": {m: cell(key, which, m) for m in metric_keys},
+                "report": spec["report"].get((key, which)),
+            }
+        )
 
     claims = [
-        ("A", "the fixed-mass policy (2) is best on the mass it was trained on: (2) beats (1) at the low mass",
-         ("fixed", "low"), ("co_opt", "low")),
+        (
+            "A",
+            "the fixed-mass policy (2) is best on the mass it was trained on: (2) beats (1) at the low mass",
+            ("fixed", "low"),
+            ("co_opt", "low"),
+        ),
         ("B", "co-optimization generalises: (1) beats (2) at the high mass", ("co_opt", "high"), ("fixed", "high")),
     ]
     if extra:
-        claims.append(("extra", "it is the mass input, not randomisation: (1) beats (5) at the high mass",
-                       ("co_opt", "high"), ("random_blind", "high")))
+        claims.append(
+            (
+                "extra",
+                "it is the mass input, not randomisation: (1) beats (5) at the high mass",
+                ("co_opt", "high"),
+                ("random_blind", "high"),
+            )
+        )
     verdicts = []
     for name, claim, a, b in claims:
         per_metric = {m: compare(cell(*a, m), cell(*b, m), better) for m, _, better in spec["metrics"]}
@@ -354,20 +468,50 @@ def summarize(env_name: str, settings: Sequence[str], results: dict[str, runner.
     curve_claims = [{**c, **next(decided)} for c in curve_claims]
 
     summary = {
-        "env": env_name, "param": param, "unit": unit, "train_range": list(spec["train_range"]),
-        "low": spec["low"], "high": spec["high"], "values": values, "seeds": seeds, "eval_envs": eval_envs,
-        "tiny": tiny, "config": config.to_dict(), "env_steps_per_seed": config.num_updates * config.batch_size,
-        "settings": {key: {"policy": SETTINGS[key][0], "description": SETTINGS[key][1],
-                           "env_options": results[key].experiment.env_options, "run_dir": os.path.join(out, key),
-                           "train_wall_s": float(results[key].wall_s), "eval_wall_s": float(eval_wall[key]),
-                           "split": results[key].split, "convergence": conv[key]}
-                     for key in settings},
-        "evaluation": {key: {**{m: {"mean": [c["mean"] for c in curves[key][m]], "ci": [c["ci"] for c in curves[key][m]],
-                                    "per_seed": np.asarray(per_seed[key][m]).tolist()} for m in metric_keys},
-                             "length": {"per_seed": np.asarray(per_seed[key]["length"]).tolist()}}
-                       for key in settings},
-        "eval_seed": eval_seed, "provenance": provenance.collect(),
-        "table": rows, "verdicts": verdicts, "training_claims": curve_claims,
+        "env": env_name,
+        "param": param,
+        "unit": unit,
+        "train_range": list(spec["train_range"]),
+        "low": spec["low"],
+        "high": spec["high"],
+        "values": values,
+        "seeds": seeds,
+        "eval_envs": eval_envs,
+        "tiny": tiny,
+        "config": config.to_dict(),
+        "env_steps_per_seed": config.num_updates * config.batch_size,
+        "settings": {
+            key: {
+                "policy": SETTINGS[key][0],
+                "description": SETTINGS[key][1],
+                "env_options": results[key].experiment.env_options,
+                "run_dir": os.path.join(out, key),
+                "train_wall_s": float(results[key].wall_s),
+                "eval_wall_s": float(eval_wall[key]),
+                "split": results[key].split,
+                "convergence": conv[key],
+            }
+            for key in settings
+        },
+        "evaluation": {
+            key: {
+                **{
+                    m: {
+                        "mean": [c["mean"] for c in curves[key][m]],
+                        "ci": [c["ci"] for c in curves[key][m]],
+                        "per_seed": np.asarray(per_seed[key][m]).tolist(),
+                    }
+                    for m in metric_keys
+                },
+                "length": {"per_seed": np.asarray(per_seed[key]["length"]).tolist()},
+            }
+            for key in settings
+        },
+        "eval_seed": eval_seed,
+        "provenance": provenance.collect(),
+        "table": rows,
+        "verdicts": verdicts,
+        "training_claims": curve_claims,
         "speedup": _speedup(conv),
     }
     return summary, curves
@@ -382,14 +526,23 @@ def write_report(summary: dict, curves: dict, results: dict[str, runner.Result],
     metric_keys = [m for m, _, _ in spec["metrics"] + spec["extra_metrics"]]
     conv = {key: summary["settings"][key]["convergence"] for key in settings}
     labels = {key: f"{SETTINGS[key][0]} {SETTINGS[key][1]}" for key in settings}
-    plot_generalization(values, {labels[k]: {m: curves[k][m] for m in metric_keys} for k in settings},
-                        spec["metrics"], os.path.join(out, "generalization.png"),
-                        train_range=spec["train_range"], fixed_value=spec["low"], xlabel=f"{param} ({unit})",
-                        title=f"{env_name}: generalization over {param} (mean ± 95% CI over {len(seeds)} seeds)")
-    plot_training_curves({labels[k]: results[k] for k in settings}, ["episode_return", spec["curve_metric"]],
-                         os.path.join(out, "training_curves.png"),
-                         marks={labels[k]: conv[k]["steps"]["mean"] for k in settings},
-                         title=f"{env_name}: training (mean ± std over {len(seeds)} seeds)")
+    plot_generalization(
+        values,
+        {labels[k]: {m: curves[k][m] for m in metric_keys} for k in settings},
+        spec["metrics"],
+        os.path.join(out, "generalization.png"),
+        train_range=spec["train_range"],
+        fixed_value=spec["low"],
+        xlabel=f"{param} ({unit})",
+        title=f"{env_name}: generalization over {param} (mean ± 95% CI over {len(seeds)} seeds)",
+    )
+    plot_training_curves(
+        {labels[k]: results[k] for k in settings},
+        ["episode_return", spec["curve_metric"]],
+        os.path.join(out, "training_curves.png"),
+        marks={labels[k]: conv[k]["steps"]["mean"] for k in settings},
+        title=f"{env_name}: training (mean ± std over {len(seeds)} seeds)",
+    )
     with open(os.path.join(out, "results.json"), "w") as f:
         json.dump(jsonable(summary), f, indent=2)
     with open(os.path.join(out, "table.md"), "w") as f:
@@ -438,13 +591,15 @@ def table_markdown(summary: dict, spec: dict) -> str:
     cfg = summary["config"]
     lo, hi = summary["train_range"]
     lines = [
-        f"# Co-optimization study: {env}", "",
+        f"# Co-optimization study: {env}",
+        "",
         f"Parameter `{param}`: training range {lo:g}–{hi:g} {unit}, fixed/low {summary['low']:g} {unit}, "
         f"high {summary['high']:g} {unit}. {n} seeds per setting (vmapped in one program each), "
         f"{cfg['num_envs']} envs, {summary['env_steps_per_seed']:,} env steps per seed. "
         f"Evaluation: deterministic policy, first episode of {summary['eval_envs']} envs per seed and {param} "
         f"value (same initial states for all); per-seed values are means over those envs. "
-        f"Cells: mean ± 95% CI over seeds (t-distribution, n = {n}).", "",
+        f"Cells: mean ± 95% CI over seeds (t-distribution, n = {n}).",
+        "",
     ]
     has_report = any(r["report"] for r in summary["table"])
     head = "| policy | trained on | evaluated at | " + " | ".join(lbl for _, lbl, _ in metrics) + " |"
@@ -461,8 +616,11 @@ def table_markdown(summary: dict, spec: dict) -> str:
         lines.append(line)
     lines += ["", "## Observations", ""]
     if has_report:
-        lines += ["(The report's prose swaps the policy numbers in A and B; the claims below follow its table "
-                  "and reasoning.)", ""]
+        lines += [
+            "(The report's prose swaps the policy numbers in A and B; the claims below follow its table "
+            "and reasoning.)",
+            "",
+        ]
     for v in summary["verdicts"]:
         parts = []
         for m, label, better in spec["metrics"]:
@@ -473,35 +631,57 @@ def table_markdown(summary: dict, spec: dict) -> str:
             parts.append(f"{label}: {claims_lib.describe(c)} ({fmt(a)} vs {fmt(b)}, {better} is better; {overlap})")
         name = "Extra" if v["name"] == "extra" else v["name"]
         lines.append(f"- **{name}** — {v['claim']}. " + "; ".join(parts) + ".")
-    lines += ["", "## Convergence", "",
-              "Env steps and wall-clock (including compilation; seeds of a setting share one program) until the "
-              "training return, smoothed over 5% of the updates, reaches 90% of its own final return (mean of the "
-              "last 10% of updates) and stays there to the end.", "",
-              "| policy | final return | env steps to 90% | wall-clock to 90% (s) | training wall-clock (s) |",
-              "|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## Convergence",
+        "",
+        "Env steps and wall-clock (including compilation; seeds of a setting share one program) until the "
+        "training return, smoothed over 5% of the updates, reaches 90% of its own final return (mean of the "
+        "last 10% of updates) and stays there to the end.",
+        "",
+        "| policy | final return | env steps to 90% | wall-clock to 90% (s) | training wall-clock (s) |",
+        "|---|---|---|---|---|",
+    ]
     for key, s in summary["settings"].items():
         c = s["convergence"]
-        lines.append(f"| {s['policy']} {s['description']} | {fmt(ci95(c['final_return']))} | "
-                     f"{fmt(c['steps'], 4)} | {fmt(c['wall_s'])} | {s['train_wall_s']:.1f} |")
-    lines += [""] + [f"- **Claim \"{c['claim']}\":** {claims_lib.describe(c)}" for c in summary.get("training_claims", [])]
+        lines.append(
+            f"| {s['policy']} {s['description']} | {fmt(ci95(c['final_return']))} | "
+            f"{fmt(c['steps'], 4)} | {fmt(c['wall_s'])} | {s['train_wall_s']:.1f} |"
+        )
+    lines += [""] + [
+        f'- **Claim "{c["claim"]}":** {claims_lib.describe(c)}' for c in summary.get("training_claims", [])
+    ]
     sp = summary.get("speedup") or {}
     if sp and np.isfinite(sp["steps_ratio_co_opt_over_fixed"]):
         r = sp["steps_ratio_co_opt_over_fixed"]
-        lines += ["", f"Co-optimization (1) needed {r:.2f}× the env steps of (2) to reach 90% "
-                      f"({(1 - r) * 100:+.0f}% {'faster' if r < 1 else 'slower'}; wall-clock ratio "
-                      f"{sp['wall_ratio_co_opt_over_fixed']:.2f}). The Unity report found (1) ~20% faster "
-                      "(25 vs 34 min)."]
-    lines += ["", "Files: `generalization.png` (metrics over " + param + ", training range shaded), "
-              "`training_curves.png`, `results.json` (all numbers, per seed); run directories "
-              + ", ".join(f"`{k}/`" for k in summary["settings"])
-              + " (reload with `ppo_mjx.load_policy(dir, index=seed)`)."]
+        lines += [
+            "",
+            f"Co-optimization (1) needed {r:.2f}× the env steps of (2) to reach 90% "
+            f"({(1 - r) * 100:+.0f}% {'faster' if r < 1 else 'slower'}; wall-clock ratio "
+            f"{sp['wall_ratio_co_opt_over_fixed']:.2f}). The Unity report found (1) ~20% faster "
+            "(25 vs 34 min).",
+        ]
+    lines += [
+        "",
+        "Files: `generalization.png` (metrics over " + param + ", training range shaded), "
+        "`training_curves.png`, `results.json` (all numbers, per seed); run directories "
+        + ", ".join(f"`{k}/`" for k in summary["settings"])
+        + " (reload with `ppo_mjx.load_policy(dir, index=seed)`).",
+    ]
     return "\n".join(lines) + "\n"
 
 
 # -------------------------------------------------------------------- plots
-def plot_generalization(values: Sequence[float], curves: dict[str, dict[str, list[dict]]],
-                        metrics: Sequence[tuple], path: str, train_range: tuple[float, float] | None = None,
-                        fixed_value: float | None = None, xlabel: str = "", title: str = ""):
+def plot_generalization(
+    values: Sequence[float],
+    curves: dict[str, dict[str, list[dict]]],
+    metrics: Sequence[tuple],
+    path: str,
+    train_range: tuple[float, float] | None = None,
+    fixed_value: float | None = None,
+    xlabel: str = "",
+    title: str = "",
+):
     """One panel per metric: for each label, mean ± 95% CI (dicts from `ci95`) over `values`;
     the training range is shaded and the fixed training value marked, so extrapolation shows.
 
@@ -533,8 +713,13 @@ def plot_generalization(values: Sequence[float], curves: dict[str, dict[str, lis
     return fig
 
 
-def plot_training_curves(results: dict[str, runner.Result], metrics: Sequence[str], path: str,
-                         marks: dict[str, float] | None = None, title: str = ""):
+def plot_training_curves(
+    results: dict[str, runner.Result],
+    metrics: Sequence[str],
+    path: str,
+    marks: dict[str, float] | None = None,
+    title: str = "",
+):
     """Panels of `metrics` vs env steps, mean ± std over seeds, one line per labelled Result;
     `marks` draws a dashed vertical line per label (e.g. steps to 90% of final return).
     Saves to `path` and returns the matplotlib Figure."""
@@ -549,7 +734,7 @@ def plot_training_curves(results: dict[str, runner.Result], metrics: Sequence[st
             steps = res.metrics["env_steps"][0, 0]
             vals = res.metrics[metric][0]
             mean, std = logs.nanmean(vals, 0), logs.nanstd(vals, 0)
-            line, = ax.plot(steps, mean, label=name)
+            (line,) = ax.plot(steps, mean, label=name)
             ax.fill_between(steps, mean - std, mean + std, alpha=0.2, color=line.get_color())
             if marks and name in marks and np.isfinite(marks[name]) and metric == "episode_return":
                 ax.axvline(marks[name], color=line.get_color(), ls="--", lw=1)
@@ -568,8 +753,12 @@ def plot_training_curves(results: dict[str, runner.Result], metrics: Sequence[st
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m experiments.co_optimization", description=__doc__.split("\n\n")[0])
     parser.add_argument("env", choices=sorted(SPECS))
-    cli.add_study_args(parser, "runs/co_optimization-ENV", f"{GPU_SEEDS}; tiny {TINY_SEEDS}",
-                       "pendulum_gpu / biped_gpu with the study's sizing")
+    cli.add_study_args(
+        parser,
+        "runs/co_optimization-ENV",
+        f"{GPU_SEEDS}; tiny {TINY_SEEDS}",
+        "pendulum_gpu / biped_gpu with the study's sizing",
+    )
     parser.add_argument("--values", default=None, help="comma-separated masses for the generalization curve")
     parser.add_argument("--no-extra", action="store_true", help="skip the extra setting (5)")
     parser.add_argument("--resume", action="store_true", help="continue the stopped study in --out (same arguments)")
@@ -587,11 +776,25 @@ def main(argv=None) -> None:
         raise ValueError(f"--resume: {out!r} holds no study to continue; drop --resume to start one")
     for key in SETTINGS:
         setting_options(args.env, key, env_opts)
-    run_study(args.env, out, [args.seed + i for i in range(seeds)], config, tiny, env_opts, values, args.eval_envs,
-              extra=not args.no_extra, progress=not args.no_progress, max_parallel=args.max_parallel, resume=args.resume)
+    run_study(
+        args.env,
+        out,
+        [args.seed + i for i in range(seeds)],
+        config,
+        tiny,
+        env_opts,
+        values,
+        args.eval_envs,
+        extra=not args.no_extra,
+        progress=not args.no_progress,
+        max_parallel=args.max_parallel,
+        resume=args.resume,
+    )
     print(open(os.path.join(out, "table.md")).read())
-    print(f"[co-opt] wrote {out}: table.md, generalization.png, training_curves.png, results.json, "
-          + ", ".join(f"{k}/" for k in SETTINGS if not (args.no_extra and k == "random_blind")))
+    print(
+        f"[co-opt] wrote {out}: table.md, generalization.png, training_curves.png, results.json, "
+        + ", ".join(f"{k}/" for k in SETTINGS if not (args.no_extra and k == "random_blind"))
+    )
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ study", before any data) are tested as one Holm family:
 Writes DIR/run/ (the sweep), DIR/results.json (per-seed metrics), DIR/claims.json (the tested
 claims with their inputs) and DIR/gait.md (the table and the verdicts).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,11 +31,24 @@ from ppo_mjx import cli, presets, provenance
 STUDY = "gait study biped"
 PRESET = "biped_gait"
 TERMS = tuple(presets.BIPED_GAIT_WEIGHTS)
-METRICS = ("distance", "mean_speed", "flight", "single_support", "double_support", "cadence", "stride_length",
-           "pitch_range", "torque_rms", "contact_symmetry", "fell")
+METRICS = (
+    "distance",
+    "mean_speed",
+    "flight",
+    "single_support",
+    "double_support",
+    "cadence",
+    "stride_length",
+    "pitch_range",
+    "torque_rms",
+    "contact_symmetry",
+    "fell",
+)
 # (metric, the way the gait arm should go, the fraction of the report arm it is held against, the claim)
-CLAIMS = (("flight", "lower", 0.5, "the gait reward halves the time in flight"),
-          ("distance", "higher", 0.7, "the gait reward keeps >= 70% of the report reward's distance"))
+CLAIMS = (
+    ("flight", "lower", 0.5, "the gait reward halves the time in flight"),
+    ("distance", "higher", 0.7, "the gait reward keeps >= 70% of the report reward's distance"),
+)
 
 
 def report_weights() -> dict[str, float]:
@@ -58,8 +72,20 @@ def train(out: str, seeds: int, overrides: dict, env_options: dict, max_seconds=
     preset = presets.get(PRESET)
     base = preset.build_config(**overrides).validate()
     options = {**preset.env_options, **env_options}
-    return sweep.sweep("biped", base, grid(), list(range(seeds)), os.path.join(out, "run"), options,
-                       name="gait reward vs the report's on biped", max_seconds=max_seconds, resume=resume) is not None
+    return (
+        sweep.sweep(
+            "biped",
+            base,
+            grid(),
+            list(range(seeds)),
+            os.path.join(out, "run"),
+            options,
+            name="gait reward vs the report's on biped",
+            max_seconds=max_seconds,
+            resume=resume,
+        )
+        is not None
+    )
 
 
 def analyse(out: str, eval_envs: int) -> dict:
@@ -70,14 +96,14 @@ def analyse(out: str, eval_envs: int) -> dict:
     per_seed = {arm: {m: rows[i][f"{m}_per_seed"] for m in METRICS} for i, arm in enumerate(ARMS)}
     records = []
     for metric, better, fraction, claim in CLAIMS:
-        record = claims.tested("arms", a=per_seed["gait"][metric],
-                               b=[fraction * v for v in per_seed["report"][metric]], better=better)
+        record = claims.tested(
+            "arms", a=per_seed["gait"][metric], b=[fraction * v for v in per_seed["report"][metric]], better=better
+        )
         records.append({**record, "study": STUDY, "claim": claim, "unit": metric})
     decided = claims.decide(records)
     made = provenance.collect()
     claims.save(os.path.join(out, "claims.json"), decided, {STUDY: {"dir": out, "provenance": made}})
-    results = {"study": STUDY, "eval_envs": eval_envs, "arms": list(ARMS), "per_seed": per_seed,
-               "provenance": made}
+    results = {"study": STUDY, "eval_envs": eval_envs, "arms": list(ARMS), "per_seed": per_seed, "provenance": made}
     with open(os.path.join(out, "results.json"), "w") as f:
         json.dump(results, f, indent=1)
     with open(os.path.join(out, "gait.md"), "w") as f:
@@ -88,9 +114,13 @@ def analyse(out: str, eval_envs: int) -> dict:
 def markdown(per_seed: dict, decided: list[dict], made: dict) -> str:
     """The two gaits' metrics (mean ± 95% CI over seeds) and the claims' verdicts."""
     n = len(per_seed["report"]["distance"])
-    lines = [f"Gait study, biped ({provenance.line(made)}): {n} seeds per arm, every policy deterministic on the "
-             "same first episodes, fall detection on; mean ± 95% CI half-width over seeds.", "",
-             "| metric | report reward | gait reward (biped_gait) |", "|---|---|---|"]
+    lines = [
+        f"Gait study, biped ({provenance.line(made)}): {n} seeds per arm, every policy deterministic on the "
+        "same first episodes, fall detection on; mean ± 95% CI half-width over seeds.",
+        "",
+        "| metric | report reward | gait reward (biped_gait) |",
+        "|---|---|---|",
+    ]
     for m in METRICS:
         cells = []
         for arm in ARMS:
@@ -115,7 +145,8 @@ def render(out: str, video: str | None, frames_png: str | None, steps: int | Non
         length = steps or int(policy.env.episode_length)
         act = lambda obs, key, policy=policy: policy.act(obs)
         _, _, traj = jax.jit(evaluate.run_episodes, static_argnums=(0, 1, 3, 4, 5))(
-            policy.env, act, jax.random.PRNGKey(0), length, 1, True)
+            policy.env, act, jax.random.PRNGKey(0), length, 1, True
+        )
         drawn.append((policy.env.render(traj), 1.0 / policy.env.dt))
     frames = np.concatenate([drawn[0][0], drawn[1][0]], axis=2)  # [T, H, 2W, 3]
     if video:
@@ -133,7 +164,7 @@ def render(out: str, video: str | None, frames_png: str | None, steps: int | Non
         for row, arm in enumerate(ARMS):
             for col, t in enumerate(picks):
                 ax = axes[row, col]
-                ax.imshow(frames[t, :, row * width:(row + 1) * width])
+                ax.imshow(frames[t, :, row * width : (row + 1) * width])
                 ax.set_xticks([]), ax.set_yticks([])
                 if row == 0:
                     ax.set_title(f"t = {t * (1.0 / drawn[0][1]):.1f} s", fontsize=9)
@@ -147,14 +178,21 @@ def render(out: str, video: str | None, frames_png: str | None, steps: int | Non
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m experiments.gait_study", description=__doc__.split("\n\n")[0])
-    p.add_argument("command", nargs="?", default="run", choices=("run", "analyse", "render"),
-                   help="run: train and analyse; analyse: evaluate a trained --out again; render: draw both gaits")
+    p.add_argument(
+        "command",
+        nargs="?",
+        default="run",
+        choices=("run", "analyse", "render"),
+        help="run: train and analyse; analyse: evaluate a trained --out again; render: draw both gaits",
+    )
     p.add_argument("--out", required=True)
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--eval-envs", type=int, default=64, help="first episodes per (arm, seed)")
     p.add_argument("--num-envs", type=int, default=None)
     p.add_argument("--total-steps", type=int, default=None)
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config field or env option of both arms")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="config field or env option of both arms"
+    )
     p.add_argument("--video", default=None, help="render: the side-by-side MP4")
     p.add_argument("--frames", default=None, help="render: a PNG of six frames per gait")
     p.add_argument("--steps", type=int, default=None, help="render: control steps (default: one episode)")

@@ -12,6 +12,7 @@ must switch IK branches somewhere in the yaw range, since joint 7 spans only 5.8
 stopped (`fixable_in_place`), which tells a correction the policy did not make from a turn
 through a joint stop that no correction fixes.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,7 +45,7 @@ def reachable_fraction(num_targets: int, restarts: int = 5, seed: int = 0) -> tu
         for attempt in range(1 + restarts):
             q = q_home.copy()
             if attempt:
-                q[:franka.ARM_DOF] = rng.uniform(m.jnt_range[:franka.ARM_DOF, 0], m.jnt_range[:franka.ARM_DOF, 1])
+                q[: franka.ARM_DOF] = rng.uniform(m.jnt_range[: franka.ARM_DOF, 0], m.jnt_range[: franka.ARM_DOF, 1])
             _, pos_err, orient_err = franka.solve_ik(m, q, pos, quat, iterations=400)
             best = min(best, (pos_err, orient_err), key=lambda e: max(np.divide(e, franka.REACH_SUCCESS)))
             if _succeeds(pos_err, orient_err):
@@ -69,7 +70,9 @@ def branch_reach(m, pos: np.ndarray, yaws: np.ndarray, tolerance: tuple[float, f
     for row, order in enumerate((range(len(yaws)), range(len(yaws) - 1, -1, -1))):
         q = np.asarray(m.key("home").qpos).copy()
         for n, i in enumerate(order):
-            q[:franka.ARM_DOF], pos_err, orient_err = franka.solve_ik(m, q, pos, quats[i], iterations=600 if n == 0 else 200)
+            q[: franka.ARM_DOF], pos_err, orient_err = franka.solve_ik(
+                m, q, pos, quats[i], iterations=600 if n == 0 else 200
+            )
             reached[row, i] = pos_err < tolerance[0] and orient_err < tolerance[1]
     return reached
 
@@ -128,15 +131,26 @@ def success_by_yaw(policy, num_envs: int = 512, bins: int = 8, seed: int = 0, fi
     rows = []
     for b in range(bins):
         k = which == b
-        rows.append({"yaw_low": float(edges[b]), "yaw_high": float(edges[b + 1]), "episodes": int(k.sum()),
-                     "success": float(ok[k].mean()) if k.any() else float("nan"),
-                     "pos_error_median": _median(pos[k]), "orient_error_median": _median(orient[k]),
-                     "joint7_hits_median": _median(q7[k & ok]), "joint7_misses_median": _median(q7[k & ~ok])})
+        rows.append(
+            {
+                "yaw_low": float(edges[b]),
+                "yaw_high": float(edges[b + 1]),
+                "episodes": int(k.sum()),
+                "success": float(ok[k].mean()) if k.any() else float("nan"),
+                "pos_error_median": _median(pos[k]),
+                "orient_error_median": _median(orient[k]),
+                "joint7_hits_median": _median(q7[k & ok]),
+                "joint7_misses_median": _median(q7[k & ~ok]),
+            }
+        )
     if fix_misses:
         missed = np.flatnonzero(~ok)
-        fixed = fixable_in_place(policy.env.mj_model, qpos[missed],
-                                 np.asarray(state.info["target_pos"], np.float64)[missed],
-                                 np.asarray(state.info["target_quat"], np.float64)[missed])
+        fixed = fixable_in_place(
+            policy.env.mj_model,
+            qpos[missed],
+            np.asarray(state.info["target_pos"], np.float64)[missed],
+            np.asarray(state.info["target_quat"], np.float64)[missed],
+        )
         for b, row in enumerate(rows):
             in_bin = which[missed] == b
             row["misses_fixed_in_place"] = float(fixed[in_bin].mean()) if in_bin.any() else float("nan")
@@ -150,13 +164,26 @@ def _signed(x: float) -> str:
 def yaw_table(rows: list[dict]) -> str:
     """Markdown table of `success_by_yaw` rows (with their misses_fixed_in_place column if any)."""
     fixes = "misses_fixed_in_place" in rows[0]
-    head = ["target yaw (rad)", "episodes", "success", "median pos error (cm)", "median orient error (rad)",
-            "joint 7 at the end, median of hits / misses (rad)"] + (["misses IK fixes from their last pose"] if fixes else [])
-    body = [[f"[{r['yaw_low']:+.2f}, {r['yaw_high']:+.2f})", str(r["episodes"]), f"{r['success']:.2f}",
-             f"{100 * r['pos_error_median']:.2f}", f"{r['orient_error_median']:.3f}",
-             f"{_signed(r['joint7_hits_median'])} / {_signed(r['joint7_misses_median'])}"]
-            + (["-" if np.isnan(r["misses_fixed_in_place"]) else f"{r['misses_fixed_in_place']:.2f}"] if fixes else [])
-            for r in rows]
+    head = [
+        "target yaw (rad)",
+        "episodes",
+        "success",
+        "median pos error (cm)",
+        "median orient error (rad)",
+        "joint 7 at the end, median of hits / misses (rad)",
+    ] + (["misses IK fixes from their last pose"] if fixes else [])
+    body = [
+        [
+            f"[{r['yaw_low']:+.2f}, {r['yaw_high']:+.2f})",
+            str(r["episodes"]),
+            f"{r['success']:.2f}",
+            f"{100 * r['pos_error_median']:.2f}",
+            f"{r['orient_error_median']:.3f}",
+            f"{_signed(r['joint7_hits_median'])} / {_signed(r['joint7_misses_median'])}",
+        ]
+        + (["-" if np.isnan(r["misses_fixed_in_place"]) else f"{r['misses_fixed_in_place']:.2f}"] if fixes else [])
+        for r in rows
+    ]
     lines = ["| " + " | ".join(cells) + " |" for cells in [head, *body]]
     return "\n".join([lines[0], "|" + "---|" * len(head), *lines[1:]])
 
@@ -169,13 +196,18 @@ def main(argv=None) -> None:
     p.add_argument("--out", default=None, help="write the result as JSON here")
     p.add_argument("--policy", default=None, metavar="RUN_DIR", help="bin this trained policy's success by target yaw")
     p.add_argument("--episodes", type=int, default=512, help="with --policy: episodes to evaluate")
-    p.add_argument("--flip-scan", action="store_true",
-                   help="where the IK branch of the default pose can switch: coverage by target_quat_flip_yaw")
+    p.add_argument(
+        "--flip-scan",
+        action="store_true",
+        help="where the IK branch of the default pose can switch: coverage by target_quat_flip_yaw",
+    )
     args = cli.parse_args(p, argv)
     if args.flip_scan:
         yaws, env = FLIP_SCAN_YAWS, envs.make("franka_reach")
-        positions = [np.asarray(env.sample_target(k)[0], np.float64)
-                     for k in jax.random.split(jax.random.PRNGKey(args.seed), args.targets)]
+        positions = [
+            np.asarray(env.sample_target(k)[0], np.float64)
+            for k in jax.random.split(jax.random.PRNGKey(args.seed), args.targets)
+        ]
         reached = np.stack([branch_reach(env.mj_model, pos, yaws) for pos in positions])
         rows = [{"flip_yaw": float(f), "coverage": flip_coverage(reached, yaws, f)} for f in yaws]
         print("| target_quat_flip_yaw (rad) | targets in [-0.6, 1.8] rad of yaw one branch reaches |\n|---|---|")
@@ -196,11 +228,17 @@ def main(argv=None) -> None:
     fraction, misses = reachable_fraction(args.targets, args.restarts, args.seed)
     print(f"reachable within 2 cm / 0.1 rad: {fraction:.3f} of {args.targets} targets")
     for miss in misses:
-        print(f"  missed: pos {np.round(miss['pos'], 3)}, quat {np.round(miss['quat'], 3)}, "
-              f"errors {miss['pos_error']:.4f} m / {miss['orient_error']:.3f} rad")
+        print(
+            f"  missed: pos {np.round(miss['pos'], 3)}, quat {np.round(miss['quat'], 3)}, "
+            f"errors {miss['pos_error']:.4f} m / {miss['orient_error']:.3f} rad"
+        )
     if args.out:
         with open(args.out, "w") as f:
-            json.dump({"targets": args.targets, "restarts": args.restarts, "fraction": fraction, "misses": misses}, f, indent=1)
+            json.dump(
+                {"targets": args.targets, "restarts": args.restarts, "fraction": fraction, "misses": misses},
+                f,
+                indent=1,
+            )
 
 
 if __name__ == "__main__":

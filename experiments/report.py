@@ -7,6 +7,7 @@ given to one report command), and, beside them, a description of what the data s
 A study given again replaces its section; the sections of studies not given are kept, so
 `report runs/studies/lift` adds lift's studies next to reach's.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -45,14 +46,16 @@ def study_claims(study: str, summary: dict) -> list[dict]:
                 result = claims.tested("trend", x=x, y=-y, direction=how)  # fewer steps is better
                 result["unit"] = "env steps fewer per grid step"
             elif kind == "trend":
-                result = claims.tested("trend", x=x, y=np.array([per_seed("final_return_per_seed", p) for p in order]),
-                                        direction=how)
+                result = claims.tested(
+                    "trend", x=x, y=np.array([per_seed("final_return_per_seed", p) for p in order]), direction=how
+                )
                 result["unit"] = "final return per grid step"
             else:  # "ends": the claimed end against the other end
                 lo, hi = order[0], order[-1]
                 good, bad = (lo, hi) if how == "lower" else (hi, lo)
-                result = claims.tested("arms", a=per_seed("final_return_per_seed", good),
-                                        b=per_seed("final_return_per_seed", bad))
+                result = claims.tested(
+                    "arms", a=per_seed("final_return_per_seed", good), b=per_seed("final_return_per_seed", bad)
+                )
                 result["unit"] = "final return"
         out.append({**result, "claim": text, "study": study})
     return out
@@ -73,14 +76,23 @@ def section(study_dir: str, docs: str, verdicts: list[dict]) -> str:
     verdict of each of its claims (decided over all claims of the report)."""
     summary = json.load(open(os.path.join(study_dir, "summary.json")))
     study = _study(study_dir)
-    tag = os.path.basename(os.path.dirname(os.path.normpath(study_dir))) + "_" + os.path.basename(os.path.normpath(study_dir))
+    tag = (
+        os.path.basename(os.path.dirname(os.path.normpath(study_dir)))
+        + "_"
+        + os.path.basename(os.path.normpath(study_dir))
+    )
     plot = os.path.join(docs, "figures", f"{tag}.png")
     os.makedirs(os.path.dirname(plot), exist_ok=True)
     shutil.copy(os.path.join(study_dir, "learning_curve.png"), plot)
     theirs = REPORT_TAKEAWAYS[study][1] if study else "–"
-    lines = [f"### {summary['name']} ({len(summary['seeds'])} seeds)", "", f"![{tag}](figures/{tag}.png)", "",
-             f"- **Report 1:** {theirs}"]
-    lines += [f"- **Claim \"{v['claim']}\":** {claims.describe(v)}" for v in verdicts] or ["- **Claim:** n/a"]
+    lines = [
+        f"### {summary['name']} ({len(summary['seeds'])} seeds)",
+        "",
+        f"![{tag}](figures/{tag}.png)",
+        "",
+        f"- **Report 1:** {theirs}",
+    ]
+    lines += [f'- **Claim "{v["claim"]}":** {claims.describe(v)}' for v in verdicts] or ["- **Claim:** n/a"]
     lines += [f"- **What the data show (descriptive):** {summary['takeaway']}", ""]
     md = open(os.path.join(study_dir, "summary.md")).read().split("\n")
     table = [l for l in md if l.startswith("|")]
@@ -113,22 +125,34 @@ def main(argv=None) -> None:
             study_dirs.append(d)
         else:
             # "all" is experiments.studies' merged program; its studies are reported one by one
-            found = [s for s in os.listdir(d) if s != "all" and os.path.exists(os.path.join(d, s, "summary.json"))] \
-                if os.path.isdir(d) else []
+            found = (
+                [s for s in os.listdir(d) if s != "all" and os.path.exists(os.path.join(d, s, "summary.json"))]
+                if os.path.isdir(d)
+                else []
+            )
             if not found:  # checked before anything is written, so docs/results.md stays as it was
                 p.error(f"{d!r} is neither a study directory (with summary.json) nor a parent of study directories")
-            study_dirs += [os.path.join(d, s) for s in sorted(found, key=lambda s: (ORDER.index(s) if s in ORDER else len(ORDER), s))]
+            study_dirs += [
+                os.path.join(d, s)
+                for s in sorted(found, key=lambda s: (ORDER.index(s) if s in ORDER else len(ORDER), s))
+            ]
     text = open(args.out).read() if os.path.exists(args.out) else "# Results\n\n"
     # a study reported before and not given now keeps its section; one given again is replaced in place
-    sections = _sections(text[text.index(BEGIN): text.index(END)]) if BEGIN in text else {}
-    tested = [study_claims(_study(d), json.load(open(os.path.join(d, "summary.json")))) if _study(d) else []
-              for d in study_dirs]
+    sections = _sections(text[text.index(BEGIN) : text.index(END)]) if BEGIN in text else {}
+    tested = [
+        study_claims(_study(d), json.load(open(os.path.join(d, "summary.json")))) if _study(d) else []
+        for d in study_dirs
+    ]
     decided = iter(claims.decide([c for group in tested for c in group]))  # Holm over the report's claims
     for d, group in zip(study_dirs, tested):
         new = section(d, docs, [next(decided) for _ in group])
         sections[_key(new)] = new
     body = "\n".join([BEGIN, "## Hyperparameter studies (report 1)", ""] + list(sections.values()) + [END])
-    text = text[: text.index(BEGIN)] + body + text[text.index(END) + len(END):] if BEGIN in text else text + "\n" + body + "\n"
+    text = (
+        text[: text.index(BEGIN)] + body + text[text.index(END) + len(END) :]
+        if BEGIN in text
+        else text + "\n" + body + "\n"
+    )
     os.makedirs(docs, exist_ok=True)
     with open(args.out, "w") as f:
         f.write(text)

@@ -13,6 +13,7 @@ ones (so the study directories, which runs/ does not keep, are needed only once)
 between the markers below in results.md and replaces the block there; the rest of the file
 is left as it is.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,6 +32,7 @@ UNDECIDED = ("verdict", "p_holm")
 
 def study_claims(out: str) -> tuple[str, list[dict], dict | None]:
     """(The study's name, its claims undecided, its provenance) from one study's --out."""
+
     def undecided(records, study):
         return [{**{k: v for k, v in r.items() if k not in UNDECIDED}, "study": study} for r in records]
 
@@ -46,8 +48,11 @@ def study_claims(out: str) -> tuple[str, list[dict], dict | None]:
     if "verdicts" in saved:  # co-optimization: one claim per experiment and metric, then the training curves
         study = f"co-optimization {saved['env']}" + preset_suffix(saved.get("provenance"))
         labels = {m: label for m, label, _ in SPECS[saved["env"]]["metrics"]}
-        records = [{**rec, "claim": f"{v['name']}: {v['claim']} ({labels[m]})", "unit": rec.get("unit") or labels[m]}
-                   for v in saved["verdicts"] for m, rec in v["metrics"].items()] + saved.get("training_claims", [])
+        records = [
+            {**rec, "claim": f"{v['name']}: {v['claim']} ({labels[m]})", "unit": rec.get("unit") or labels[m]}
+            for v in saved["verdicts"]
+            for m, rec in v["metrics"].items()
+        ] + saved.get("training_claims", [])
         return study, undecided(records, study), saved.get("provenance")
     if "claims" in saved:  # fall detection
         return "fall detection biped", undecided(saved["claims"], "fall detection biped"), saved.get("provenance")
@@ -89,18 +94,24 @@ def cell(text: str) -> str:
 
 def markdown(decided: list[dict], sources: dict[str, dict], command: str) -> str:
     num = claims.num
-    lines = [BEGIN, f"### Report 2's claims, decided together (generated: `{command}`)", "",
-             f"Holm's correction over all {len(decided)} claims below; each study's own page corrects over its "
-             f"claims only. Per-seed data of every test: [{DATA}]({DATA}); `tests/test_claims_registry.py` "
-             "recomputes each verdict from it with scipy, independently of `experiments.claims`. Made:"]
+    lines = [
+        BEGIN,
+        f"### Report 2's claims, decided together (generated: `{command}`)",
+        "",
+        f"Holm's correction over all {len(decided)} claims below; each study's own page corrects over its "
+        f"claims only. Per-seed data of every test: [{DATA}]({DATA}); `tests/test_claims_registry.py` "
+        "recomputes each verdict from it with scipy, independently of `experiments.claims`. Made:",
+    ]
     for study, s in sources.items():
         made = s["provenance"]
         lines.append(f"- {study}: " + (provenance.line(made) if made else "provenance not recorded"))
     lines += ["", "| study | claim | verdict | effect (95% CI) | n | p | Holm p |", "|---|---|---|---|---|---|---|"]
     for c in decided:
         unit = cell(f" {c['unit']}") if c.get("unit") else ""
-        lines.append(f"| {c['study']} | {cell(c['claim'])} | **{c['verdict']}** | {num(c['effect'])} "
-                     f"({num(c['ci'][0])} to {num(c['ci'][1])}){unit} | {c['n']} | {num(c['p'])} | {num(c['p_holm'])} |")
+        lines.append(
+            f"| {c['study']} | {cell(c['claim'])} | **{c['verdict']}** | {num(c['effect'])} "
+            f"({num(c['ci'][0])} to {num(c['ci'][1])}){unit} | {c['n']} | {num(c['p'])} | {num(c['p_holm'])} |"
+        )
     return "\n".join(lines + [END])
 
 
@@ -115,8 +126,10 @@ def write(dirs: list[str], results: str = "docs/results.md", update: bool = Fals
         kept = json.load(open(path))
         replaced = [study for study in sources if study in kept["sources"]]
         if replaced and not update:
-            raise ValueError(f"{path} already holds the claims of {replaced} (from "
-                             f"{[kept['sources'][s]['dir'] for s in replaced]}); pass --update-docs to replace them")
+            raise ValueError(
+                f"{path} already holds the claims of {replaced} (from "
+                f"{[kept['sources'][s]['dir'] for s in replaced]}); pass --update-docs to replace them"
+            )
         records = [c for c in kept["claims"] if c["study"] not in sources] + decided
         sources = {**kept["sources"], **sources}  # a key in both keeps the file's position
         order = list(sources)
@@ -125,8 +138,11 @@ def write(dirs: list[str], results: str = "docs/results.md", update: bool = Fals
     claims.save(path, decided, sources)
     text = open(results).read() if os.path.exists(results) else "# Results\n"
     block = markdown(decided, sources, "python -m experiments.report2 " + " ".join(dirs))
-    text = (text[: text.index(BEGIN)] + block + text[text.index(END) + len(END):]) if BEGIN in text \
+    text = (
+        (text[: text.index(BEGIN)] + block + text[text.index(END) + len(END) :])
+        if BEGIN in text
         else text.rstrip("\n") + "\n\n" + block + "\n"
+    )
     with open(results, "w") as f:
         f.write(text)
     return decided
@@ -136,11 +152,15 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m experiments.report2", description=__doc__.split("\n\n")[0])
     parser.add_argument("dirs", nargs="+", help="study output directories")
     parser.add_argument("--out", default="docs/results.md")
-    parser.add_argument("--update-docs", action="store_true", help="replace the claims of a study already in the data file")
+    parser.add_argument(
+        "--update-docs", action="store_true", help="replace the claims of a study already in the data file"
+    )
     args = cli.parse_args(parser, argv)
     decided = write(args.dirs, args.out, args.update_docs)
-    print(f"[report2] {len(decided)} claims decided together into {args.out} and "
-          f"{os.path.join(os.path.dirname(args.out) or '.', DATA)}")
+    print(
+        f"[report2] {len(decided)} claims decided together into {args.out} and "
+        f"{os.path.join(os.path.dirname(args.out) or '.', DATA)}"
+    )
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
 """Per-seed statistics for the studies: the mean with its 95% t-interval (tests: experiments.claims)."""
+
 from __future__ import annotations
 
 import math

@@ -11,6 +11,7 @@ once its wall-clock passes M, and `--resume` (same arguments) continues it, so a
 fits into time-limited jobs. `python -m experiments.report` collects the summaries into
 docs/results.md.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,17 +29,24 @@ TASKS = {"reach": "reach_budget", "lift": "lift_budget"}
 # named arms, or a factor's level against the other (mean over the other factor, by seed).
 # "converges faster" is tested on each seed's env steps to the study's return threshold.
 CLAIMS = {
-    "scheduler_preprocessor": [("factor", "lr_schedule", "kl_adaptive", "the KL-adaptive η-scheduler helped"),
-                               ("factor", "normalize_obs", True, "the standardising preprocessor helped")],
+    "scheduler_preprocessor": [
+        ("factor", "lr_schedule", "kl_adaptive", "the KL-adaptive η-scheduler helped"),
+        ("factor", "normalize_obs", True, "the standardising preprocessor helped"),
+    ],
     "gamma": [("trend", "higher", None, "higher γ helped")],
     "gae_lambda": [("trend", "higher", None, "higher λ helped")],
-    "learning_rate": [("trend", "higher", None, "higher η helped"),
-                      ("faster", "higher", None, "higher η converges faster")],
+    "learning_rate": [
+        ("trend", "higher", None, "higher η helped"),
+        ("faster", "higher", None, "higher η converges faster"),
+    ],
     "clip_ratio": [("ends", "lower", None, "low ε helped (lowest against highest ε)")],
 }
 REPORT_TAKEAWAYS = {
-    "scheduler_preprocessor": ("best", "the KL-adaptive η-scheduler and the standardising preprocessor might have helped",
-                               {"lr_schedule": "kl_adaptive", "normalize_obs": True}),
+    "scheduler_preprocessor": (
+        "best",
+        "the KL-adaptive η-scheduler and the standardising preprocessor might have helped",
+        {"lr_schedule": "kl_adaptive", "normalize_obs": True},
+    ),
     "gamma": ("higher", "high γ considers long-term rewards and helped", None),
     "gae_lambda": ("higher", "high λ reduces bias and helped", None),
     "learning_rate": ("higher", "high η converges faster and helped", None),
@@ -54,8 +62,13 @@ def main(argv=None) -> None:
     p.add_argument("--out", default=None)
     p.add_argument("--num-envs", type=int, default=None)
     p.add_argument("--total-steps", type=int, default=None)
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="config field or env option of every study's base run (e.g. gamma=0.99, curriculum=true)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="config field or env option of every study's base run (e.g. gamma=0.99, curriculum=true)",
+    )
     p.add_argument("--max-parallel", type=int, default=None)
     p.add_argument("--separate", action="store_true", help="one compiled program per study instead of one for all")
     cli.add_time_budget(p)
@@ -78,17 +91,37 @@ def main(argv=None) -> None:
     seeds = list(range(args.seeds))
     if args.separate:
         for study in studies:
-            sweep.sweep(preset.env, base, grids[study], seeds, os.path.join(out, study), env_options,
-                        name=f"{study} on {preset.env}", max_parallel=args.max_parallel)
+            sweep.sweep(
+                preset.env,
+                base,
+                grids[study],
+                seeds,
+                os.path.join(out, study),
+                env_options,
+                name=f"{study} on {preset.env}",
+                max_parallel=args.max_parallel,
+            )
     else:
         union, members = merge_grids(base, grids)
         run_dir = os.path.join(out, "all")
-        print(f"[studies] {len(studies)} studies = {len(union[next(iter(union))])} distinct configs x {len(seeds)} seeds "
-              f"in one program -> {run_dir}")
+        print(
+            f"[studies] {len(studies)} studies = {len(union[next(iter(union))])} distinct configs x {len(seeds)} seeds "
+            f"in one program -> {run_dir}"
+        )
         name = f"all studies on {preset.env}"
         try:
-            trained = sweep.train_grid(preset.env, base, union, seeds, run_dir, env_options, name,
-                                       max_parallel=args.max_parallel, max_seconds=budget, resume=args.resume)
+            trained = sweep.train_grid(
+                preset.env,
+                base,
+                union,
+                seeds,
+                run_dir,
+                env_options,
+                name,
+                max_parallel=args.max_parallel,
+                max_seconds=budget,
+                resume=args.resume,
+            )
         except sweep.PartsError as e:
             sys.exit(f"error: {e}")
         if trained is None:
@@ -96,9 +129,16 @@ def main(argv=None) -> None:
         metrics, splits, _ = trained
         sweep.write_outputs(run_dir, preset.env, union, seeds, metrics, splits, name)
         for study in studies:
-            sweep.write_outputs(os.path.join(out, study), preset.env, grids[study], seeds,
-                                {k: v[members[study]] for k, v in metrics.items()}, splits, f"{study} on {preset.env}",
-                                trained_in=(run_dir, members[study]))
+            sweep.write_outputs(
+                os.path.join(out, study),
+                preset.env,
+                grids[study],
+                seeds,
+                {k: v[members[study]] for k, v in metrics.items()},
+                splits,
+                f"{study} on {preset.env}",
+                trained_in=(run_dir, members[study]),
+            )
     for study in studies:
         print(open(os.path.join(out, study, "summary.md")).read())
 
@@ -124,6 +164,7 @@ def merge_grids(base: PPOConfig, grids: dict[str, dict[str, list]]) -> tuple[dic
                     union[f].append(point[f])
             members[study].append(index[key])
     return union, members
+
 
 if __name__ == "__main__":
     cli.command(main)

@@ -2,6 +2,7 @@
 
 Imports are lazy so that `python -m ppo_mjx.train` runs its module cleanly.
 """
+
 import importlib
 
 _EXPORTS = {

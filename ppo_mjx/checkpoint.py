@@ -6,6 +6,7 @@ JSON `meta` (config of every grid point, env and its options, observation/action
 leaf shapes). Orbax writes each step into a temporary directory and renames it when
 complete, so a save killed midway leaves the previous step intact and loadable.
 """
+
 from __future__ import annotations
 
 import os
@@ -76,7 +77,9 @@ def _read(directory: str, step: int, item: str, args):
             return mngr.restore(step, args=ocp.args.Composite(**{item: args}))[item]
     except Exception as e:  # orbax raises many types (and long async tracebacks) for unreadable files
         first = (str(e).strip().splitlines() or [type(e).__name__])[0][:200]
-        raise CheckpointError(f"checkpoint step {step} in {directory!r} is corrupt or truncated ({item}: {first})") from None
+        raise CheckpointError(
+            f"checkpoint step {step} in {directory!r} is corrupt or truncated ({item}: {first})"
+        ) from None
 
 
 def _newest_readable(directory: str, step: int | None, read):
@@ -119,11 +122,14 @@ def restore(directory: str, item: str, target: Any, expected_meta: dict | None =
     Returns (step, tree, meta). Raises CheckpointError if the checkpoint is missing,
     unreadable, or incompatible with `expected_meta` or with `target`'s leaf shapes.
     """
-    step, (meta, restored) = _newest_readable(directory, step,
-                                              lambda s: _read_item(directory, s, item, target, expected_meta))
+    step, (meta, restored) = _newest_readable(
+        directory, step, lambda s: _read_item(directory, s, item, target, expected_meta)
+    )
     leaves, treedef = jax.tree.flatten(target)
-    values = [np.asarray(restored[f"{i:05d}"]) if f"{i:05d}" in restored else np.zeros(np.shape(x), x.dtype)
-              for i, x in enumerate(leaves)]
+    values = [
+        np.asarray(restored[f"{i:05d}"]) if f"{i:05d}" in restored else np.zeros(np.shape(x), x.dtype)
+        for i, x in enumerate(leaves)
+    ]
     tree = jax.tree.unflatten(treedef, values)
     return step, tree, meta
 
@@ -145,5 +151,7 @@ def _read_item(directory: str, step: int, item: str, target: Any, expected_meta:
             f"checkpoint {item!r} in {directory!r} does not match this run's shapes "
             f"({len(saved)} vs {len(shapes)} arrays; {mism})"
         )
-    abstract = {f"{i:05d}": jax.ShapeDtypeStruct(np.shape(x), x.dtype) for i, x in enumerate(leaves) if np.prod(np.shape(x))}
+    abstract = {
+        f"{i:05d}": jax.ShapeDtypeStruct(np.shape(x), x.dtype) for i, x in enumerate(leaves) if np.prod(np.shape(x))
+    }
     return meta, _read(directory, step, item, ocp.args.StandardRestore(abstract))

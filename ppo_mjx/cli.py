@@ -1,4 +1,5 @@
 """Shared command-line pieces: --preset/--env/--set parsing into an Experiment."""
+
 from __future__ import annotations
 
 import argparse
@@ -155,8 +156,11 @@ def command(main) -> None:
     except KeyboardInterrupt:  # Ctrl-C outside the training loop (a compile, an evaluation) or a second one
         if debug:
             traceback.print_exc()
-        _exit_at_once(130, "[ppo_mjx] stopped at once (Ctrl-C); checkpoints already in --out are intact: "
-                           "continue with --resume (the same command with --resume, or train --resume DIR)")
+        _exit_at_once(
+            130,
+            "[ppo_mjx] stopped at once (Ctrl-C); checkpoints already in --out are intact: "
+            "continue with --resume (the same command with --resume, or train --resume DIR)",
+        )
     except OSError as e:
         if e.errno is None and isinstance(e, (FileExistsError, FileNotFoundError)):  # raised by us: a message
             if debug:
@@ -165,8 +169,11 @@ def command(main) -> None:
         if debug:
             traceback.print_exc()
         where = f" {e.filename!r}" if e.filename else ""
-        _exit_at_once(1, f"error: cannot write or read{where}: {e.strerror or e} (a path of --out, --video or "
-                         "--compile-cache; checkpoints already written are intact)")
+        _exit_at_once(
+            1,
+            f"error: cannot write or read{where}: {e.strerror or e} (a path of --out, --video or "
+            "--compile-cache; checkpoints already written are intact)",
+        )
     except (ValueError, checkpoint.CheckpointError) as e:
         if debug:
             raise
@@ -178,9 +185,13 @@ def parse_args(parser: argparse.ArgumentParser, argv=None) -> argparse.Namespace
     persistent compilation cache on (`ppo_mjx.compile_cache`), so a rerun loads its programs."""
     from ppo_mjx import compile_cache
 
-    parser.add_argument("--compile-cache", default=None, metavar="DIR|off",
-                        help=f"persistent compilation cache (default ${compile_cache.ENV_VAR}, else "
-                             f"{compile_cache.default_dir()}; off: none)")
+    parser.add_argument(
+        "--compile-cache",
+        default=None,
+        metavar="DIR|off",
+        help=f"persistent compilation cache (default ${compile_cache.ENV_VAR}, else "
+        f"{compile_cache.default_dir()}; off: none)",
+    )
     args = parser.parse_args(argv)
     for flag in ("out", "compile_cache"):
         path = getattr(args, flag, None)
@@ -189,9 +200,13 @@ def parse_args(parser: argparse.ArgumentParser, argv=None) -> argparse.Namespace
     if isinstance(getattr(args, "out", None), str):
         inside = os.path.abspath(args.out)
         while os.path.dirname(inside) != inside:
-            if os.path.basename(inside) == "checkpoints" and os.path.exists(os.path.join(os.path.dirname(inside), "config.json")):
-                parser.error(f"--out {args.out!r} lies inside the checkpoints of the run in {os.path.dirname(inside)!r}; "
-                             "allowed: a directory outside any run's checkpoints/")
+            if os.path.basename(inside) == "checkpoints" and os.path.exists(
+                os.path.join(os.path.dirname(inside), "config.json")
+            ):
+                parser.error(
+                    f"--out {args.out!r} lies inside the checkpoints of the run in {os.path.dirname(inside)!r}; "
+                    "allowed: a directory outside any run's checkpoints/"
+                )
             inside = os.path.dirname(inside)
     init_distributed()
     compile_cache.enable(args.compile_cache)
@@ -210,8 +225,10 @@ def init_distributed() -> bool:
     try:
         processes, process = int(os.environ["JAX_NUM_PROCESSES"]), int(os.environ["JAX_PROCESS_ID"])
     except (KeyError, ValueError):
-        raise ValueError("JAX_COORDINATOR_ADDRESS is set: JAX_NUM_PROCESSES and JAX_PROCESS_ID must be integers too, "
-                         f"got {os.environ.get('JAX_NUM_PROCESSES')!r} and {os.environ.get('JAX_PROCESS_ID')!r}") from None
+        raise ValueError(
+            "JAX_COORDINATOR_ADDRESS is set: JAX_NUM_PROCESSES and JAX_PROCESS_ID must be integers too, "
+            f"got {os.environ.get('JAX_NUM_PROCESSES')!r} and {os.environ.get('JAX_PROCESS_ID')!r}"
+        ) from None
     jax.distributed.initialize(coordinator_address=address, num_processes=processes, process_id=process)
     return True
 
@@ -221,11 +238,20 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default=None, help=f"env name: {', '.join(envs_lib.names())}")
     parser.add_argument("--num-envs", type=int, default=None)
     parser.add_argument("--total-steps", type=int, default=None)
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="config field (e.g. gamma=0.99, lr_schedule=kl_adaptive) or env option (e.g. mass=0.1,1.0)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="config field (e.g. gamma=0.99, lr_schedule=kl_adaptive) or env option (e.g. mass=0.1,1.0)",
+    )
     parser.add_argument("--out", default=None, help="run directory")
-    parser.add_argument("--checkpoint-every", type=int, default=None, help="checkpoint every K updates (and at the end)")
-    parser.add_argument("--keep", type=int, default=None, help="checkpoints to keep, 0 = all (default 3, or the resumed run's)")
+    parser.add_argument(
+        "--checkpoint-every", type=int, default=None, help="checkpoint every K updates (and at the end)"
+    )
+    parser.add_argument(
+        "--keep", type=int, default=None, help="checkpoints to keep, 0 = all (default 3, or the resumed run's)"
+    )
     parser.add_argument("--max-parallel", type=int, default=None, help="cap runs per compiled program (memory)")
     parser.add_argument("--no-progress", action="store_true")
 
@@ -238,8 +264,13 @@ def add_study_args(parser: argparse.ArgumentParser, default_out: str, default_se
     parser.add_argument("--preset", default=None, help=f"base preset (default {default_preset})")
     parser.add_argument("--total-steps", type=int, default=None, help="env steps per seed")
     parser.add_argument("--num-envs", type=int, default=None)
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="config field or env option (not what the study varies)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="config field or env option (not what the study varies)",
+    )
     parser.add_argument("--eval-envs", type=int, default=None, help="evaluation envs per seed and setting")
     parser.add_argument("--tiny", action="store_true", help="CPU-sized smoke run (also PPO_MJX_TINY=1)")
     parser.add_argument("--max-parallel", type=int, default=None, help="cap runs per compiled program (memory)")
@@ -248,8 +279,12 @@ def add_study_args(parser: argparse.ArgumentParser, default_out: str, default_se
 
 def add_time_budget(parser: argparse.ArgumentParser) -> None:
     """--max-minutes and --resume (flag: continue the run in --out) for grid commands."""
-    parser.add_argument("--max-minutes", type=float, default=None,
-                        help="stop (with a checkpoint) once training, compile included, passes this; --resume continues")
+    parser.add_argument(
+        "--max-minutes",
+        type=float,
+        default=None,
+        help="stop (with a checkpoint) once training, compile included, passes this; --resume continues",
+    )
     parser.add_argument("--resume", action="store_true", help="continue the stopped run in --out (same arguments)")
 
 
@@ -257,8 +292,12 @@ def time_budget(args) -> float | None:
     """Seconds of --max-minutes (None: no budget); a budget must be positive."""
     if args.max_minutes is None:
         return None
-    require("--max-minutes", args.max_minutes, args.max_minutes > 0 and math.isfinite(args.max_minutes),
-            "a finite number of minutes > 0")
+    require(
+        "--max-minutes",
+        args.max_minutes,
+        args.max_minutes > 0 and math.isfinite(args.max_minutes),
+        "a finite number of minutes > 0",
+    )
     return args.max_minutes * 60
 
 
@@ -279,8 +318,10 @@ def build(args, default_env: str = "pendulum") -> tuple[str, PPOConfig, dict]:
     envs_lib.get_class(env_name)  # validates the name
     if preset and env_name != preset.env:  # its env options would silently not apply
         fitting = sorted(n for n, p in presets.PRESETS.items() if p.env == env_name)
-        raise ValueError(f"--preset {args.preset!r} is for env {preset.env!r}, not --env {env_name!r}; "
-                         f"drop --env, or use a preset of {env_name!r}: {fitting}")
+        raise ValueError(
+            f"--preset {args.preset!r} is for env {preset.env!r}, not --env {env_name!r}; "
+            f"drop --env, or use a preset of {env_name!r}: {fitting}"
+        )
     cfg_over, env_opts = config_overrides(args, env_name)
     config = preset.build_config(**cfg_over) if preset else PPOConfig().with_overrides(cfg_over)
     base = preset.env_options if preset else {}
@@ -292,8 +333,9 @@ def new_experiment(args, seeds: list[int]):
     from ppo_mjx import runner
 
     env_name, config, env_options = build(args)
-    return runner.Experiment(env=env_name, configs=[config], seeds=seeds, env_options=env_options,
-                             name=args.preset or env_name)
+    return runner.Experiment(
+        env=env_name, configs=[config], seeds=seeds, env_options=env_options, name=args.preset or env_name
+    )
 
 
 def check_writable(path: str) -> None:
@@ -324,11 +366,16 @@ def train_main(argv=None) -> None:
     add_common(parser)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--seeds", type=int, default=1, help="number of seeds trained together (vmapped)")
-    parser.add_argument("--resume", default=None, metavar="DIR", help="resume the run in DIR from its latest checkpoint")
+    parser.add_argument(
+        "--resume", default=None, metavar="DIR", help="resume the run in DIR from its latest checkpoint"
+    )
     parser.add_argument("--video", default=None, metavar="MP4", help="after training, render an evaluation video")
-    parser.add_argument("--max-minutes", type=float, default=None,
-                        help="stop (with a checkpoint) once the run's wall-clock, compile included, passes this; "
-                             "--resume continues")
+    parser.add_argument(
+        "--max-minutes",
+        type=float,
+        default=None,
+        help="stop (with a checkpoint) once the run's wall-clock, compile included, passes this; --resume continues",
+    )
     args = parse_args(parser, argv)
     try:
         budget = time_budget(args)
@@ -336,17 +383,29 @@ def train_main(argv=None) -> None:
         parser.error(str(e))
 
     if args.resume:
-        ignored = [flag for flag, given in (("--preset", args.preset), ("--env", args.env), ("--set", args.set),
-                                            ("--num-envs", args.num_envs), ("--total-steps", args.total_steps),
-                                            ("--out", args.out), ("--seed", args.seed != 0), ("--seeds", args.seeds != 1))
-                   if given]
+        ignored = [
+            flag
+            for flag, given in (
+                ("--preset", args.preset),
+                ("--env", args.env),
+                ("--set", args.set),
+                ("--num-envs", args.num_envs),
+                ("--total-steps", args.total_steps),
+                ("--out", args.out),
+                ("--seed", args.seed != 0),
+                ("--seeds", args.seeds != 1),
+            )
+            if given
+        ]
         if ignored:
             parser.error(f"--resume DIR continues the experiment saved in DIR; {', '.join(ignored)} would be ignored")
         exp, out = runner.Experiment.load(args.resume), args.resume
         steps = runner.RunDir(out).checkpoint_steps()
         if steps and steps[-1] >= exp.configs[0].num_updates:
-            print(f"[ppo_mjx] {out} is finished (update {steps[-1]}/{exp.configs[0].num_updates}); nothing to train. "
-                  f"Evaluate it: python -m ppo_mjx.evaluate {shlex.quote(out)}")
+            print(
+                f"[ppo_mjx] {out} is finished (update {steps[-1]}/{exp.configs[0].num_updates}); nothing to train. "
+                f"Evaluate it: python -m ppo_mjx.evaluate {shlex.quote(out)}"
+            )
             return
     else:
         exp = new_experiment(args, [args.seed + i for i in range(args.seeds)])
@@ -354,11 +413,20 @@ def train_main(argv=None) -> None:
     cfg = exp.configs[0]
     if args.video:
         check_writable(args.video)
-    print(f"[ppo_mjx] {exp.env}: {cfg.num_envs} envs x {cfg.rollout_length} steps, {cfg.num_updates} updates "
-          f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}")
-    result = runner.run(exp, out, checkpoint_every=args.checkpoint_every, keep=args.keep, resume=bool(args.resume),
-                        max_parallel=args.max_parallel, progress=not args.no_progress,
-                        max_seconds=budget)
+    print(
+        f"[ppo_mjx] {exp.env}: {cfg.num_envs} envs x {cfg.rollout_length} steps, {cfg.num_updates} updates "
+        f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}"
+    )
+    result = runner.run(
+        exp,
+        out,
+        checkpoint_every=args.checkpoint_every,
+        keep=args.keep,
+        resume=bool(args.resume),
+        max_parallel=args.max_parallel,
+        progress=not args.no_progress,
+        max_seconds=budget,
+    )
     print(f"[ppo_mjx] done in {result.wall_s:.1f} s; final {final_metrics(result)}")
     print(f"[ppo_mjx] wrote {out}/config.json, metrics.csv, learning_curve.png, tb/, checkpoints/")
     if args.video:
@@ -378,16 +446,30 @@ def evaluate_main(argv=None) -> None:
     parser.add_argument("run_dir")
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--episodes", type=int, default=1, help="parallel instances")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="pin env options, e.g. mass=1.0")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="pin env options, e.g. mass=1.0"
+    )
     parser.add_argument("--index", type=int, default=None, help="flat run index of a sweep (point * seeds + seed)")
-    parser.add_argument("--value", action="append", default=None, metavar="V | FIELD=V",
-                        help="select the sweep's grid point by its value (FIELD=V, repeated, for a grid of several fields)")
-    parser.add_argument("--all-points", action="store_true",
-                        help="every point and seed of a sweep, deterministic, --episodes first episodes each, one program")
+    parser.add_argument(
+        "--value",
+        action="append",
+        default=None,
+        metavar="V | FIELD=V",
+        help="select the sweep's grid point by its value (FIELD=V, repeated, for a grid of several fields)",
+    )
+    parser.add_argument(
+        "--all-points",
+        action="store_true",
+        help="every point and seed of a sweep, deterministic, --episodes first episodes each, one program",
+    )
     parser.add_argument("--stochastic", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--step", type=int, default=None,
-                        help="the checkpoint to load, by its update count (default: the newest intact one)")
+    parser.add_argument(
+        "--step",
+        type=int,
+        default=None,
+        help="the checkpoint to load, by its update count (default: the newest intact one)",
+    )
     parser.add_argument("--video", default=None, metavar="MP4")
     args = parse_args(parser, argv)
     for flag, value in (("--steps", args.steps), ("--episodes", args.episodes)):
@@ -400,22 +482,30 @@ def evaluate_main(argv=None) -> None:
     env_name = runner.RunDir(args.run_dir).config()["env"]
     steps = runner.RunDir(args.run_dir).checkpoint_steps()
     if args.step is not None and args.step not in steps:
-        raise checkpoint.CheckpointError(f"--step {args.step}: {args.run_dir!r} has no checkpoint at update {args.step}; "
-                                         f"allowed: {steps}")
+        raise checkpoint.CheckpointError(
+            f"--step {args.step}: {args.run_dir!r} has no checkpoint at update {args.step}; allowed: {steps}"
+        )
     config_over, env_over = split_overrides(args.set, env_name)
     if config_over:
-        parser.error(f"--set {sorted(config_over)}: config fields are the training run's; evaluation pins env options only")
+        parser.error(
+            f"--set {sorted(config_over)}: config fields are the training run's; evaluation pins env options only"
+        )
     if args.all_points:
         if args.index is not None or args.value or args.video or args.stochastic:
-            parser.error("--all-points evaluates every point deterministically; drop --index, --value, --video, --stochastic")
+            parser.error(
+                "--all-points evaluates every point deterministically; drop --index, --value, --video, --stochastic"
+            )
         print(points_table(evaluate_points(args.run_dir, args.episodes, env_over, args.seed, args.step)))
         return
-    policy = load_policy(args.run_dir, index=args.index, value=_grid_value(args.value), env_overrides=env_over,
-                         step=args.step)
+    policy = load_policy(
+        args.run_dir, index=args.index, value=_grid_value(args.value), env_overrides=env_over, step=args.step
+    )
     finite = all(bool(np.isfinite(np.asarray(x)).all()) for x in jax.tree.leaves(policy.params))
     if not finite:
-        print("[ppo_mjx] this policy diverged: its parameters are not finite (the run's loss went non-finite); "
-              "its return and success below mean nothing")
+        print(
+            "[ppo_mjx] this policy diverged: its parameters are not finite (the run's loss went non-finite); "
+            "its return and success below mean nothing"
+        )
     report = evaluate(policy, args.steps, args.episodes, not args.stochastic, args.seed, args.video)
     print(format_table(report) + ("" if finite else "\n(diverged)"))
     if args.video:

@@ -11,6 +11,7 @@ jax.export), so that a rerun skips tracing and lowering as well: the rest of a w
 Where: `--compile-cache DIR` on the command line, else $PPO_MJX_COMPILE_CACHE, else
 $XDG_CACHE_HOME/ppo_mjx/jax (default ~/.cache/ppo_mjx/jax). "off" turns it off.
 """
+
 from __future__ import annotations
 
 import functools
@@ -101,12 +102,18 @@ def program_key(name: str, parts: dict, args: tuple) -> str:
     # MJX's static fields print as objects with addresses: drop them (the model is in `parts`)
     tree = re.sub(r" at 0x[0-9a-f]+", "", str(tree))
     described = {
-        "name": name, "parts": parts, "tree": tree, "leaves": [leaf(x) for x in leaves],
+        "name": name,
+        "parts": parts,
+        "tree": tree,
+        "leaves": [leaf(x) for x in leaves],
         "code": _code(),
         "versions": [jax.__version__, jaxlib.__version__, mujoco.__version__],
         "devices": [f"{d.platform}:{d.device_kind}:{d.id}" for d in jax.devices()],
-        "flags": [os.environ.get("XLA_FLAGS", ""), str(jax.config.jax_enable_x64),
-                  str(jax.config.jax_default_matmul_precision)],
+        "flags": [
+            os.environ.get("XLA_FLAGS", ""),
+            str(jax.config.jax_enable_x64),
+            str(jax.config.jax_default_matmul_precision),
+        ],
     }
     return hashlib.sha256(json.dumps(described, sort_keys=True, default=repr).encode()).hexdigest()
 
@@ -129,8 +136,14 @@ class Executable:
     cannot serialise an executable that JAX's cache loaded, and one compiled again in the
     same process to work around that misses kernels when loaded."""
 
-    def __init__(self, fn, name: str, parts: dict | None, static_argnums: tuple[int, ...] = (),
-                 donate_argnums: tuple[int, ...] = ()):
+    def __init__(
+        self,
+        fn,
+        name: str,
+        parts: dict | None,
+        static_argnums: tuple[int, ...] = (),
+        donate_argnums: tuple[int, ...] = (),
+    ):
         import jax
 
         self.fn, self.name, self.parts = fn, name, parts
@@ -157,8 +170,9 @@ class Executable:
             else:
                 exported, out_tree = exported
                 donated = set(self.donate_argnums)
-                donate = tuple(i for i, argnum in enumerate(_leaf_argnums(args, self.static_argnums))
-                               if argnum in donated)
+                donate = tuple(
+                    i for i, argnum in enumerate(_leaf_argnums(args, self.static_argnums)) if argnum in donated
+                )
                 _initialize_custom_calls()
                 leaves = jax.tree.leaves(self._dynamic(args))
                 compiled = jax.jit(exported.call, donate_argnums=donate).lower(*leaves).compile()
@@ -212,8 +226,10 @@ class Executable:
             return out_leaves
 
         avals = [jax.typeof(x) for x in leaves]  # shape, dtype and weak type as jax.jit sees them
-        specs = [jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=getattr(x, "sharding", None), weak_type=a.weak_type)
-                 for a, x in zip(avals, leaves)]
+        specs = [
+            jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=getattr(x, "sharding", None), weak_type=a.weak_type)
+            for a, x in zip(avals, leaves)
+        ]
         exported = jax.export.export(jax.jit(flat))(*specs)
         # what a rerun loads: the same program, hence the same outputs (no weak types) and XLA cache key
         return jax.export.deserialize(exported.serialize()), out_trees[-1]

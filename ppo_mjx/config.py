@@ -7,6 +7,7 @@ whose *static* fields (shapes, loop counts) are compile-time constants.
 Traced fields are pytree leaves; `jax.vmap` over a stacked config trains a grid in one
 XLA program. Static fields are `pytree_node=False`: changing one means recompiling.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -117,7 +118,9 @@ class PPOConfig:
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            out[f.name] = np.asarray(v).tolist() if not isinstance(v, (str, tuple)) else (list(v) if isinstance(v, tuple) else v)
+            out[f.name] = (
+                np.asarray(v).tolist() if not isinstance(v, (str, tuple)) else (list(v) if isinstance(v, tuple) else v)
+            )
         return out
 
     @classmethod
@@ -152,14 +155,27 @@ class PPOConfig:
         check("gae_lambda", lambda v: (v >= 0) & (v <= 1), "0 <= gae_lambda <= 1")
         check("learning_rate", lambda v: v > 0, "learning_rate > 0")
         check("clip_ratio", lambda v: v > 0, "clip_ratio > 0")
-        for f in ("value_clip", "entropy_coef", "value_coef", "kl_threshold", "max_grad_norm", "kl_target",
-                  "value_target_clip"):
+        for f in (
+            "value_clip",
+            "entropy_coef",
+            "value_coef",
+            "kl_threshold",
+            "max_grad_norm",
+            "kl_target",
+            "value_target_clip",
+        ):
             check(f, lambda v: v >= 0, f"{f} >= 0")
         check("min_lr", lambda v: v > 0, "min_lr > 0")
         check("max_lr", lambda v: v >= np.asarray(self.min_lr), "max_lr >= min_lr")
         check("lr_schedule", lambda v: np.isin(v, list(SCHEDULES.values())), f"one of {SCHEDULES}")
         check("reward_scale", lambda v: v > 0, "reward_scale > 0")
-        for f, lo in (("num_envs", 1), ("rollout_length", 1), ("num_epochs", 1), ("num_minibatches", 1), ("total_steps", 1)):
+        for f, lo in (
+            ("num_envs", 1),
+            ("rollout_length", 1),
+            ("num_epochs", 1),
+            ("num_minibatches", 1),
+            ("total_steps", 1),
+        ):
             v = getattr(self, f)
             if not isinstance(v, int) or v < lo:
                 raise ValueError(f"config field {f!r} = {v!r} is invalid; allowed: integer >= {lo}")

@@ -6,6 +6,7 @@
 CLI (`ppo_mjx.cli.evaluate_main`): python -m ppo_mjx.evaluate RUN_DIR [--steps 2000] [--episodes N]
      [--set mass=1.0] [--index I | --value V] [--all-points] [--step K] [--stochastic] [--video out.mp4]
 """
+
 from __future__ import annotations
 
 if __name__ == "__main__":  # the command owns the process flags: set before mujoco and jax load
@@ -57,13 +58,16 @@ def _select_index(exp_json: dict, index, value) -> int:
         elif len(grid) == 1:
             wanted = {next(iter(grid)): value}
         else:
-            raise ValueError(f"this sweep varies {sorted(grid)} together; select by index (point * seeds + seed) "
-                             "or by a dict of values, e.g. value={field: v, ...}")
+            raise ValueError(
+                f"this sweep varies {sorted(grid)} together; select by index (point * seeds + seed) "
+                "or by a dict of values, e.g. value={field: v, ...}"
+            )
         unknown = sorted(set(wanted) - set(grid))
         if unknown:
             raise ValueError(f"{unknown} not swept in this run; its grid fields are {sorted(grid)}")
-        same = lambda v, w: (str(v) == str(w) if isinstance(v, str) or isinstance(w, str)
-                             else bool(np.isclose(float(v), float(w))))
+        same = lambda v, w: (
+            str(v) == str(w) if isinstance(v, str) or isinstance(w, str) else bool(np.isclose(float(v), float(w)))
+        )
         matches = [p for p in range(num_points) if all(same(grid[f][p], w) for f, w in wanted.items())]
         if not matches:
             raise ValueError(f"no grid point with {wanted}; the grid is {grid}")
@@ -78,8 +82,13 @@ def _select_index(exp_json: dict, index, value) -> int:
     return int(index)
 
 
-def load_policy(run_dir: str, index: int | tuple[int, int] | None = None, value: Any = None,
-                env_overrides: dict | None = None, step: int | None = None) -> Policy:
+def load_policy(
+    run_dir: str,
+    index: int | tuple[int, int] | None = None,
+    value: Any = None,
+    env_overrides: dict | None = None,
+    step: int | None = None,
+) -> Policy:
     """Rebuild the env and policy of a run (or one grid point of a sweep: `index` as a flat
     index or (point, seed), or `value` of the swept field, or {field: value} of several)
     from its latest checkpoint (or `step`). The env has that point's options (a sweep over
@@ -90,8 +99,11 @@ def load_policy(run_dir: str, index: int | tuple[int, int] | None = None, value:
     point, seed = divmod(b, len(exp.seeds))
     batch = load_policies(run_dir, point=point, step=step)  # the point's seeds [S]
     config = exp.configs[point]
-    env = envs_lib.make(exp.env, **envs_lib.merge_options(exp.point_env_options(point), env_overrides)) \
-        if env_overrides else batch.env
+    env = (
+        envs_lib.make(exp.env, **envs_lib.merge_options(exp.point_env_options(point), env_overrides))
+        if env_overrides
+        else batch.env
+    )
     params = jax.tree.map(lambda x: jnp.asarray(x[seed]), batch.params)
     obs_stats = jax.tree.map(lambda x: jnp.asarray(x[seed]), batch.obs_stats)
     inference = networks.PPONetworks.of(config, env.action_size).inference_fn(bool(config.normalize_obs))
@@ -131,8 +143,17 @@ def run_episodes(env, act, key, steps: int, num_envs: int, record: bool = False)
     return jax.tree.map(lambda x: x.sum(0), stats), counts.sum(), traj
 
 
-def evaluate(policy: Policy, steps: int = 2000, episodes: int = 1, deterministic: bool = True, seed: int = 0,
-             video: str | None = None, height: int = 240, width: int = 320, show: bool = False) -> dict:
+def evaluate(
+    policy: Policy,
+    steps: int = 2000,
+    episodes: int = 1,
+    deterministic: bool = True,
+    seed: int = 0,
+    video: str | None = None,
+    height: int = 240,
+    width: int = 320,
+    show: bool = False,
+) -> dict:
     """The report's protocol: `episodes` parallel instances (default 1) for `steps` steps.
     Returns {"episodes", "return", "length", **task metrics} as means over finished episodes
     (or, if none finished, NaN). Instance 0 is rendered when `video` is a path (written as
@@ -216,8 +237,17 @@ class PinnedParams(_Wrapper):
         return self.env.reset(rng, {**sampled, **self.pinned})
 
 
-def evaluate_at_params(env, config: PPOConfig, policy_params, obs_stats, param_values: dict, key: jax.Array,
-                       num_envs: int, steps: int | None = None, tasks=None) -> dict:
+def evaluate_at_params(
+    env,
+    config: PPOConfig,
+    policy_params,
+    obs_stats,
+    param_values: dict,
+    key: jax.Array,
+    num_envs: int,
+    steps: int | None = None,
+    tasks=None,
+) -> dict:
     """First-episode statistics of every (policy, pinned parameter value) pair; pure and jittable.
 
     env: the task (unbatched) with the same `observe_params` as the policies' training env.
@@ -265,7 +295,9 @@ def evaluate_at_params(env, config: PPOConfig, policy_params, obs_stats, param_v
     else:  # nothing pinned: one "value" (V = 1), parameters sampled as the env configures them
         per_value = lambda p, s, v, t: jax.tree.map(lambda x: x[None], one(p, s, {}, t))
     values = {k: jnp.asarray(v, jnp.float32) for k, v in param_values.items()}
-    return jax.vmap(per_value, in_axes=(0, 0, None, None if tasks is None else 0))(policy_params, obs_stats, values, tasks)
+    return jax.vmap(per_value, in_axes=(0, 0, None, None if tasks is None else 0))(
+        policy_params, obs_stats, values, tasks
+    )
 
 
 # env, num_envs and steps are static; config, policies, values and key are traced.
@@ -293,8 +325,9 @@ def stack_policies(result, point: int = 0) -> PolicyBatch:
     return PolicyBatch(env, exp.configs[point], params, stats, int(np.asarray(states[0].update)))
 
 
-def evaluate_points(run_dir: str, num_envs: int, env_overrides: dict | None = None, seed: int = 0,
-                    step: int | None = None) -> list[dict]:
+def evaluate_points(
+    run_dir: str, num_envs: int, env_overrides: dict | None = None, seed: int = 0, step: int | None = None
+) -> list[dict]:
     """Every (point, seed) policy of a run, deterministic, on `num_envs` first episodes each (the
     same initial states for all), in one program: each point on its own env options, with
     `env_overrides` on top (e.g. {"pregrasp_fraction": 0.0} to score a start-state aid on the
@@ -308,14 +341,24 @@ def evaluate_points(run_dir: str, num_envs: int, env_overrides: dict | None = No
 
     tasks = runner.stack_trees([point_envs[b // S].task_params() for b in range(P * S)])
     _, policies = _load_all(run_dir, exp, point_envs[0], step)
-    out = jax.device_get(evaluate_at_params_jit(point_envs[0], exp.configs[0], policies["params"]["policy"],
-                                                policies["obs_stats"], {}, jax.random.PRNGKey(seed), num_envs,
-                                                None, tasks))  # each [P * S, 1, num_envs]
+    out = jax.device_get(
+        evaluate_at_params_jit(
+            point_envs[0],
+            exp.configs[0],
+            policies["params"]["policy"],
+            policies["obs_stats"],
+            {},
+            jax.random.PRNGKey(seed),
+            num_envs,
+            None,
+            tasks,
+        )
+    )  # each [P * S, 1, num_envs]
     rows = []
     for p in range(P):
         row = {"values": {k: v[p] for k, v in exp.grid.items()}}
         for name, values in out.items():
-            per_seed = np.nanmean(values[p * S:(p + 1) * S].reshape(S, -1), 1)
+            per_seed = np.nanmean(values[p * S : (p + 1) * S].reshape(S, -1), 1)
             row[name], row[f"{name}_per_seed"] = float(np.nanmean(per_seed)), [float(v) for v in per_seed]
         rows.append(row)
     return rows
@@ -327,13 +370,15 @@ def load_policies(run_dir: str, point: int | None = None, step: int | None = Non
     exp = _experiment(run_dir)
     num_seeds, num_points = len(exp.seeds), len(exp.configs)
     if point is None and exp.env_grid and num_points > 1:
-        raise ValueError(f"{run_dir!r} varies env options {sorted(exp.env_grid)} across its points, so its "
-                         "policies have different envs; load one point at a time (point=...)")
+        raise ValueError(
+            f"{run_dir!r} varies env options {sorted(exp.env_grid)} across its points, so its "
+            "policies have different envs; load one point at a time (point=...)"
+        )
     config = exp.configs[point or 0]
     env = envs_lib.make(exp.env, **exp.point_env_options(point or 0))
     step, tree = _load_all(run_dir, exp, env, step)
     if point is not None:
-        tree = jax.tree.map(lambda x: x[point * num_seeds:(point + 1) * num_seeds], tree)
+        tree = jax.tree.map(lambda x: x[point * num_seeds : (point + 1) * num_seeds], tree)
     return PolicyBatch(env, config, tree["params"]["policy"], tree["obs_stats"], step)
 
 
@@ -342,8 +387,9 @@ def _load_all(run_dir: str, exp, env, step: int | None) -> tuple[int, dict]:
     `step`), on the flat run axis; `env` gives the observation and action sizes."""
     obs_size = env.observation_size
     nets = networks.PPONetworks.of(exp.configs[0], env.action_size)
-    one = jax.eval_shape(lambda: {"params": nets.init(jax.random.PRNGKey(0), obs_size),
-                                  "obs_stats": normalize.init(obs_size)})
+    one = jax.eval_shape(
+        lambda: {"params": nets.init(jax.random.PRNGKey(0), obs_size), "obs_stats": normalize.init(obs_size)}
+    )
     runs = len(exp.configs) * len(exp.seeds)
     target = jax.tree.map(lambda x: jax.ShapeDtypeStruct((runs,) + x.shape, x.dtype), one)
     meta = {"env": exp.env, "obs_size": obs_size, "action_size": env.action_size}

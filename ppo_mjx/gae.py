@@ -1,4 +1,5 @@
 """Generalized Advantage Estimation (the report's Algorithm 1, with the standard sign)."""
+
 from __future__ import annotations
 
 import jax

@@ -1,4 +1,5 @@
 """Run outputs: metrics CSV, TensorBoard scalars, and learning-curve plots."""
+
 from __future__ import annotations
 
 import csv
@@ -95,9 +96,11 @@ def truncate_rows(path: str, max_update: int) -> None:
     rows = [r for r in read_rows(path) if r["update"] <= max_update]
     gaps = missing_updates(rows, max_update)
     if gaps:
-        raise ValueError(f"{path} is missing rows the checkpoint at update {max_update} has trained ({'; '.join(gaps[:6])}"
-                         f"{'; ...' if len(gaps) > 6 else ''}); a resume would report them as diverged. Restore the "
-                         "file, or start the run again in a new --out")
+        raise ValueError(
+            f"{path} is missing rows the checkpoint at update {max_update} has trained ({'; '.join(gaps[:6])}"
+            f"{'; ...' if len(gaps) > 6 else ''}); a resume would report them as diverged. Restore the "
+            "file, or start the run again in a new --out"
+        )
     tmp = path + ".tmp"
     if os.path.exists(tmp):
         os.remove(tmp)
@@ -189,11 +192,11 @@ def _records(data: bytes):
 
     pos = 0
     while pos + 12 <= len(data):
-        (length,) = _struct.unpack("<Q", data[pos:pos + 8])
+        (length,) = _struct.unpack("<Q", data[pos : pos + 8])
         end = pos + 12 + length + 4
         if end > len(data):
             return
-        yield int(event_pb2.Event.FromString(data[pos + 12:pos + 12 + length]).step), data[pos:end]
+        yield int(event_pb2.Event.FromString(data[pos + 12 : pos + 12 + length]).step), data[pos:end]
         pos = end
 
 

@@ -1,4 +1,5 @@
 """PPO loss (the report's Algorithm 2): clipped surrogate, clipped value, entropy."""
+
 from __future__ import annotations
 
 import jax

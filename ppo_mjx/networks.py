@@ -1,4 +1,5 @@
 """Flax MLPs: a Gaussian policy with state-independent log-std, and a value net."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -80,8 +81,10 @@ class PPONetworks:
 
     @classmethod
     def of(cls, config, action_size: int) -> "PPONetworks":
-        return cls(GaussianPolicy(config.policy_hidden, action_size, config.activation, config.init_log_std),
-                   ValueNet(config.value_hidden, config.activation))
+        return cls(
+            GaussianPolicy(config.policy_hidden, action_size, config.activation, config.init_log_std),
+            ValueNet(config.value_hidden, config.activation),
+        )
 
     def init(self, key, obs_size: int) -> dict:
         """Both networks' parameters. Under `vmap` (a grid of runs) the runs are initialised one

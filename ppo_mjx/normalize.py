@@ -1,4 +1,5 @@
 """Running standard scaler (like skrl's RunningStandardScaler), as a pytree + pure functions."""
+
 from __future__ import annotations
 
 import jax

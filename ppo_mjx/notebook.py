@@ -15,6 +15,7 @@ Outputs are kept out of git:
     python -m ppo_mjx.notebook strip notebooks/*.ipynb   # remove outputs and execution counts
     python -m ppo_mjx.notebook check notebooks/*.ipynb   # exit 1 if any notebook has them
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,8 +36,9 @@ OUT_ENV = "PPO_MJX_OUT"
 DEFAULT_OUT = os.path.join("runs", "notebooks")
 
 # The tiny learner: the static sizes of the test suite's shared config (tests/common.py).
-TINY_CONFIG: dict[str, Any] = dict(num_envs=8, rollout_length=16, num_epochs=2, num_minibatches=2,
-                                   policy_hidden=(16,), value_hidden=(16,))
+TINY_CONFIG: dict[str, Any] = dict(
+    num_envs=8, rollout_length=16, num_epochs=2, num_minibatches=2, policy_hidden=(16,), value_hidden=(16,)
+)
 
 
 def pick(tiny_value: T, full_value: T) -> T:

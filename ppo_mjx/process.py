@@ -8,6 +8,7 @@ headless, or trains MJX on a CPU, calls it first:
     from ppo_mjx import process
     process.configure()
 """
+
 from __future__ import annotations
 
 import os

@@ -5,6 +5,7 @@ The commit is `git rev-parse HEAD` of the source tree (with "+dirty" when tracke
 from it); where the tree is a copy without git (the GPU machine), the environment variable
 PPO_MJX_COMMIT names it; else it is "unknown".
 """
+
 from __future__ import annotations
 
 import ast
@@ -21,8 +22,14 @@ import jax
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CODE_DIRS = ("envs", "ppo_mjx")  # the task and learner code a result depends on
-FRONT_DOOR = ("ppo_mjx/cli.py", "ppo_mjx/process.py", "ppo_mjx/notebook.py", "ppo_mjx/provenance.py",
-              "ppo_mjx/compile_cache.py", "ppo_mjx/logs.py")  # entry points and I/O: no result depends on them
+FRONT_DOOR = (
+    "ppo_mjx/cli.py",
+    "ppo_mjx/process.py",
+    "ppo_mjx/notebook.py",
+    "ppo_mjx/provenance.py",
+    "ppo_mjx/compile_cache.py",
+    "ppo_mjx/logs.py",
+)  # entry points and I/O: no result depends on them
 PRESETS_FILE = "ppo_mjx/presets.py"
 
 
@@ -35,8 +42,9 @@ def commit() -> str:
 @functools.lru_cache(maxsize=None)
 def _commit(root: str) -> str:
     try:
-        run = lambda *a: subprocess.run(["git", "-C", root, *a], capture_output=True, text=True, timeout=10,
-                                        check=True).stdout.strip()
+        run = lambda *a: subprocess.run(
+            ["git", "-C", root, *a], capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
         head = run("rev-parse", "HEAD")
         return head + ("+dirty" if run("status", "--porcelain", "--untracked-files=no") else "")
     except (OSError, subprocess.SubprocessError):
@@ -83,8 +91,10 @@ def scoped(fingerprint: dict[str, str], envs: tuple[str, ...] | list[str], root:
             return key.split("::")[1] not in envs
         name = key.rsplit("/", 1)[-1]
         return key.startswith("envs/") and any(
-            key == f"envs/{m}.py" or (key.startswith("envs/assets/") and (name.startswith(m + ".") or name.startswith(m + "_")))
-            for m in others)
+            key == f"envs/{m}.py"
+            or (key.startswith("envs/assets/") and (name.startswith(m + ".") or name.startswith(m + "_")))
+            for m in others
+        )
 
     return {k: v for k, v in fingerprint.items() if not belongs_elsewhere(k)}
 
@@ -93,7 +103,11 @@ def task_modules(root: str = ROOT) -> dict[str, str]:
     """{env name: its module's stem under envs/}, read from envs/__init__.py's _REGISTRY."""
     tree = ast.parse(open(os.path.join(root, "envs", "__init__.py"), "rb").read())
     for node in tree.body:
-        target = node.target if isinstance(node, ast.AnnAssign) else (node.targets[0] if isinstance(node, ast.Assign) else None)
+        target = (
+            node.target
+            if isinstance(node, ast.AnnAssign)
+            else (node.targets[0] if isinstance(node, ast.Assign) else None)
+        )
         if isinstance(target, ast.Name) and target.id == "_REGISTRY":
             return {name: path.split(":")[0].split(".")[-1] for name, path in ast.literal_eval(node.value).items()}
     raise ValueError(f"{root}/envs/__init__.py: no _REGISTRY dict")
@@ -108,7 +122,11 @@ def _dump(node) -> str:
     the GPU machine): fields that are unset or empty (3.12's `type_params`) are left out."""
     if isinstance(node, ast.AST):
         fields = ((f, getattr(node, f, None)) for f in node._fields)
-        return f"{type(node).__name__}(" + ", ".join(f"{f}={_dump(v)}" for f, v in fields if v is not None and v != []) + ")"
+        return (
+            f"{type(node).__name__}("
+            + ", ".join(f"{f}={_dump(v)}" for f, v in fields if v is not None and v != [])
+            + ")"
+        )
     if isinstance(node, list):
         return "[" + ", ".join(_dump(x) for x in node) + "]"
     return repr(node)
@@ -116,9 +134,13 @@ def _dump(node) -> str:
 
 def _without_docstrings(tree: ast.AST) -> ast.AST:
     for node in ast.walk(tree):
-        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body \
-                and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant) \
-                and isinstance(node.body[0].value.value, str):
+        if (
+            isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.body
+            and isinstance(node.body[0], ast.Expr)
+            and isinstance(node.body[0].value, ast.Constant)
+            and isinstance(node.body[0].value.value, str)
+        ):
             node.body = node.body[1:] or [ast.Pass()]
     return tree
 
@@ -162,9 +184,14 @@ def _preset_digests(source: bytes) -> dict[str, str]:
     for key, value in zip(tree.body[table].value.keys, tree.body[table].value.values):
         deps = closure(value)
         used |= deps
-        env = value.args[0].value if isinstance(value, ast.Call) and value.args and isinstance(value.args[0], ast.Constant) else "?"
+        env = (
+            value.args[0].value
+            if isinstance(value, ast.Call) and value.args and isinstance(value.args[0], ast.Constant)
+            else "?"
+        )
         out[f"{PRESETS_FILE}::{env}::{ast.literal_eval(key)}"] = _sha(
-            _dump(value) + "".join(_dump(tree.body[i]) for i in sorted(deps)))
+            _dump(value) + "".join(_dump(tree.body[i]) for i in sorted(deps))
+        )
     rest = [n for i, n in enumerate(tree.body) if i != table and i not in used]
     out[PRESETS_FILE] = _sha("".join(_dump(n) for n in rest))
     return out
@@ -189,15 +216,24 @@ def gpu_check(own: bool = False) -> dict:
     (`own`: leave out this process's own entry too; else call it before JAX's first
     computation). `exclusive` is True when no other process runs there, None where there is
     no nvidia-smi (a CPU machine)."""
+
     def query(what: str) -> list[str]:
-        out = subprocess.run(["nvidia-smi", f"--query-{what}", "--format=csv,noheader"], capture_output=True,
-                             text=True, timeout=30, check=True).stdout
+        out = subprocess.run(
+            ["nvidia-smi", f"--query-{what}", "--format=csv,noheader"],
+            capture_output=True,
+            text=True,
+            timeout=30,
+            check=True,
+        ).stdout
         return [line.strip() for line in out.splitlines() if line.strip()]
 
     try:
         names = query("gpu=name,memory.used")
-        procs = [p for p in query("compute-apps=pid,process_name,used_memory")
-                 if not (own and p.split(",")[0].strip() == str(os.getpid()))]
+        procs = [
+            p
+            for p in query("compute-apps=pid,process_name,used_memory")
+            if not (own and p.split(",")[0].strip() == str(os.getpid()))
+        ]
     except (OSError, subprocess.SubprocessError) as e:
         return {"gpus": [], "processes": [], "exclusive": None, "note": f"nvidia-smi unavailable ({type(e).__name__})"}
     return {"gpus": names, "processes": procs, "exclusive": not procs}
@@ -214,9 +250,13 @@ def collect(devices=None) -> dict:
     """{date (UTC, ISO), commit, command, device, versions} of this process, now."""
     import mujoco
 
-    return {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "commit": commit(), "command": command(), "device": device(devices),
-            "versions": {"jax": jax.__version__, "mujoco": mujoco.__version__, "python": sys.version.split()[0]}}
+    return {
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "commit": commit(),
+        "command": command(),
+        "device": device(devices),
+        "versions": {"jax": jax.__version__, "mujoco": mujoco.__version__, "python": sys.version.split()[0]},
+    }
 
 
 def line(p: dict) -> str:

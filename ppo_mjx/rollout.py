@@ -1,4 +1,5 @@
 """Acting and rollout collection: one `lax.scan` over time of the batched env."""
+
 from __future__ import annotations
 
 
@@ -52,9 +53,16 @@ def rollout(env, nets, config, params, obs_stats, value_stats, env_state, key):
             next_state.info["final_obs"],
         )
         reward = reward + config.gamma * v_final * truncation
-        return next_state, Transition(obs=obs_n, raw_obs=state.obs, actions=action,
-                                      log_probs=networks.log_prob(mean, log_std, action), values=v, rewards=reward,
-                                      dones=next_state.done, episode=next_state.info["episode"])
+        return next_state, Transition(
+            obs=obs_n,
+            raw_obs=state.obs,
+            actions=action,
+            log_probs=networks.log_prob(mean, log_std, action),
+            values=v,
+            rewards=reward,
+            dones=next_state.done,
+            episode=next_state.info["episode"],
+        )
 
     env_state = env.refresh_pool(env_state)
     return jax.lax.scan(step, env_state, jax.random.split(key, config.rollout_length))

@@ -5,6 +5,7 @@ devices (jax.sharding.Mesh/NamedSharding) when there are several, and split into
 sequential memory batches when it does not fit. Between chunks the host only logs
 (CSV, TensorBoard, progress) and checkpoints; inside a chunk nothing syncs.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -97,8 +98,14 @@ class Experiment:
 
     @classmethod
     def from_json(cls, d: dict) -> "Experiment":
-        return cls(env=d["env"], configs=[PPOConfig.from_dict(c) for c in d["configs"]], seeds=d["seeds"],
-                   env_options=d.get("env_options", {}), grid=d.get("grid", {}), name=d.get("name", ""))
+        return cls(
+            env=d["env"],
+            configs=[PPOConfig.from_dict(c) for c in d["configs"]],
+            seeds=d["seeds"],
+            env_options=d.get("env_options", {}),
+            grid=d.get("grid", {}),
+            name=d.get("name", ""),
+        )
 
     @classmethod
     def load(cls, run_dir: str) -> "Experiment":
@@ -155,6 +162,7 @@ def stack_trees(trees: Sequence[Any]) -> Any:
 def _put_global(tree, sharding):
     """Host arrays -> arrays sharded over the mesh; each process supplies its own shards, so
     this also works across hosts after jax.distributed.initialize()."""
+
     def put(x):
         x = np.asarray(x)
         return jax.make_array_from_callback(x.shape, sharding, lambda index: x[index])
@@ -204,8 +212,9 @@ class Interrupted(KeyboardInterrupt):
 
     def __init__(self, out_dir: str, update: int, total: int, signal_name: str):
         self.out_dir, self.update = out_dir, update
-        super().__init__(f"{signal_name}: stopped at update {update}/{total} with a checkpoint in {out_dir!r}; "
-                         "resume to continue")
+        super().__init__(
+            f"{signal_name}: stopped at update {update}/{total} with a checkpoint in {out_dir!r}; resume to continue"
+        )
 
 
 class _StopRequest:
@@ -290,9 +299,15 @@ def run(
     t_entry = time.time()
     exp.validate()
     checkpoint_every, keep = _run_options(out_dir, resume, checkpoint_every, keep)
-    for name, v, low in (("chunk_updates", chunk_updates, 1), ("checkpoint_every", checkpoint_every, 1), ("keep", keep, 0),
-                         ("max_parallel", max_parallel, 1), ("stop_after_chunks", stop_after_chunks, 1),
-                         ("max_seconds", max_seconds, 0), ("checkpoint_minutes", checkpoint_minutes, 0)):
+    for name, v, low in (
+        ("chunk_updates", chunk_updates, 1),
+        ("checkpoint_every", checkpoint_every, 1),
+        ("keep", keep, 0),
+        ("max_parallel", max_parallel, 1),
+        ("stop_after_chunks", stop_after_chunks, 1),
+        ("max_seconds", max_seconds, 0),
+        ("checkpoint_minutes", checkpoint_minutes, 0),
+    ):
         if v is not None and not v >= low:
             raise ValueError(f"{name} = {v!r} is invalid; allowed: a number >= {low}, or None")
     cfg0 = exp.configs[0]
@@ -301,27 +316,47 @@ def run(
     S, U = len(exp.seeds), cfg0.num_updates
     devices = list(devices or jax.devices())
     meta = _meta(exp, point_envs[0])
-    outputs = _Outputs(out_dir, meta, checkpoint_every, keep, tensorboard, progress,
-                       ("episode_return",) + tuple(point_envs[0].CURVE_METRICS), checkpoint_minutes)
+    outputs = _Outputs(
+        out_dir,
+        meta,
+        checkpoint_every,
+        keep,
+        tensorboard,
+        progress,
+        ("episode_return",) + tuple(point_envs[0].CURVE_METRICS),
+        checkpoint_minutes,
+    )
     if out_dir:
-        RunDir(out_dir).prepare(exp, meta, resume, {"checkpoint_every": checkpoint_every, "keep": keep,
-                                                     "checkpoint_minutes": checkpoint_minutes},
-                                provenance.collect(devices))
+        RunDir(out_dir).prepare(
+            exp,
+            meta,
+            resume,
+            {"checkpoint_every": checkpoint_every, "keep": keep, "checkpoint_minutes": checkpoint_minutes},
+            provenance.collect(devices),
+        )
 
     # each run's setting: its config and its env's traced options; runs are (point, seed), seed fastest
     flat_setting = [(exp.configs[b // S], point_envs[b // S].task_params()) for b in range(len(exp.configs) * S)]
     flat_keys = [jax.random.PRNGKey(exp.seeds[b % S]) for b in range(len(flat_setting))]
     # compiled once per signature, or loaded whole from the executable cache by a rerun
     task = compile_cache.task_id(point_envs[0])
-    shape = None if task is None else {"config": meta["static_config"], "env": point_envs[0].static_options(),
-                                       "task": task}
-    init_b = compile_cache.Executable(jax.vmap(lambda setting, key: learner.init(setting[0], key, setting[1])),
-                                      "init", shape)
+    shape = (
+        None if task is None else {"config": meta["static_config"], "env": point_envs[0].static_options(), "task": task}
+    )
+    init_b = compile_cache.Executable(
+        jax.vmap(lambda setting, key: learner.init(setting[0], key, setting[1])), "init", shape
+    )
     # the chunk length is static, the updates kept of it (`active`) are not: one program per run
     chunk_b = compile_cache.Executable(
-        jax.vmap(lambda setting, state, n, active: learner.updates(setting[0], state, n, active, setting[1]),
-                 in_axes=(0, 0, None, None)),
-        "chunk", shape, static_argnums=(2,), donate_argnums=(1,))
+        jax.vmap(
+            lambda setting, state, n, active: learner.updates(setting[0], state, n, active, setting[1]),
+            in_axes=(0, 0, None, None),
+        ),
+        "chunk",
+        shape,
+        static_argnums=(2,),
+        donate_argnums=(1,),
+    )
 
     per_batch = min(len(flat_setting), max_parallel or len(flat_setting))
     if resume:  # continue with the checkpoint's split so the saved shapes match
@@ -333,8 +368,9 @@ def run(
         _check_state_fits(abstract_state, len(batch_cfgs), devices[:n_dev], cfg0)
         try:
             if resume:
-                _, states, saved = checkpoint.restore(outputs.ckpt_dir, "state", [abstract_state] * len(batch_cfgs),
-                                                      expected_meta=meta)
+                _, states, saved = checkpoint.restore(
+                    outputs.ckpt_dir, "state", [abstract_state] * len(batch_cfgs), expected_meta=meta
+                )
                 _check_same_experiment(saved.get("experiment"), meta["experiment"], outputs.ckpt_dir)
                 states = [put(s) for s in states]
             else:
@@ -373,7 +409,9 @@ def _meta(exp: Experiment, env) -> dict:
         "action_size": int(env.action_size),
         "num_points": len(exp.configs),
         "num_seeds": len(exp.seeds),
-        "static_config": {f: list(v) if isinstance(v := getattr(cfg0, f), tuple) else v for f in PPOConfig.static_fields()},
+        "static_config": {
+            f: list(v) if isinstance(v := getattr(cfg0, f), tuple) else v for f in PPOConfig.static_fields()
+        },
         "experiment": json.loads(json.dumps(exp.to_json())),
     }
 
@@ -392,11 +430,16 @@ def _memory_batches(flat_setting: list, flat_keys: list, per_batch: int, devices
     mesh = jax.sharding.Mesh(np.array(devices[:n_dev]), ("batch",))
     sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
     put = lambda tree: _put_global(tree, sharding)
-    batches = [slots[k * per_batch:(k + 1) * per_batch] for k in range(num_batches)]
+    batches = [slots[k * per_batch : (k + 1) * per_batch] for k in range(num_batches)]
     batch_cfgs = [put(stack_trees([flat_setting[i] for i in idx])) for idx in batches]
     batch_keys = [jnp.stack([flat_keys[i] for i in idx]) for idx in batches]
-    split = {"runs": B, "devices": n_dev, "memory_batches": num_batches, "runs_per_batch": per_batch,
-             "padded_runs": int(len(slots) - B)}
+    split = {
+        "runs": B,
+        "devices": n_dev,
+        "memory_batches": num_batches,
+        "runs_per_batch": per_batch,
+        "padded_runs": int(len(slots) - B),
+    }
     return batch_cfgs, batch_keys, put, split
 
 
@@ -422,14 +465,18 @@ def _check_state_fits(abstract_state, num_batches: int, devices: Sequence[jax.De
         raise ValueError(
             f"config field 'num_envs' = {cfg.num_envs} is too large: the training state alone needs "
             f"{need / 2**30:,.1f} GiB, the {len(devices)} device(s) hold {limit * len(devices) / 2**30:,.1f} GiB; "
-            "allowed: fewer envs or grid points (or more devices)")
+            "allowed: fewer envs or grid points (or more devices)"
+        )
 
 
 def _differences(saved: Any, current: Any, path: str = "") -> list[str]:
     """Where two JSON trees differ, as "path: checkpoint X, this run Y" lines."""
     if isinstance(saved, dict) and isinstance(current, dict):
-        return [d for k in sorted(set(saved) | set(current), key=str)
-                for d in _differences(saved.get(k), current.get(k), f"{path}.{k}" if path else str(k))]
+        return [
+            d
+            for k in sorted(set(saved) | set(current), key=str)
+            for d in _differences(saved.get(k), current.get(k), f"{path}.{k}" if path else str(k))
+        ]
     if isinstance(saved, list) and isinstance(current, list) and len(saved) == len(current):
         return [d for i, (a, b) in enumerate(zip(saved, current)) for d in _differences(a, b, f"{path}[{i}]")]
     return [] if saved == current else [f"{path}: checkpoint {saved!r}, this run {current!r}"]
@@ -443,7 +490,10 @@ def _check_same_experiment(saved: dict | None, current: dict, ckpt_dir: str) -> 
         more = f" (and {len(diffs) - 8} more)" if len(diffs) > 8 else ""
         raise checkpoint.CheckpointError(
             f"the experiment to resume differs from the one checkpointed in {ckpt_dir!r}: "
-            + "; ".join(diffs[:8]) + more + ". Resume it unchanged, or start a new --out")
+            + "; ".join(diffs[:8])
+            + more
+            + ". Resume it unchanged, or start a new --out"
+        )
 
 
 @dataclasses.dataclass
@@ -491,7 +541,9 @@ class RunDir:
     def refuse_existing(self) -> None:
         """FileExistsError if it holds a run: nothing already written is replaced."""
         if self.holds_run():
-            raise FileExistsError(f"{self.path!r} already holds a run; continue it with --resume, or choose another --out")
+            raise FileExistsError(
+                f"{self.path!r} already holds a run; continue it with --resume, or choose another --out"
+            )
 
     def config(self) -> dict:
         """config.json as written (a CheckpointError if there is none: not a run directory)."""
@@ -531,14 +583,33 @@ class RunDir:
         self.refuse_existing()
         os.makedirs(self.path, exist_ok=True)
         with open(self.config_path, "w") as f:
-            json.dump({**exp.to_json(), "meta": meta, "labels": exp.labels,
-                       "point_env_options": [exp.point_env_options(p) for p in range(len(exp.configs))],
-                       "num_updates": exp.configs[0].num_updates, "run_options": run_options, "provenance": made},
-                      f, indent=2)
+            json.dump(
+                {
+                    **exp.to_json(),
+                    "meta": meta,
+                    "labels": exp.labels,
+                    "point_env_options": [exp.point_env_options(p) for p in range(len(exp.configs))],
+                    "num_updates": exp.configs[0].num_updates,
+                    "run_options": run_options,
+                    "provenance": made,
+                },
+                f,
+                indent=2,
+            )
 
 
-def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, chunk: int, outputs: _Outputs,
-          stop_after_chunks: int | None, clock: _Clock) -> Result:
+def _loop(
+    exp: Experiment,
+    chunk_b,
+    batch_cfgs,
+    states,
+    split: dict,
+    done: int,
+    chunk: int,
+    outputs: _Outputs,
+    stop_after_chunks: int | None,
+    clock: _Clock,
+) -> Result:
     """Step every memory batch through chunks of updates; log and checkpoint in between."""
     from tqdm.auto import tqdm
 
@@ -553,7 +624,9 @@ def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, 
         logs.truncate_events(os.path.join(out_dir, "tb"), done * batch_size)  # events past the checkpoint
         tb = logs.TensorBoard(os.path.join(out_dir, "tb"), labels)
     history: dict[str, list] = {}
-    bar = tqdm(total=U, initial=done, disable=not outputs.progress, desc=exp.name or exp.env, unit="upd", dynamic_ncols=True)
+    bar = tqdm(
+        total=U, initial=done, disable=not outputs.progress, desc=exp.name or exp.env, unit="upd", dynamic_ncols=True
+    )
     t_start = time.time()
     chunks_run = 0
     spent = done < U and clock.offset > 0 and clock.out_of_time()  # resumed under a budget already spent
@@ -566,18 +639,30 @@ def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, 
             chunks_run += 1
             timed_out = clock.out_of_time() and done < U
             every, minutes = outputs.checkpoint_every, outputs.checkpoint_minutes
-            if ckpt_dir and ((every and done % every == 0) or done >= U or timed_out or stop.signal
-                             or (minutes is not None and clock.now() - last_save >= minutes * 60)):
-                checkpoint.save(ckpt_dir, done, {"state": states, "policy": policy_tree(states, B)},
-                                dict(outputs.meta, split=split, update=done), keep=outputs.keep)
+            if ckpt_dir and (
+                (every and done % every == 0)
+                or done >= U
+                or timed_out
+                or stop.signal
+                or (minutes is not None and clock.now() - last_save >= minutes * 60)
+            ):
+                checkpoint.save(
+                    ckpt_dir,
+                    done,
+                    {"state": states, "policy": policy_tree(states, B)},
+                    dict(outputs.meta, split=split, update=done),
+                    keep=outputs.keep,
+                )
                 last_save = clock.now()
                 if tb:
                     tb.flush()
             if stop.signal or (stop_after_chunks and chunks_run >= stop_after_chunks and done < U):
                 break
             if timed_out:
-                print(f"[ppo_mjx] stopped after {clock.now():.0f} s (max_seconds={clock.max_seconds:g}) at update "
-                      f"{done}/{U}; resume to continue")
+                print(
+                    f"[ppo_mjx] stopped after {clock.now():.0f} s (max_seconds={clock.max_seconds:g}) at update "
+                    f"{done}/{U}; resume to continue"
+                )
                 break
     bar.close()
     if tb:
@@ -585,8 +670,14 @@ def _loop(exp: Experiment, chunk_b, batch_cfgs, states, split: dict, done: int, 
     if stop.signal:
         raise Interrupted(out_dir, done, U, stop.signal)
     if csv_path and os.path.exists(csv_path):
-        logs.plot_curves(logs.read_rows(csv_path), os.path.join(out_dir, "learning_curve.png"), labels, S,
-                         outputs.curve_metrics, title=exp.name or exp.env)
+        logs.plot_curves(
+            logs.read_rows(csv_path),
+            os.path.join(out_dir, "learning_curve.png"),
+            labels,
+            S,
+            outputs.curve_metrics,
+            title=exp.name or exp.env,
+        )
     metrics = {k: np.concatenate(v, -1) for k, v in history.items()}
     return Result(exp, metrics, _gather(states), split, time.time() - t_start)
 
@@ -619,7 +710,9 @@ def _chunk(exp, chunk_b, batch_cfgs, states, done, chunk, clock, csv_path, tb, h
     if tb:
         for p in range(P):
             for i in range(n):
-                tb.write(p, int(grid["env_steps"][p, 0, i]), {k: float(logs.nanmean(v[p, :, i])) for k, v in grid.items()})
+                tb.write(
+                    p, int(grid["env_steps"][p, 0, i]), {k: float(logs.nanmean(v[p, :, i])) for k, v in grid.items()}
+                )
     _warn_divergence(grid, exp, done, diverged)
     done += n
     bar.update(n)

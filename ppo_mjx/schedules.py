@@ -1,4 +1,5 @@
 """Learning-rate schedules, all traceable so the schedule choice can be vmapped."""
+
 from __future__ import annotations
 
 import jax.numpy as jnp

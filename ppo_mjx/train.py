@@ -12,6 +12,7 @@ options beside the config's traced fields.
 (rollout, GAE, epochs x mini-batches, schedule, normalisers) as one program, which
 `jax.vmap` turns into a grid. The host loop in `ppo_mjx.runner` only steps over chunks.
 """
+
 from __future__ import annotations
 
 if __name__ == "__main__":  # the command owns the process flags: set before mujoco and jax load
@@ -121,8 +122,11 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
 
     def env_for(task) -> envs_lib.TrainingWrapper:
         """The batched env with `task`'s traced options (None: the env's own)."""
-        return batched_env if task is None else envs_lib.wrap(env.bind(task), static.num_envs,
-                                                              reset_pool=static.reset_pool)
+        return (
+            batched_env
+            if task is None
+            else envs_lib.wrap(env.bind(task), static.num_envs, reset_pool=static.reset_pool)
+        )
 
     def init(cfg: PPOConfig, key: jax.Array, task=None) -> TrainState:
         static.check_same_static(cfg)
@@ -156,16 +160,31 @@ def make_learner(env: envs_lib.MjxTask, config: PPOConfig) -> Learner:
             returns, advantages = gae_lib.gae(tr.rewards, tr.dones, tr.values, last_value, cfg.gamma, cfg.gae_lambda)
             # Value targets and old values in the (updated) value scaler's units, as skrl does.
             value_stats = normalize.update(state.value_stats, returns[..., None])
-            to_value_units = lambda x: normalize.normalize(value_stats, x[..., None], cfg.normalize_value,
-                                                           cfg.value_target_clip)[..., 0]
-            batch = losses.Batch(obs=tr.obs, actions=tr.actions, log_probs=tr.log_probs, values=to_value_units(tr.values),
-                                 returns=to_value_units(returns), advantages=advantages)
+            to_value_units = lambda x: normalize.normalize(
+                value_stats, x[..., None], cfg.normalize_value, cfg.value_target_clip
+            )[..., 0]
+            batch = losses.Batch(
+                obs=tr.obs,
+                actions=tr.actions,
+                log_probs=tr.log_probs,
+                values=to_value_units(tr.values),
+                returns=to_value_units(returns),
+                advantages=advantages,
+            )
             batch = jax.tree.map(lambda x: x.reshape((static.batch_size,) + x.shape[2:]), batch)  # [T, N] -> [B]
             lr_used = lr
             loss_fn = lambda params, mb: losses.ppo_loss(params, nets, mb, cfg)
             params, opt_state, lr, sgd_metrics = sgd_epochs(
-                loss_fn, adam, cfg, static.num_epochs, static.num_minibatches,
-                state.params, state.opt_state, lr, batch, k_sgd,
+                loss_fn,
+                adam,
+                cfg,
+                static.num_epochs,
+                static.num_minibatches,
+                state.params,
+                state.opt_state,
+                lr,
+                batch,
+                k_sgd,
             )
         episode_stats, episodes = rollout.episode_summary(tr, state.episode_stats)
         new_state = TrainState(

@@ -1,4 +1,5 @@
 """CPU smoke run of the benchmark: the script runs and writes its files (no speed is checked)."""
+
 import json
 
 import jax
@@ -10,15 +11,33 @@ from experiments.bench.__main__ import main
 
 
 def test_bench_quick_writes_json_and_markdown(tmp_path):
-    main(["--quick", "--envs", "pendulum", "--sections", "raw,fused,resets,sweep,scaling,profile", "--workers", "2",
-          "--out", str(tmp_path)])
+    main(
+        [
+            "--quick",
+            "--envs",
+            "pendulum",
+            "--sections",
+            "raw,fused,resets,sweep,scaling,profile",
+            "--workers",
+            "2",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     res = json.load(open(tmp_path / "benchmarks_quick.json"))
     resets = res["resets"][0]
     assert set(resets["fused_steps_per_s"]) == set(resets["raw_steps_per_s"]) == {"pool", "per_step"}
-    assert resets["fused_speedup"] == pytest.approx(resets["fused_steps_per_s"]["pool"] / resets["fused_steps_per_s"]["per_step"])
+    assert resets["fused_speedup"] == pytest.approx(
+        resets["fused_steps_per_s"]["pool"] / resets["fused_steps_per_s"]["per_step"]
+    )
     assert res["info"]["platform"] == "cpu"
     assert res["raw"][0]["steps_per_s"] > 0 and res["fused"][0]["ratio_to_raw"] > 0
-    assert set(res["fused"][0]["breakdown_s_per_update"]) == {"physics", "policy_forward_and_sampling", "gae_and_sgd", "total"}
+    assert set(res["fused"][0]["breakdown_s_per_update"]) == {
+        "physics",
+        "policy_forward_and_sampling",
+        "gae_and_sgd",
+        "total",
+    }
     assert res["sweep"]["sequential_s"] > 0 and [r["num_envs"] for r in res["scaling"]] == [16, 32]
     assert res["scaling"][0] == res["fused"][0]  # the same program is measured once
     prof = res["profile"]
@@ -26,7 +45,15 @@ def test_bench_quick_writes_json_and_markdown(tmp_path):
     assert {k for k, v in prof["s_per_update"].items() if v > 0} >= {"physics", "policy", "update"}, prof
     assert prof["compiler_options"] == {"xla_gpu_enable_command_buffer": ""}  # for the profiled program only
     md = (tmp_path / "benchmarks_quick.md").read_text()
-    for heading in ("## Raw physics", "## Fused training", "## Reset pool against", "## Sweep scaling", "## Scaling curve", "## Profile", "## Goals"):
+    for heading in (
+        "## Raw physics",
+        "## Fused training",
+        "## Reset pool against",
+        "## Sweep scaling",
+        "## Scaling curve",
+        "## Profile",
+        "## Goals",
+    ):
         assert heading in md
     assert "(command buffers off, so that every kernel keeps its HLO op in the trace)" in md
 
@@ -35,13 +62,35 @@ def test_bench_compile_section_reports_cold_and_warm_starts_against_the_goals():
     from experiments.bench import device_info
     from experiments.bench.report import markdown
 
-    rows = [{"env": "franka_lift", "preset": "lift_skrl", "num_envs": 4096, "cold_compile_s": 41.0,
-             "cold_first_update_s": 55.0, "warm_compile_s": 0.0, "warm_first_update_s": 4.0, "warm_cache_hits": 2},
-            {"env": "pendulum", "preset": "pendulum_gpu", "num_envs": 4096, "cold_compile_s": 6.0,
-             "cold_first_update_s": 9.0, "warm_compile_s": 0.0, "warm_first_update_s": 3.0, "warm_cache_hits": 2}]
+    rows = [
+        {
+            "env": "franka_lift",
+            "preset": "lift_skrl",
+            "num_envs": 4096,
+            "cold_compile_s": 41.0,
+            "cold_first_update_s": 55.0,
+            "warm_compile_s": 0.0,
+            "warm_first_update_s": 4.0,
+            "warm_cache_hits": 2,
+        },
+        {
+            "env": "pendulum",
+            "preset": "pendulum_gpu",
+            "num_envs": 4096,
+            "cold_compile_s": 6.0,
+            "cold_first_update_s": 9.0,
+            "warm_compile_s": 0.0,
+            "warm_first_update_s": 3.0,
+            "warm_cache_hits": 2,
+        },
+    ]
     md = markdown({"info": device_info(), "compile": rows})
-    assert "## Compile, per task preset, fresh processes" in md and "| franka_lift | lift_skrl | 4,096 | 41 | 55 |" in md
-    goals = {line.split(" | ")[0]: line for line in md.splitlines() if line.startswith("| cold") or line.startswith("| warm")}
+    assert (
+        "## Compile, per task preset, fresh processes" in md and "| franka_lift | lift_skrl | 4,096 | 41 | 55 |" in md
+    )
+    goals = {
+        line.split(" | ")[0]: line for line in md.splitlines() if line.startswith("| cold") or line.startswith("| warm")
+    }
     assert "**no**" in goals["| cold compile ≤ 30 s on every task's preset (4,096 envs)"]  # lift's 41 s > 30 s
     warm = next(v for k, v in goals.items() if k.startswith("| warm start"))
     assert "yes where measured" in warm and "**no**" not in warm  # 4 s and 3 s <= 5 s; biped and reach not measured
@@ -58,16 +107,43 @@ def test_bench_compile_parts_time_each_part_and_each_cut_loop():
     assert set(parts) == set(PARTS) and all(v > 0 for v in parts.values())
     from experiments.bench import device_info
 
-    md = markdown({"info": device_info(), "compile": [{"env": "pendulum", "preset": "pendulum_gpu", "num_envs": 16,
-                   "cold_compile_s": 1.0, "cold_first_update_s": 2.0, "warm_compile_s": 0.0,
-                   "warm_first_update_s": 1.0, "warm_cache_hits": 1, "parts_compile_s": parts}]})
+    md = markdown(
+        {
+            "info": device_info(),
+            "compile": [
+                {
+                    "env": "pendulum",
+                    "preset": "pendulum_gpu",
+                    "num_envs": 16,
+                    "cold_compile_s": 1.0,
+                    "cold_first_update_s": 2.0,
+                    "warm_compile_s": 0.0,
+                    "warm_first_update_s": 1.0,
+                    "warm_cache_hits": 1,
+                    "parts_compile_s": parts,
+                }
+            ],
+        }
+    )
     assert "| env | env step | rollout | update | update, solver 1 iteration |" in md
 
 
 def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     main(["--quick", "--envs", "pendulum", "--sections", "raw", "--out", str(tmp_path)])
-    main(["--quick", "--envs", "pendulum", "--sections", "brax,race", "--race-threshold", "common", "--merge",
-          "--out", str(tmp_path)])
+    main(
+        [
+            "--quick",
+            "--envs",
+            "pendulum",
+            "--sections",
+            "brax,race",
+            "--race-threshold",
+            "common",
+            "--merge",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     res = json.load(open(tmp_path / "benchmarks_quick.json"))
     assert res["raw"][0]["steps_per_s"] > 0  # kept from the first run
     # a partial rerun of a table section replaces its own rows and keeps the others, stamped
@@ -87,7 +163,9 @@ def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     assert race["brax"]["time_to_threshold_without_evals_s"] <= race["brax"]["time_to_threshold_s"]
     chunks = np.diff([0] + [step for step, _, _ in race["ours"]["curve"]])
     assert len(chunks) >= 2 and (chunks == chunks[0]).all()  # equal chunks: none compiles a second program
-    assert race["ours"]["steps_per_s"] > 0 and race["speedup"] == race["ours"]["steps_per_s"] / race["brax"]["steps_per_s"]
+    assert (
+        race["ours"]["steps_per_s"] > 0 and race["speedup"] == race["ours"]["steps_per_s"] / race["brax"]["steps_per_s"]
+    )
     md = (tmp_path / "benchmarks_quick.md").read_text()
     assert "## Against Brax's PPO: speed" in md and "## Raw physics" in md
 
@@ -101,17 +179,19 @@ def test_bench_rejects_an_unknown_section(tmp_path, capsys):
 def test_profile_attribution_of_a_hand_written_hlo_and_trace():
     from experiments.bench import profile
 
-    hlo = "\n".join([
-        "%fused_computation.1 (p: f32[4]) -> f32[4] {",
-        '  %a = f32[4] add(f32[4] %p, f32[4] %p), metadata={op_name="jit(updates)/while/body/physics/add"}',
-        '  ROOT %m = f32[4] multiply(f32[4] %a, f32[4] %a), metadata={op_name="jit(updates)/while/body/physics/mul"}',
-        "}",
-        "ENTRY %main.9 (x: f32[4]) -> f32[4] {",
-        "  %fusion.1 = f32[4] fusion(f32[4] %x), kind=kLoop, calls=%fused_computation.1",
-        '  %dot.2 = f32[4] dot(f32[4] %fusion.1, f32[4] %x), metadata={op_name="jit(updates)/update/policy/dot"}',
-        "  ROOT %copy.3 = f32[4] copy(f32[4] %dot.2)",
-        "}",
-    ])
+    hlo = "\n".join(
+        [
+            "%fused_computation.1 (p: f32[4]) -> f32[4] {",
+            '  %a = f32[4] add(f32[4] %p, f32[4] %p), metadata={op_name="jit(updates)/while/body/physics/add"}',
+            '  ROOT %m = f32[4] multiply(f32[4] %a, f32[4] %a), metadata={op_name="jit(updates)/while/body/physics/mul"}',
+            "}",
+            "ENTRY %main.9 (x: f32[4]) -> f32[4] {",
+            "  %fusion.1 = f32[4] fusion(f32[4] %x), kind=kLoop, calls=%fused_computation.1",
+            '  %dot.2 = f32[4] dot(f32[4] %fusion.1, f32[4] %x), metadata={op_name="jit(updates)/update/policy/dot"}',
+            "  ROOT %copy.3 = f32[4] copy(f32[4] %dot.2)",
+            "}",
+        ]
+    )
     scopes, names = profile.scopes_of_instructions(hlo)
     # a fusion without metadata takes its computation's scope; the innermost marked scope wins
     assert scopes["fusion.1"] == "physics" and scopes["dot.2"] == "policy" and scopes["copy.3"] == "other"
@@ -147,8 +227,19 @@ def test_bench_checks_envs_and_every_race_env_options_before_compiling(tmp_path,
         main(["--quick", "--envs", "pendulum,cartpole", "--sections", "raw", "--out", str(tmp_path)])
     assert "--envs: unknown ['cartpole']; allowed: pendulum,biped,franka_reach,franka_lift" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # a biped option, but the pendulum races too
-        main(["--quick", "--envs", "biped,pendulum", "--sections", "race", "--race-set", "fall_detection=false",
-              "--out", str(tmp_path)])
+        main(
+            [
+                "--quick",
+                "--envs",
+                "biped,pendulum",
+                "--sections",
+                "race",
+                "--race-set",
+                "fall_detection=false",
+                "--out",
+                str(tmp_path),
+            ]
+        )
     assert "option of env 'pendulum'" in capsys.readouterr().err and not list(tmp_path.iterdir())
 
 
@@ -215,11 +306,27 @@ def test_brax_shim_output_compiles_brax_pmaps_once():
 def test_report_shows_invalid_rows_but_keeps_them_out_of_the_goals():
     from experiments.bench.report import markdown
 
-    info = {"device": "GPU", "platform": "gpu", "num_devices": 1, "jax": "0", "mujoco": "0", "mujoco_mjx": "0",
-            "brax": "0", "date": "today"}
-    brax = [{"env": "pendulum", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0},
-            {"env": "biped", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0,
-             "invalid": "Brax compiled twice"}]
+    info = {
+        "device": "GPU",
+        "platform": "gpu",
+        "num_devices": 1,
+        "jax": "0",
+        "mujoco": "0",
+        "mujoco_mjx": "0",
+        "brax": "0",
+        "date": "today",
+    }
+    brax = [
+        {"env": "pendulum", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0},
+        {
+            "env": "biped",
+            "num_envs": 16,
+            "ours_steps_per_s": 4.0,
+            "brax_steps_per_s": 1.0,
+            "speedup": 4.0,
+            "invalid": "Brax compiled twice",
+        },
+    ]
     md = markdown({"info": info, "brax": brax})
     assert "| biped | 16 | 4 | 1 | **4×** (invalid: Brax compiled twice) |" in md
     goal = next(line for line in md.splitlines() if line.startswith("| ours/Brax steps/s"))
@@ -248,18 +355,44 @@ def test_brax_times_without_evals_keep_setup_and_training_only():
 def test_speed_goal_takes_the_lowest_valid_measurement_of_speed_table_and_race():
     from experiments.bench.report import markdown
 
-    info = {"device": "GPU", "platform": "gpu", "num_devices": 1, "jax": "0", "mujoco": "0", "mujoco_mjx": "0",
-            "brax": "0", "date": "today"}
+    info = {
+        "device": "GPU",
+        "platform": "gpu",
+        "num_devices": 1,
+        "jax": "0",
+        "mujoco": "0",
+        "mujoco_mjx": "0",
+        "brax": "0",
+        "date": "today",
+    }
     side = {"wall_s": 1.0, "final_return": 1.0, "time_to_threshold_s": 1.0, "steps_per_s": 3.0}
-    race = {"env": "pendulum", "env_options": {}, "num_envs": 8, "total_steps": 64, "threshold": 1.0, "speedup": 3.0,
-            "ours": side, "brax": {**side, "steps_per_s": 1.0}, "note": "n"}
-    brax = [{"env": "pendulum", "num_envs": 16, "ours_steps_per_s": 9.0, "brax_steps_per_s": 1.0, "speedup": 9.0,
-             "invalid": "Brax compiled twice"},
-            {"env": "biped", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0},
-            {"env": "franka_reach", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0}]
+    race = {
+        "env": "pendulum",
+        "env_options": {},
+        "num_envs": 8,
+        "total_steps": 64,
+        "threshold": 1.0,
+        "speedup": 3.0,
+        "ours": side,
+        "brax": {**side, "steps_per_s": 1.0},
+        "note": "n",
+    }
+    brax = [
+        {
+            "env": "pendulum",
+            "num_envs": 16,
+            "ours_steps_per_s": 9.0,
+            "brax_steps_per_s": 1.0,
+            "speedup": 9.0,
+            "invalid": "Brax compiled twice",
+        },
+        {"env": "biped", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0},
+        {"env": "franka_reach", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0},
+    ]
     fast_brax = {**race["brax"], "time_to_threshold_s": 4.0, "time_to_threshold_without_evals_s": 2.0}
-    md = markdown({"info": info, "brax": brax,
-                   "race": [race, {**race, "env": "franka_reach", "speedup": 1.2, "brax": fast_brax}]})
+    md = markdown(
+        {"info": info, "brax": brax, "race": [race, {**race, "env": "franka_reach", "speedup": 1.2, "brax": fast_brax}]}
+    )
     assert "After compile: ours 3 env steps/s, Brax 1 (**3×**;" in md
     goal = next(line for line in md.splitlines() if line.startswith("| ours/Brax steps/s"))
     # pendulum: the invalid 9× row is left out, its valid race counts; reach: the lower of 4× and 1.2×
@@ -279,16 +412,41 @@ def test_speed_goal_takes_the_lowest_valid_measurement_of_speed_table_and_race()
 def test_a_race_whose_threshold_the_untrained_policy_meets_is_left_out_of_the_race_goal():
     from experiments.bench.report import markdown
 
-    info = {"device": "GPU", "platform": "gpu", "num_devices": 1, "jax": "0", "mujoco": "0", "mujoco_mjx": "0",
-            "brax": "0", "date": "today"}
+    info = {
+        "device": "GPU",
+        "platform": "gpu",
+        "num_devices": 1,
+        "jax": "0",
+        "mujoco": "0",
+        "mujoco_mjx": "0",
+        "brax": "0",
+        "date": "today",
+    }
     ours = {"wall_s": 9.0, "final_return": -0.009, "time_to_threshold_s": 8.0, "steps_per_s": 2.0}
-    brax = {"wall_s": 20.0, "final_return": 0.009, "time_to_threshold_s": 4.0, "steps_per_s": 1.0,
-            "curve": [[0, 4.0, 0.001], [64, 20.0, 0.009]]}  # Brax at step 0, untrained: 0.001 >= -0.008
-    race = {"env": "franka_lift", "env_options": {}, "num_envs": 8, "total_steps": 64, "threshold": -0.008,
-            "threshold_rule": "common", "speedup": 2.0, "ours": ours, "brax": brax, "note": "n",
-            "measured": {"device": "H100", "date": "yesterday"}}
+    brax = {
+        "wall_s": 20.0,
+        "final_return": 0.009,
+        "time_to_threshold_s": 4.0,
+        "steps_per_s": 1.0,
+        "curve": [[0, 4.0, 0.001], [64, 20.0, 0.009]],
+    }  # Brax at step 0, untrained: 0.001 >= -0.008
+    race = {
+        "env": "franka_lift",
+        "env_options": {},
+        "num_envs": 8,
+        "total_steps": 64,
+        "threshold": -0.008,
+        "threshold_rule": "common",
+        "speedup": 2.0,
+        "ours": ours,
+        "brax": brax,
+        "note": "n",
+        "measured": {"device": "H100", "date": "yesterday"},
+    }
     md = markdown({"info": info, "race": [race]})
-    assert "## Against Brax's PPO: race to a return (franka_lift, 8 envs, 64 steps) (earlier run: H100, yesterday)" in md
+    assert (
+        "## Against Brax's PPO: race to a return (franka_lift, 8 envs, 64 steps) (earlier run: H100, yesterday)" in md
+    )
     assert "**Not a race:** Brax's untrained policy (its evaluation at step 0, return 0.001) already meets" in md
     lines = md.splitlines()
     race_goal = next(line for line in lines if line.startswith("| ours reaches the race"))

@@ -6,6 +6,7 @@ Two rollouts are compiled once per module (each ~10-20 s on a 2-core CPU):
   uniform random actions.
 * 2 raw envs with fall detection off: zero torques and random actions.
 """
+
 import jax
 import jax.numpy as jnp
 import numpy as np

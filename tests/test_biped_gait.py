@@ -1,6 +1,7 @@
 """The biped's gait terms and metrics (issue 44), each by hand on crafted states: a torso tilted
 by a known angle, known torques and joint speeds, contact forces against MuJoCo's own (mj_contactForce), and
 known foot-contact sequences."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -17,15 +18,25 @@ DT = TASK.dt
 
 
 def _ground(cop, lo, hi, feet=(1.0, 1.0), total=100.0):
-    return {"cop": jnp.float32(cop), "support": jnp.array([lo, hi], jnp.float32),
-            "feet": jnp.array(feet, jnp.float32), "total": jnp.float32(total)}
+    return {
+        "cop": jnp.float32(cop),
+        "support": jnp.array([lo, hi], jnp.float32),
+        "feet": jnp.array(feet, jnp.float32),
+        "total": jnp.float32(total),
+    }
 
 
-def _terms(ground=None, speed=1.0, pitch=0.0, torque=np.zeros(6), joint_speed=np.zeros(6), air_time=(0.0, 0.0),
-           task=TASK):
-    terms, touchdown, air = task.gait_terms(ground or _ground(0.1, 0.0, 0.2), jnp.float32(speed), jnp.float32(pitch),
-                                            jnp.asarray(torque, jnp.float32), jnp.asarray(joint_speed, jnp.float32),
-                                            jnp.asarray(air_time, jnp.float32))
+def _terms(
+    ground=None, speed=1.0, pitch=0.0, torque=np.zeros(6), joint_speed=np.zeros(6), air_time=(0.0, 0.0), task=TASK
+):
+    terms, touchdown, air = task.gait_terms(
+        ground or _ground(0.1, 0.0, 0.2),
+        jnp.float32(speed),
+        jnp.float32(pitch),
+        jnp.asarray(torque, jnp.float32),
+        jnp.asarray(joint_speed, jnp.float32),
+        jnp.asarray(air_time, jnp.float32),
+    )
     return {k: float(v) for k, v in terms.items()}, np.asarray(touchdown), np.asarray(air)
 
 
@@ -116,8 +127,14 @@ def test_gait_metrics_of_a_known_contact_sequence():
     sequence = [((1, 1), (0, 0), 0.0), ((1, 0), (0, 0), 0.1), ((0, 0), (0, 0), -0.1), ((0, 1), (0, 1), 0.2)]
     torque = jnp.full(6, 3.0)
     for feet, touchdown, pitch in sequence:
-        gait, metrics = TASK.gait_metrics(gait, jnp.array(feet, jnp.float32), jnp.array(touchdown, jnp.float32),
-                                          jnp.float32(pitch), torque, jnp.float32(0.4))
+        gait, metrics = TASK.gait_metrics(
+            gait,
+            jnp.array(feet, jnp.float32),
+            jnp.array(touchdown, jnp.float32),
+            jnp.float32(pitch),
+            torque,
+            jnp.float32(0.4),
+        )
     m = {k: float(v) for k, v in metrics.items()}
     t = 4 * DT
     assert m["mean_speed"] == pytest.approx(0.4 / t)
@@ -132,8 +149,10 @@ def test_gait_metrics_of_a_known_contact_sequence():
 
 def test_gait_terms_are_off_by_default_and_the_gait_preset_weighs_them():
     defaults = TASK.reward_weights
-    assert all(defaults[t] == 0.0 for t in ("cop_centered", "mechanical_power", "torso_upright", "speed_in_band",
-                                            "foot_air_time"))
+    assert all(
+        defaults[t] == 0.0
+        for t in ("cop_centered", "mechanical_power", "torso_upright", "speed_in_band", "foot_air_time")
+    )
     preset = presets.get("biped_gait")
     gait = envs.make("biped", **preset.env_options)
     assert gait.reward_weights["forward_velocity"] == 0.0 and gait.reward_weights["speed_in_band"] > 0
@@ -143,8 +162,11 @@ def test_gait_terms_are_off_by_default_and_the_gait_preset_weighs_them():
 
 
 def test_gait_options_refused_with_the_allowed_values():
-    for kwargs, message in (({"target_speed_low": 2.0, "target_speed_high": 1.0}, "target_speed_high"),
-                            ({"speed_margin": 0.0}, "speed_margin"), ({"air_time_target": float("nan")}, "air_time_target")):
+    for kwargs, message in (
+        ({"target_speed_low": 2.0, "target_speed_high": 1.0}, "target_speed_high"),
+        ({"speed_margin": 0.0}, "speed_margin"),
+        ({"air_time_target": float("nan")}, "air_time_target"),
+    ):
         with pytest.raises(ValueError, match=message + ".*allowed"):
             envs.make("biped", **kwargs)
 

@@ -2,6 +2,7 @@
 pack -> ingest into a copy of docs/; a step too long for the budget is skipped; a bundle of
 other code is refused; the bundle keeps to the device tool's limits; filed docs name the
 bundle's device and commit."""
+
 import json
 import os
 import shutil
@@ -20,8 +21,14 @@ DOCS = os.path.join(ROOT, "docs")
 
 
 def _campaign(*args, env=None, check=True):
-    proc = subprocess.run([sys.executable, "-m", "experiments.campaign", *args], cwd=ROOT, capture_output=True,
-                          text=True, env=dict(os.environ, **(env or {})), timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-m", "experiments.campaign", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, **(env or {})),
+        timeout=600,
+    )
     if check and proc.returncode:
         raise AssertionError(f"campaign {args} exited {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
     return proc
@@ -47,7 +54,11 @@ def cut_and_resumed(tmp_path_factory):
     assert "started process" in started.stdout
     pid = int(open(os.path.join(out, "campaign.pid")).read())
     ckpts = os.path.join(out, "tiny_acceptance", "checkpoints")
-    _wait(lambda: os.path.isdir(ckpts) and any(s.isdigit() for s in os.listdir(ckpts)), 400, "the acceptance's first checkpoint")
+    _wait(
+        lambda: os.path.isdir(ckpts) and any(s.isdigit() for s in os.listdir(ckpts)),
+        400,
+        "the acceptance's first checkpoint",
+    )
     os.killpg(pid, signal.SIGKILL)  # the campaign and the step it runs, at once
     _wait(lambda: campaign._proc_state(pid) == "zombie" or not os.path.exists(f"/proc/{pid}"), 30, "the kill")
     killed = json.load(open(os.path.join(out, "campaign.json")))
@@ -65,7 +76,12 @@ def test_run_stop_resume(cut_and_resumed):
     record = json.load(open(os.path.join(out, "campaign.json")))
     steps = {s["name"]: s for s in record["steps"]}
     assert {n: s["status"] for n, s in steps.items()} == {
-        "tiny_sweep": "done", "tiny_points": "done", "tiny_acceptance": "done", "too_long": "skipped", "tiny_bench": "done"}
+        "tiny_sweep": "done",
+        "tiny_points": "done",
+        "tiny_acceptance": "done",
+        "too_long": "skipped",
+        "tiny_bench": "done",
+    }
     # the cut step went on through its own --resume, from its checkpoint
     first, second = steps["tiny_acceptance"]["attempts"]
     assert not first["resumed"] and second["resumed"] and second["command"].endswith("--resume")
@@ -94,7 +110,12 @@ def test_pack_within_limits(cut_and_resumed):
     campaign.unpack(os.path.join(out, "bundle"), stage)
     ck = os.path.join(stage, "tiny_acceptance", "checkpoints")
     (step,) = os.listdir(ck)  # the latest checkpoint only, and only its policy: no full training state
-    assert sorted(os.listdir(os.path.join(ck, step))) == ["_CHECKPOINT_METADATA", "commit_success.txt", "meta", "policy"]
+    assert sorted(os.listdir(os.path.join(ck, step))) == [
+        "_CHECKPOINT_METADATA",
+        "commit_success.txt",
+        "meta",
+        "policy",
+    ]
     assert not any(d in ("tb", "state") for _, dirs, _ in os.walk(stage) for d in dirs)
 
 
@@ -128,7 +149,7 @@ def test_ingest_names_device_and_commit(cut_and_resumed):
     done = campaign.ingest(os.path.join(out, "bundle"), docs, video_steps=40, stage=os.path.join(out, "staged"))
     assert sorted(done) == ["tiny_acceptance", "tiny_bench", "tiny_points", "tiny_sweep"]  # too_long was skipped
     results = open(os.path.join(docs, "results.md")).read()
-    block = results[results.index(campaign.BEGIN):results.index(campaign.END)]
+    block = results[results.index(campaign.BEGIN) : results.index(campaign.END)]
     sha = record["commit"][:12]
     for name in done:
         row = next(line for line in block.splitlines() if line.startswith(f"| [{name}]"))
@@ -141,19 +162,25 @@ def test_ingest_names_device_and_commit(cut_and_resumed):
     assert os.path.exists(os.path.join(docs, "data", "campaign", "tiny_sweep", "summary.json"))
     assert "| gamma |" in open(os.path.join(docs, "campaign", "tiny_points.md")).read()
     assert os.path.exists(os.path.join(docs, "benchmarks_quick.json"))
+
     # the rest of results.md is untouched
     def outside_block(text):  # results.md without its campaign block (the committed docs may have one)
         if campaign.BEGIN not in text:
             return text.rstrip("\n")
-        return (text[:text.index(campaign.BEGIN)] + text[text.index(campaign.END) + len(campaign.END):]).rstrip("\n")
+        return (text[: text.index(campaign.BEGIN)] + text[text.index(campaign.END) + len(campaign.END) :]).rstrip("\n")
 
     assert outside_block(results) == outside_block(open(os.path.join(DOCS, "results.md")).read())
     # a campaign run against these docs skips what was filed from the same code
     again = os.path.join(out, "again")
     _campaign("run", "--out", again, "--budget-minutes", "30", "--docs", docs, env={"PPO_MJX_TINY": "1"})
     statuses = {s["name"]: s["status"] for s in json.load(open(os.path.join(again, "campaign.json")))["steps"]}
-    assert statuses == {"tiny_sweep": "current", "tiny_points": "current", "tiny_acceptance": "current",
-                        "too_long": "skipped", "tiny_bench": "current"}
+    assert statuses == {
+        "tiny_sweep": "current",
+        "tiny_points": "current",
+        "tiny_acceptance": "current",
+        "too_long": "skipped",
+        "tiny_bench": "current",
+    }
     # a best_of step whose sweep is current (filed) takes the best point from the filed best.json
     steps_path = os.path.join(docs, campaign.STEPS_DATA)
     filed = json.load(open(steps_path))
@@ -196,8 +223,14 @@ def test_plan_errors_name_the_field(tmp_path):
     plan = tmp_path / "p.toml"
     cases = [
         ('name = "a"\nkind = "train"\ncommand = "x {out}"\nminutes = 1', r"kind 'train'; allowed: acceptance"),
-        ('name = "a"\nkind = "sweep"\ncommand = "x {out}"\nminutes = 0', r"minutes 0; allowed: a number of minutes > 0"),
-        ('name = "a"\nkind = "sweep"\ncommand = "x {out}"\nminutes = 1\nafter = "b"', r"after 'b' is not an earlier step"),
+        (
+            'name = "a"\nkind = "sweep"\ncommand = "x {out}"\nminutes = 0',
+            r"minutes 0; allowed: a number of minutes > 0",
+        ),
+        (
+            'name = "a"\nkind = "sweep"\ncommand = "x {out}"\nminutes = 1\nafter = "b"',
+            r"after 'b' is not an earlier step",
+        ),
         ('name = "a"\nkind = "sweep"\ncommand = "x"\nminutes = 1\nbudget = 3', r"unknown field\(s\) \['budget'\]"),
         ('name = "a b"\nkind = "sweep"\ncommand = "x"\nminutes = 1', r"name 'a b'; allowed: letters"),
     ]
@@ -217,8 +250,16 @@ def test_default_plan_order():
     lift grid at success 0 everywhere (2026-12-22), reach's band acceptance and the bench
     (7 + 9 min) go before the 23-minute lift acceptance."""
     names = [s.name for s in campaign.load_plan("default")]
-    assert names[:8] == ["lift_grid", "lift_grid_isaac_reset", "reach_acceptance_s0", "reach_band",
-                         "reach_band_acceptance_s0", "bench_franka", "lift_acceptance_s0", "report1_reach"]
+    assert names[:8] == [
+        "lift_grid",
+        "lift_grid_isaac_reset",
+        "reach_acceptance_s0",
+        "reach_band",
+        "reach_band_acceptance_s0",
+        "bench_franka",
+        "lift_acceptance_s0",
+        "report1_reach",
+    ]
     assert names.index("report2_biped") < names.index("reach_acceptance_s1")
     assert all(s.minutes <= 25 for s in campaign.load_plan("default"))  # each fits one GPU window
     assert names[-1] == "bench_franka_throughput"  # a 4-minute window's step, after all the rest
@@ -237,11 +278,13 @@ def test_fingerprint_text_of_a_syntax_tree_is_the_same_on_python_3_11_to_3_13():
     `type_params`); a bundle from there must fingerprint like the same tree here. The text
     below was printed by 3.11.7, 3.12.1 and 3.13.0 alike."""
     import ast
+
     tree = ast.parse('class A:\n    def f(self, x: int = 1):\n        return f"{x}"')
     assert provenance._dump(tree) == (
         "Module(body=[ClassDef(name='A', body=[FunctionDef(name='f', args=arguments(args=[arg(arg='self'), "
         "arg(arg='x', annotation=Name(id='int', ctx=Load()))], defaults=[Constant(value=1)]), "
-        "body=[Return(value=JoinedStr(values=[FormattedValue(value=Name(id='x', ctx=Load()), conversion=-1)]))])])])")
+        "body=[Return(value=JoinedStr(values=[FormattedValue(value=Name(id='x', ctx=Load()), conversion=-1)]))])])])"
+    )
 
 
 def _tree_copy(tmp_path):
@@ -274,17 +317,33 @@ def test_fingerprint_ignores_form_and_scopes_by_env(tmp_path):
     gae.write_text(text)
 
     def scopes_equal(fp):
-        return {envs: provenance.scoped(fp, envs) == provenance.scoped(base, envs)
-                for envs in (("biped",), ("franka_lift",), ("franka_reach",), ("pendulum",))}
+        return {
+            envs: provenance.scoped(fp, envs) == provenance.scoped(base, envs)
+            for envs in (("biped",), ("franka_lift",), ("franka_reach",), ("pendulum",))
+        }
 
     _edit(root / "envs" / "biped.py", "import", "import math\nimport")  # biped's task code
     _edit(root / "ppo_mjx" / "presets.py", "\n}\n", '\n    "biped_new": Preset("biped", {"gamma": 0.9}),\n}\n')
     assert scopes_equal(provenance.code_fingerprint(str(root))) == {
-        ("biped",): False, ("franka_lift",): True, ("franka_reach",): True, ("pendulum",): True}
-    _edit(root / "ppo_mjx" / "presets.py", "SKRL_LIFT = dict(_SKRL_COMMON,", "SKRL_LIFT = dict(_SKRL_COMMON, gamma=0.9,")
+        ("biped",): False,
+        ("franka_lift",): True,
+        ("franka_reach",): True,
+        ("pendulum",): True,
+    }
+    _edit(
+        root / "ppo_mjx" / "presets.py", "SKRL_LIFT = dict(_SKRL_COMMON,", "SKRL_LIFT = dict(_SKRL_COMMON, gamma=0.9,"
+    )
     assert scopes_equal(provenance.code_fingerprint(str(root))) == {
-        ("biped",): False, ("franka_lift",): False, ("franka_reach",): True, ("pendulum",): True}
-    _edit(root / "envs" / "assets" / "franka_panda.xml", "<", "<!-- x --><", )
+        ("biped",): False,
+        ("franka_lift",): False,
+        ("franka_reach",): True,
+        ("pendulum",): True,
+    }
+    _edit(
+        root / "envs" / "assets" / "franka_panda.xml",
+        "<",
+        "<!-- x --><",
+    )
     assert scopes_equal(provenance.code_fingerprint(str(root)))[("franka_reach",)] is False
     _edit(root / "ppo_mjx" / "losses.py", "import", "import math\nimport")  # the learner: every scope
     assert not any(scopes_equal(provenance.code_fingerprint(str(root))).values())
@@ -296,11 +355,16 @@ def test_fingerprint_ignores_form_and_scopes_by_env(tmp_path):
 def test_a_filed_step_stays_current_while_the_code_it_uses_is_unchanged(tmp_path):
     docs = tmp_path / "docs"
     base = provenance.code_fingerprint()
-    steps = [campaign.Step("lift", "sweep", "x", 1.0, uses=("franka_lift",)),
-             campaign.Step("all", "bench", "x", 1.0), campaign.Step("old", "sweep", "x", 1.0, uses=("franka_lift",))]
-    filed = {"lift": {"status": "done", "code": base, "code_id": "x", "date": "d"},
-             "all": {"status": "done", "code": base, "code_id": "x", "date": "d"},
-             "old": {"status": "done", "code_id": campaign.code_id(base), "date": "d"}}  # filed without `code`
+    steps = [
+        campaign.Step("lift", "sweep", "x", 1.0, uses=("franka_lift",)),
+        campaign.Step("all", "bench", "x", 1.0),
+        campaign.Step("old", "sweep", "x", 1.0, uses=("franka_lift",)),
+    ]
+    filed = {
+        "lift": {"status": "done", "code": base, "code_id": "x", "date": "d"},
+        "all": {"status": "done", "code": base, "code_id": "x", "date": "d"},
+        "old": {"status": "done", "code_id": campaign.code_id(base), "date": "d"},
+    }  # filed without `code`
     (docs / "data" / "campaign").mkdir(parents=True)
     (docs / campaign.STEPS_DATA).write_text(json.dumps({"steps": filed}))
     assert sorted(campaign.current_steps(str(docs), base, steps)) == ["all", "lift", "old"]

@@ -80,8 +80,9 @@ def test_missing_corrupt_and_incompatible_checkpoints(uninterrupted, tmp_path):
     exp.env_options = {"observe_params": True}
     with pytest.raises(checkpoint.CheckpointError, match="obs_size: checkpoint has 3, this run has 4"):
         runner.run(exp, out, resume=True, progress=False)
-    wider = runner.Experiment(env="pendulum", configs=[c.replace(policy_hidden=(32,)) for c in grid_experiment().configs],
-                              seeds=[0, 1])
+    wider = runner.Experiment(
+        env="pendulum", configs=[c.replace(policy_hidden=(32,)) for c in grid_experiment().configs], seeds=[0, 1]
+    )
     with pytest.raises(checkpoint.CheckpointError, match="policy_hidden"):
         runner.run(wider, out, resume=True, progress=False)
     # corrupt: truncate every data file of a copy of the latest checkpoint
@@ -102,8 +103,9 @@ def test_load_policy_evaluate_and_video(uninterrupted, tmp_path):
     out, result = uninterrupted
     policy = evaluate.load_policy(out, value=0.99)
     assert policy.index == 2  # point 1, seed 0
-    np.testing.assert_array_equal(np.asarray(policy.params["params"]["log_std"]),
-                                  result.state_of(1, 0).params["policy"]["params"]["log_std"])
+    np.testing.assert_array_equal(
+        np.asarray(policy.params["params"]["log_std"]), result.state_of(1, 0).params["policy"]["params"]["log_std"]
+    )
     obs = np.zeros((5, 3), np.float32)
     assert policy.act(obs).shape == (5, 1)
     assert not np.allclose(policy.act(obs, jax.random.PRNGKey(0)), policy.act(obs))
@@ -137,7 +139,16 @@ def test_evaluate_command_runs_as_a_module(uninterrupted, capsys, monkeypatch):
 def test_tensorboard_scalars_read_back(uninterrupted):
     out, result = uninterrupted
     scalars = logs.read_scalars(os.path.join(out, "tb", "gamma=0.99"))
-    for tag in ("episode_return", "entropy", "policy_loss", "value_loss", "approx_kl", "lr", "skipped_minibatches", "steps_per_s"):
+    for tag in (
+        "episode_return",
+        "entropy",
+        "policy_loss",
+        "value_loss",
+        "approx_kl",
+        "lr",
+        "skipped_minibatches",
+        "steps_per_s",
+    ):
         assert tag in scalars
     values = [v for _, v in sorted(scalars["entropy"])]
     np.testing.assert_allclose(values, result.metrics["entropy"][1].mean(0), rtol=1e-5)
@@ -212,8 +223,11 @@ def test_csv_gains_new_columns_without_misaligning_old_rows(tmp_path):
 
 
 def test_select_by_value_handles_string_grids_and_refuses_ambiguity():
-    exp = {"seeds": [0, 1], "configs": [{}] * 4,
-           "grid": {"lr_schedule": ["constant", "kl_adaptive"] * 2, "normalize_obs": [False, False, True, True]}}
+    exp = {
+        "seeds": [0, 1],
+        "configs": [{}] * 4,
+        "grid": {"lr_schedule": ["constant", "kl_adaptive"] * 2, "normalize_obs": [False, False, True, True]},
+    }
     with pytest.raises(ValueError, match=r"varies \['lr_schedule', 'normalize_obs'\] together; select by index"):
         evaluate._select_index(exp, None, "kl_adaptive")
     one = {"seeds": [0, 1], "configs": [{}] * 2, "grid": {"lr_schedule": ["constant", "kl_adaptive"]}}
@@ -229,7 +243,10 @@ def test_evaluation_reward_weights_join_the_runs_weights():
 
     run = {"curriculum": True, "reward_weights": {"end_effector_orientation_track_fine": 0.1}}
     merged = envs.merge_options(run, {"reward_weights": {"action_rate": -0.5}, "curriculum": False})
-    assert merged == {"curriculum": False, "reward_weights": {"end_effector_orientation_track_fine": 0.1, "action_rate": -0.5}}
+    assert merged == {
+        "curriculum": False,
+        "reward_weights": {"end_effector_orientation_track_fine": 0.1, "action_rate": -0.5},
+    }
     assert run["reward_weights"] == {"end_effector_orientation_track_fine": 0.1}  # the run's options are not changed
 
 
@@ -252,8 +269,10 @@ def test_acceptance_report_names_the_gpu_and_what_else_ran(uninterrupted, tmp_pa
     fake.parent.mkdir()
 
     def smi(processes: str) -> dict:
-        fake.write_text("#!/bin/sh\ncase \"$1\" in --query-gpu*) echo 'NVIDIA H100 80GB HBM3, 3 MiB';; "
-                        f"*) printf '{processes}';; esac\n")
+        fake.write_text(
+            "#!/bin/sh\ncase \"$1\" in --query-gpu*) echo 'NVIDIA H100 80GB HBM3, 3 MiB';; "
+            f"*) printf '{processes}';; esac\n"
+        )
         fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
         monkeypatch.setenv("PATH", f"{fake.parent}:{os.environ['PATH']}")
         return provenance.gpu_check(own=True)
@@ -272,5 +291,7 @@ def test_acceptance_report_names_the_gpu_and_what_else_ran(uninterrupted, tmp_pa
     none = provenance.gpu_check()
     report = acceptance.write_report(out, "reach", target, rows, 5.0, "", gpu={"before": none, "after": none})
     assert report["gpu_alone"] is None
-    assert "Whether the GPU ran anything else: not checked (nvidia-smi unavailable" in open(
-        os.path.join(out, "acceptance.md")).read()
+    assert (
+        "Whether the GPU ran anything else: not checked (nvidia-smi unavailable"
+        in open(os.path.join(out, "acceptance.md")).read()
+    )

@@ -1,5 +1,6 @@
 """Claims tested as they are stated (experiments.claims): synthetic data with known answers,
 hand-computed Holm, pairing by seed, and report 1's reach ε case from its published table."""
+
 import math
 
 import numpy as np
@@ -76,7 +77,7 @@ def _seeds(mean: float, seed: int, n: int = 6, sd: float = 0.3) -> np.ndarray:
 
 
 def test_best_needs_a_win_over_every_alternative_and_one_loss_refutes_it():
-    """"red is best": red beats both alternatives -> agrees, its p the larger of the two; red
+    """ "red is best": red beats both alternatives -> agrees, its p the larger of the two; red
     ties one -> inconclusive, decided by that one; one alternative beats red -> disagrees,
     with Bonferroni over the two."""
     red = _seeds(10.0, 0)

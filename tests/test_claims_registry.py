@@ -4,6 +4,7 @@ results.md's claim tables and of the README's numbers table is checked against t
 docs/benchmarks.json, and the registry and the data must cover each other. The mutations at
 the end (swapped arms, a reversed direction, an edited p, a smaller family, a deleted data
 file, an edited README count) are each shown to make the check fail."""
+
 import copy
 import glob
 import json
@@ -24,6 +25,7 @@ DOCS = os.path.join(ROOT, "docs")
 
 
 # ------------------------------------------------------------------ the independent recomputation
+
 
 def p_value(kind: str, inputs: dict) -> tuple[float, float, int]:
     """(effect in the claimed direction, two-sided p, n) of one test, from scipy directly."""
@@ -115,6 +117,7 @@ def test_results_md_prints_the_data(path):
 
 # ------------------------------------------------------------------ registry and data cover each other
 
+
 def problems_of_coverage(docs: str) -> list[str]:
     data = data_claims(docs)
     keys = {e.key for e in REGISTRY}
@@ -150,6 +153,7 @@ def test_registered_directions_match_the_data():
 
 # ------------------------------------------------------------------ the README's numbers table
 
+
 def readme_problems(readme: str, bench: dict, report2: list[dict]) -> list[str]:
     found = []
     race = {}
@@ -166,8 +170,12 @@ def readme_problems(readme: str, bench: dict, report2: list[dict]) -> list[str]:
             found.append(f"README race {key}: {printed.get(key)} printed, {race[env]:.3f} in benchmarks.json")
     verdicts = [c["verdict"] for c in report2]
     row = next(l for l in readme.splitlines() if l.startswith("| report 2's pendulum claims"))
-    want = (f"{len(verdicts)} tested together", f"{verdicts.count('agrees')} agree",
-            f"{verdicts.count('disagrees')} refuted", f"{verdicts.count('inconclusive')} inconclusive")
+    want = (
+        f"{len(verdicts)} tested together",
+        f"{verdicts.count('agrees')} agree",
+        f"{verdicts.count('disagrees')} refuted",
+        f"{verdicts.count('inconclusive')} inconclusive",
+    )
     found += [f"README report 2 row lacks {w!r}" for w in want if w not in row]
     return found
 
@@ -180,6 +188,7 @@ def test_readme_numbers_come_from_the_data():
 
 
 # ------------------------------------------------------------------ the check fails where it should
+
 
 def test_mutations_are_caught(tmp_path):
     records = json.load(open(os.path.join(DOCS, "data", "report2_claims.json")))["claims"]

@@ -5,6 +5,7 @@ The pendulum study reuses the shared tiny learner config (tests.common.TINY) wit
 evaluation env per (seed, mass), so that `ppo_mjx.evaluate.evaluate` (one instance) sees
 exactly the same initial state as the study's evaluation of that seed and mass.
 """
+
 import json
 import os
 import subprocess
@@ -28,8 +29,7 @@ MASSES = [0.1, 0.55, 1.0, 1.5]
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = str(tmp_path_factory.mktemp("coopt") / "pendulum")
-    summary = co.run_study("pendulum", out, seeds=2, config=TINY, tiny=True, values=MASSES, eval_envs=1,
-                           progress=False)
+    summary = co.run_study("pendulum", out, seeds=2, config=TINY, tiny=True, values=MASSES, eval_envs=1, progress=False)
     return out, summary
 
 
@@ -43,8 +43,13 @@ def test_study_writes_table_plots_and_results(study):
     table = open(os.path.join(out, "table.md")).read()
     rows = [line for line in table.splitlines() if line.startswith("| (")]
     assert len(rows) == 5 + 3  # the report's five rows + three convergence rows
-    for policy, at in (("(2)", "0.1 kg (low)"), ("(1)", "0.1 kg (low)"), ("(1)", "1 kg (high)"),
-                       ("(2)", "1 kg (high)"), ("(5)", "1 kg (high)")):
+    for policy, at in (
+        ("(2)", "0.1 kg (low)"),
+        ("(1)", "0.1 kg (low)"),
+        ("(1)", "1 kg (high)"),
+        ("(2)", "1 kg (high)"),
+        ("(5)", "1 kg (high)"),
+    ):
         assert any(r.startswith(f"| {policy} |") and at in r for r in rows), (policy, at)
     for name in ("**A**", "**B**", "**Extra**"):
         line = next(line for line in table.splitlines() if line.startswith(f"- {name}"))
@@ -57,9 +62,10 @@ def test_study_writes_table_plots_and_results(study):
     curve = res["training_claims"]
     assert [c["claim"].split(" ")[1] for c in curve] == ["(1)", "learning", "converges"]
     for c in curve:
-        assert f"- **Claim \"{c['claim']}\":** **{c['verdict']}**" in table
+        assert f'- **Claim "{c["claim"]}":** **{c["verdict"]}**' in table
     tested = [m for v in res["verdicts"] for m in v["metrics"].values()] + curve
     from experiments import claims
+
     num = lambda v: np.nan if v is None else v  # results.json writes NaN as null
     np.testing.assert_equal([num(c["p_holm"]) for c in tested], claims.holm([num(c["p"]) for c in tested]))
     ev = np.asarray(res["evaluation"]["co_opt"]["return"]["per_seed"])
@@ -112,10 +118,32 @@ def test_fall_detection_study_writes_its_files(tmp_path):
     in the shared compile cache, at the tests' XLA flags from conftest)."""
     out = str(tmp_path / "fall")
     cache = os.path.join(ROOT, ".pytest_cache", "jax")
-    env = dict(os.environ, PYTHONPATH=ROOT, JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=cache,
-               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
-    res = subprocess.run([sys.executable, "-m", "experiments.fall_detection", "--tiny", "--out", out, "--no-progress",
-                          "--threshold", "-100"], env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
+    env = dict(
+        os.environ,
+        PYTHONPATH=ROOT,
+        JAX_PLATFORMS="cpu",
+        JAX_COMPILATION_CACHE_DIR=cache,
+        JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+        JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0",
+    )
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "experiments.fall_detection",
+            "--tiny",
+            "--out",
+            out,
+            "--no-progress",
+            "--threshold",
+            "-100",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=ROOT,
+    )
     assert res.returncode == 0, res.stderr[-3000:]
     for f in ("fall_detection.md", "fall_detection.png", "results.json"):
         assert os.path.getsize(os.path.join(out, f)) > 0, f
@@ -143,8 +171,9 @@ def test_a_study_stopped_after_its_second_setting_resumes_to_the_same_results(st
     out, _ = study
     cut = str(tmp_path / "cut")
     shutil.copytree(out, cut, ignore=shutil.ignore_patterns("random_blind", "results.json", "table.md"))  # 2 of 3 done
-    co.run_study("pendulum", cut, seeds=2, config=TINY, tiny=True, values=MASSES, eval_envs=1, progress=False,
-                 resume=True)
+    co.run_study(
+        "pendulum", cut, seeds=2, config=TINY, tiny=True, values=MASSES, eval_envs=1, progress=False, resume=True
+    )
     whole, resumed = (json.load(open(os.path.join(d, "results.json"))) for d in (out, cut))
     assert resumed["evaluation"] == whole["evaluation"]  # bit for bit
     assert [v["metrics"] for v in resumed["verdicts"]] == [v["metrics"] for v in whole["verdicts"]]

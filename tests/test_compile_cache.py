@@ -3,6 +3,7 @@ programs from disk (JAX's cache-hit events, seen by the bench's compile probe), 
 --compile-cache flag points JAX at it, and "off" turns it off. The executable cache stores
 whole compiled programs: a rerun loads them (no tracing), trains bitwise the same, and a
 changed program or an unreadable file falls back to compiling."""
+
 import argparse
 import os
 
@@ -19,12 +20,17 @@ from tests.common import TINY
 def test_a_rerun_in_a_fresh_process_loads_its_programs_from_the_cache():
     from experiments.bench.compile import measure_compile
 
-    row = measure_compile("pendulum", "pendulum_gpu", 16, quick=True, parts=False)  # cold, warm, store, warm_exe: one cache
+    row = measure_compile(
+        "pendulum", "pendulum_gpu", 16, quick=True, parts=False
+    )  # cold, warm, store, warm_exe: one cache
     assert row["cold_compile_s"] > 0 and row["cold_first_update_s"] >= row["cold_compile_s"]
     assert row["warm_cache_hits"] >= 1 and row["warm_compile_s"] < row["cold_compile_s"]  # the training chunk loaded
     # the third process loads init and the chunk whole; the first stored them, the second had them off
     assert row["store_exe_loaded"] == 0 and row["warm_exe_loaded"] == 2
-    assert row["warm_exe_compile_s"] < row["cold_compile_s"] and row["warm_exe_from_start_s"] > row["warm_exe_first_update_s"]
+    assert (
+        row["warm_exe_compile_s"] < row["cold_compile_s"]
+        and row["warm_exe_from_start_s"] > row["warm_exe_first_update_s"]
+    )
 
 
 def test_the_flag_points_jax_at_the_directory_and_off_turns_it_off(tmp_path):
@@ -74,8 +80,11 @@ def test_a_rerun_loads_the_stored_executables_and_trains_bitwise_the_same(execut
     for traces in ("_compile", "_export"):
         monkeypatch.setattr(compile_cache.Executable, traces, lambda *a: pytest.fail("traced on a warm rerun"))
     loads = []
-    monkeypatch.setattr(compile_cache.Executable, "_load", lambda self, path, real=compile_cache.Executable._load:
-                        loads.append(path) or real(self, path))
+    monkeypatch.setattr(
+        compile_cache.Executable,
+        "_load",
+        lambda self, path, real=compile_cache.Executable._load: loads.append(path) or real(self, path),
+    )
     second = _train()
     assert len(loads) == 2
     for a, b in zip(jax.tree.leaves(first.states), jax.tree.leaves(second.states)):

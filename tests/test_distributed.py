@@ -1,5 +1,6 @@
 """A grid sharded over two processes on localhost (jax.distributed, CPU, one device each) equals
 the same grid in one process: what a run over several hosts does, without the hosts."""
+
 import json
 import os
 import socket
@@ -30,18 +31,26 @@ RUN = textwrap.dedent("""
 
 
 def _start(process: int, processes: int, port: int) -> subprocess.Popen:
-    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT, "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
-           "JAX_NUM_PROCESSES": str(processes), "JAX_PROCESS_ID": str(process)}
-    env["XLA_FLAGS"] = " ".join(f for f in env.get("XLA_FLAGS", "").split()
-                                if not f.startswith("--xla_force_host_platform_device_count"))  # one CPU device each
-    return subprocess.Popen([sys.executable, "-c", RUN], cwd=ROOT, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    env = {
+        **os.environ,
+        "JAX_PLATFORMS": "cpu",
+        "PYTHONPATH": ROOT,
+        "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
+        "JAX_NUM_PROCESSES": str(processes),
+        "JAX_PROCESS_ID": str(process),
+    }
+    env["XLA_FLAGS"] = " ".join(
+        f for f in env.get("XLA_FLAGS", "").split() if not f.startswith("--xla_force_host_platform_device_count")
+    )  # one CPU device each
+    return subprocess.Popen(
+        [sys.executable, "-c", RUN], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def _result(proc: subprocess.Popen) -> dict:
     out, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err[-3000:]
-    return json.loads([line for line in out.splitlines() if line.startswith("RESULT ")][-1][len("RESULT "):])
+    return json.loads([line for line in out.splitlines() if line.startswith("RESULT ")][-1][len("RESULT ") :])
 
 
 def test_two_processes_train_the_grid_of_one():
@@ -52,8 +61,12 @@ def test_two_processes_train_the_grid_of_one():
     from ppo_mjx import runner
     from tests.common import TINY
 
-    exp = runner.Experiment(env="pendulum", configs=[TINY.replace(gamma=0.9), TINY.replace(gamma=0.99)], seeds=[0],
-                            grid={"gamma": [0.9, 0.99]})
+    exp = runner.Experiment(
+        env="pendulum",
+        configs=[TINY.replace(gamma=0.9), TINY.replace(gamma=0.99)],
+        seeds=[0],
+        grid={"gamma": [0.9, 0.99]},
+    )
     single = runner.run(exp, progress=False, devices=jax.devices()[:1])  # the same grid in this one process
     results = [_result(p) for p in procs]
     assert [r["devices"] for r in results] == [2, 2]  # one run on each process's device

@@ -1,4 +1,5 @@
 """Env options as grid axes: traced ones vary inside one vmapped program, static ones cannot."""
+
 import json
 import os
 
@@ -31,8 +32,9 @@ def test_a_grid_over_an_env_option_equals_the_runs_made_separately():
 
 
 def test_each_point_of_a_mixed_env_and_learner_grid_has_its_own_setting():
-    grid = sweep.product_grid({"reward_weights.lifting_object": [5.0, 15.0], "lift_height": [0.015, 0.04],
-                               "entropy_coef": [0.001, 0.006]})
+    grid = sweep.product_grid(
+        {"reward_weights.lifting_object": [5.0, 15.0], "lift_height": [0.015, 0.04], "entropy_coef": [0.001, 0.006]}
+    )
     exp = runner.Experiment(env="franka_lift", configs=sweep.grid_configs(TINY, grid), seeds=[0], grid=grid)
     point_envs = exp.make_envs()
     env = point_envs[0]
@@ -52,7 +54,9 @@ def test_each_point_of_a_mixed_env_and_learner_grid_has_its_own_setting():
     for p in range(8):
         w_lift, height = grid["reward_weights.lifting_object"][p], grid["lift_height"][p]
         lifted = float(0.03 > height)  # by hand: 3 cm is lifted under Isaac Lab's 1.5 cm, not under 4 cm
-        expected = 0.02 * (1.0 + w_lift * lifted + lifted * (16.0 * (1 - np.tanh(0.2 / 0.3)) + 5.0 * (1 - np.tanh(0.2 / 0.05))))
+        expected = 0.02 * (
+            1.0 + w_lift * lifted + lifted * (16.0 * (1 - np.tanh(0.2 / 0.3)) + 5.0 * (1 - np.tanh(0.2 / 0.05)))
+        )
         assert rewards[p] == pytest.approx(expected, rel=1e-5), (p, exp.labels[p])
     assert len(set(np.round(rewards, 6))) == 3  # not lifted (any weight), lifted at 5, lifted at 15
     assert [c.entropy_coef for c in exp.configs] == grid["entropy_coef"]
@@ -70,8 +74,11 @@ def test_unknown_or_static_env_options_are_refused_before_compiling(monkeypatch,
     with pytest.raises(ValueError, match=r"unknown option\(s\) \['masss'\]; options are \[.*'mass'"):
         runner.run(unknown, progress=False)
     static = runner.Experiment(env="pendulum", configs=[TINY] * 2, grid={"solver_iterations": [10, 20]})
-    with pytest.raises(ValueError, match=r"env option 'solver_iterations' is static \(10 at point 0, 20 at point 1\).*"
-                                         r"Traced env options: \[.*'friction_scale'.*'mass'"):
+    with pytest.raises(
+        ValueError,
+        match=r"env option 'solver_iterations' is static \(10 at point 0, 20 at point 1\).*"
+        r"Traced env options: \[.*'friction_scale'.*'mass'",
+    ):
         runner.run(static, progress=False)
     bad_value = runner.Experiment(env="franka_lift", configs=[TINY] * 2, grid={"lift_height": [0.02, 0.5]})
     with pytest.raises(ValueError, match=r"env option 'lift_height' = 0.5 is invalid; allowed: \(0, 0.225\) m"):
@@ -100,7 +107,8 @@ def test_bound_options_change_the_physics_and_the_task():
     pendulum = envs.make("pendulum")
     task = pendulum.task_params()
     model = pendulum.bind({**task, "friction_scale": np.float32(2.0), "damping_scale": np.float32(0.0)}).model_for(
-        {"mass": jnp.float32(0.1)})
+        {"mass": jnp.float32(0.1)}
+    )
     np.testing.assert_allclose(np.asarray(model.geom_friction), 2.0 * pendulum.mj_model.geom_friction, rtol=1e-6)
     assert float(jnp.abs(model.dof_damping).max()) == 0.0
     biped = envs.make("biped")
@@ -125,8 +133,9 @@ def test_resuming_an_env_option_grid_is_exact(tmp_path):
     whole = runner.run(exp, str(tmp_path / "whole"), checkpoint_every=2, progress=False, tensorboard=False)
     cut = str(tmp_path / "cut")
     runner.run(exp, cut, checkpoint_every=2, stop_after_chunks=1, progress=False, tensorboard=False)
-    resumed = runner.run(runner.Experiment.load(cut), cut, checkpoint_every=2, resume=True, progress=False,
-                         tensorboard=False)
+    resumed = runner.run(
+        runner.Experiment.load(cut), cut, checkpoint_every=2, resume=True, progress=False, tensorboard=False
+    )
     for p in range(2):
         for s in range(2):
             for a, b in zip(jax.tree.leaves(whole.state_of(p, s)), jax.tree.leaves(resumed.state_of(p, s))):
@@ -136,9 +145,30 @@ def test_resuming_an_env_option_grid_is_exact(tmp_path):
 
 def test_sweep_cli_over_env_options_names_every_points_setting(tmp_path):
     out = str(tmp_path / "grid")
-    sweep.main(["--grid", "reward_weights.height=1,3", "entropy_coef=0,0.01", "--env", "pendulum", "--seeds", "1",
-                "--num-envs", "8", "--total-steps", "256", "--set", "rollout_length=16", "--set", "num_minibatches=2",
-                "--set", "num_epochs=1", "--out", out, "--no-progress"])
+    sweep.main(
+        [
+            "--grid",
+            "reward_weights.height=1,3",
+            "entropy_coef=0,0.01",
+            "--env",
+            "pendulum",
+            "--seeds",
+            "1",
+            "--num-envs",
+            "8",
+            "--total-steps",
+            "256",
+            "--set",
+            "rollout_length=16",
+            "--set",
+            "num_minibatches=2",
+            "--set",
+            "num_epochs=1",
+            "--out",
+            out,
+            "--no-progress",
+        ]
+    )
     cfg = json.load(open(os.path.join(out, "config.json")))
     assert cfg["grid"] == {"reward_weights.height": [1, 1, 3, 3], "entropy_coef": [0, 0.01, 0, 0.01]}
     assert [o["reward_weights"]["height"] for o in cfg["point_env_options"]] == [1, 1, 3, 3]

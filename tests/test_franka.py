@@ -1,6 +1,7 @@
 """Franka reach / lift: kinematics against DH, sampling ranges, reward terms, a scripted
 grasp in MJX, and random-action stability through the batched wrapper (CPU; importing envs
 sets the XLA flag that keeps MJX fast on the Panda's deep kinematic chain)."""
+
 import copy
 import os
 
@@ -28,15 +29,24 @@ def dh_chain(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     def link(a, d, alpha, theta):
         ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
-        return np.array([
-            [ct, -st, 0, a],
-            [st * ca, ct * ca, -sa, -d * sa],
-            [st * sa, ct * sa, ca, d * ca],
-            [0, 0, 0, 1],
-        ])
+        return np.array(
+            [
+                [ct, -st, 0, a],
+                [st * ca, ct * ca, -sa, -d * sa],
+                [st * sa, ct * sa, ca, d * ca],
+                [0, 0, 0, 1],
+            ]
+        )
 
-    params = [(0, 0.333, 0), (0, 0, -np.pi / 2), (0, 0.316, np.pi / 2), (0.0825, 0, np.pi / 2),
-              (-0.0825, 0.384, -np.pi / 2), (0, 0, np.pi / 2), (0.088, 0, np.pi / 2)]
+    params = [
+        (0, 0.333, 0),
+        (0, 0, -np.pi / 2),
+        (0, 0.316, np.pi / 2),
+        (0.0825, 0, np.pi / 2),
+        (-0.0825, 0.384, -np.pi / 2),
+        (0, 0, np.pi / 2),
+        (0.088, 0, np.pi / 2),
+    ]
     T = np.eye(4)
     for (a, d, alpha), theta in zip(params, q):
         T = T @ link(a, d, alpha, theta)
@@ -59,9 +69,16 @@ def make_rollout(wrapped):
     def rollout(state, actions):
         def body(s, a):
             s = wrapped.step(s, a)
-            out = {"obs": s.obs, "reward": s.reward, "done": s.done, "qpos": s.pipeline_state.qpos,
-                   "qvel": s.pipeline_state.qvel,
-                   "target_pos": s.info["target_pos"], "steps": s.info["steps"], "metrics": s.metrics}
+            out = {
+                "obs": s.obs,
+                "reward": s.reward,
+                "done": s.done,
+                "qpos": s.pipeline_state.qpos,
+                "qvel": s.pipeline_state.qvel,
+                "target_pos": s.info["target_pos"],
+                "steps": s.info["steps"],
+                "metrics": s.metrics,
+            }
             return s, out
 
         return jax.lax.scan(body, state, actions)
@@ -115,8 +132,12 @@ def test_model_limits_and_contacts():
 
     names = {tuple(sorted((m.geom(g1).name, m.geom(g2).name))) for g1, g2, _ in geom_pairs(m)}
     assert names == {
-        ("cube", "table"), ("cube", "left_pad"), ("cube", "right_pad"),
-        ("palm", "table"), ("left_tip", "table"), ("right_tip", "table"),
+        ("cube", "table"),
+        ("cube", "left_pad"),
+        ("cube", "right_pad"),
+        ("palm", "table"),
+        ("left_tip", "table"),
+        ("right_tip", "table"),
     }
     primitives = {int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE)}
     assert all(int(m.geom_type[g]) in primitives for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g])
@@ -267,14 +288,17 @@ def test_reach_reward_terms():
         assert float(t2["end_effector_orientation_track_fine"]) == pytest.approx(1 - np.tanh(1.0), rel=1e-3)
     assert wide.is_traced("fine_width") and wide.is_traced("orientation_fine_width")
     flip = franka.quat_mul(target_q, jnp.array([0.0, 1.0, 0.0, 0.0]))  # 180 deg about x
-    assert float(env.reward_terms(p, flip, p, target_q, zeros, zeros, zeros)["end_effector_orientation_track"]) == pytest.approx(np.pi, abs=1e-3)
+    assert float(
+        env.reward_terms(p, flip, p, target_q, zeros, zeros, zeros)["end_effector_orientation_track"]
+    ) == pytest.approx(np.pi, abs=1e-3)
     a, a_prev, qd = jnp.arange(7.0) / 10, jnp.full(7, 0.1), jnp.array([1.0, -2, 0, 0, 0, 0, 0.5])
     t = env.reward_terms(p, target_q, p, target_q, a, a_prev, qd)
     assert float(t["action_rate"]) == pytest.approx(float(np.sum((np.arange(7) / 10 - 0.1) ** 2)), rel=1e-5)
     assert float(t["joint_vel"]) == pytest.approx(5.25)
     w = env.reward_weights
     assert float(env.reward(t, scale=env.dt)) == pytest.approx(
-        env.dt * sum(w[k] * float(v) for k, v in t.items()), rel=1e-5)
+        env.dt * sum(w[k] * float(v) for k, v in t.items()), rel=1e-5
+    )
     assert w["end_effector_orientation_track_fine"] == 0.0  # not Isaac Lab's: off unless weighted
     fine = envs.make("franka_reach", reward_weights={"end_effector_orientation_track_fine": 0.1})
     assert float(fine.reward(t, scale=1.0) - env.reward(t, scale=1.0)) == pytest.approx(0.1, rel=1e-5)  # angle 0
@@ -301,7 +325,9 @@ def test_lift_reward_terms():
     assert float(t["obj_goal_track"]) == pytest.approx(1 - np.tanh(0.1), rel=1e-5)
     assert float(t["obj_goal_track_fine"]) == pytest.approx(1 - np.tanh(0.6), rel=1e-5)
     at_goal = env.reward_terms(target, target, target, jnp.ones(8), zeros8, jnp.ones(9))
-    assert float(at_goal["obj_goal_track"]) == pytest.approx(1.0) and float(at_goal["obj_goal_track_fine"]) == pytest.approx(1.0)
+    assert float(at_goal["obj_goal_track"]) == pytest.approx(1.0) and float(
+        at_goal["obj_goal_track_fine"]
+    ) == pytest.approx(1.0)
     assert float(at_goal["action_rate"]) == pytest.approx(8.0) and float(at_goal["joint_vel"]) == pytest.approx(9.0)
 
 
@@ -311,7 +337,9 @@ def test_isaac_lab_actuators_let_the_arm_sag_under_gravity():
     pose puts it, while Isaac Lab's let it sag more than 12 cm lower within 2 s; with gravity
     off, Isaac Lab's servos reach the same pose, so the sag is gravity's (reach; stepped in C
     MuJoCo, as test_reach_servos_track_ik_pose already checks that MJX holds our servos' poses)."""
-    with pytest.raises(ValueError, match=r"env option 'actuators' = 'isaac' is invalid; allowed: \['isaac_lab', 'panda'\]"):
+    with pytest.raises(
+        ValueError, match=r"env option 'actuators' = 'isaac' is invalid; allowed: \['isaac_lab', 'panda'\]"
+    ):
         envs.make("franka_lift", actuators="isaac")
     lift = envs.make("franka_lift", actuators="isaac_lab")
     ours = envs.make("franka_lift").mj_model
@@ -359,9 +387,11 @@ def test_target_quat_flip_yaw_moves_the_one_jump_of_the_observed_quaternion():
     np.testing.assert_allclose(quat_i, jax.vmap(lambda y: franka.quat_from_euler_xyz(0.0, np.pi, y))(yaw), atol=1e-6)
 
     yaws = np.linspace(-np.pi, np.pi, 24, endpoint=False)
+
     def jumps(env):  # indices i where the observed quaternion jumps from yaws[i] to yaws[i + 1] (cyclic)
         q = np.asarray(jax.vmap(env.target_quat)(yaws))
         return list(np.flatnonzero(np.linalg.norm(q - np.roll(q, -1, axis=0), axis=1) > 0.5))
+
     assert jumps(isaac) == [23] and jumps(flipped) == [int(np.searchsorted(yaws, 0.85)) - 1]
 
     reached = branch_reach(isaac.mj_model, np.array([0.5, 0.0, 0.3]), FLIP_SCAN_YAWS)
@@ -427,8 +457,11 @@ def test_is_held_when_both_pads_touch_the_cube_or_it_lies_between_them():
     env = envs.make("franka_lift")
     cube = np.array([0.5, 0.0, env.cube_rest_z])
     arm = np.asarray(env.pregrasp_arm(jnp.asarray(cube[:2])))
-    crafted = [_lift_qpos_qvel(arm, 0.024, cube), _lift_qpos_qvel(arm, franka.FINGER_OPEN, cube),
-               _lift_qpos_qvel(arm, 0.024, cube + [0.0, 0.2, 0.0])]
+    crafted = [
+        _lift_qpos_qvel(arm, 0.024, cube),
+        _lift_qpos_qvel(arm, franka.FINGER_OPEN, cube),
+        _lift_qpos_qvel(arm, 0.024, cube + [0.0, 0.2, 0.0]),
+    ]
     qpos, qvel = (jnp.asarray(np.stack(x), jnp.float32) for x in zip(*crafted))
 
     @jax.jit
@@ -453,12 +486,20 @@ def test_held_gate_pays_the_lift_only_while_held_and_cube_speed_unheld_is_the_lo
     assert envs.make("franka_lift", **both.options()).held_gate and plain.reward_weights["cube_speed_unheld"] == 0.0
     zeros8, zeros9 = jnp.zeros(8), jnp.zeros(9)
     cube, target, velocity = jnp.array([0.5, 0.0, 0.1]), jnp.array([0.5, 0.0, 0.3]), jnp.array([1.0, -2.0, 2.0])
-    for env, reached, held, lifted in [(plain, 0.0, 0.0, 1.0), (gated, 0.0, 0.0, 0.0), (gated, 0.0, 1.0, 1.0),
-                                       (both, 1.0, 0.0, 0.0), (both, 0.0, 1.0, 0.0), (both, 1.0, 1.0, 1.0)]:
+    for env, reached, held, lifted in [
+        (plain, 0.0, 0.0, 1.0),
+        (gated, 0.0, 0.0, 0.0),
+        (gated, 0.0, 1.0, 1.0),
+        (both, 1.0, 0.0, 0.0),
+        (both, 0.0, 1.0, 0.0),
+        (both, 1.0, 1.0, 1.0),
+    ]:
         t = env.reward_terms(cube, cube, target, zeros8, zeros8, zeros9, reached, held, velocity)
         assert float(t["lifting_object"]) == lifted
         assert float(t["obj_goal_track"]) == pytest.approx(lifted * (1 - np.tanh(0.2 / 0.3)), rel=1e-5)
-        assert float(t["obj_goal_track_fine"]) == pytest.approx(lifted * (1 - np.tanh(0.2 / 0.05)), rel=1e-4)  # float32: 1 - tanh(4)
+        assert float(t["obj_goal_track_fine"]) == pytest.approx(
+            lifted * (1 - np.tanh(0.2 / 0.05)), rel=1e-4
+        )  # float32: 1 - tanh(4)
         assert float(t["cube_speed_unheld"]) == pytest.approx(3.0 * (1.0 - held), rel=1e-6)
     penalised = envs.make("franka_lift", reward_weights={"cube_speed_unheld": -0.5})
     loose = plain.reward_terms(cube, cube, target, zeros8, zeros8, zeros9, 1.0, 0.0, velocity)
@@ -485,9 +526,13 @@ def test_held_gate_grid_cube_speed_and_drop_termination_on_crafted_steps():
     pre = np.asarray(env.pregrasp_arm(jnp.array([0.5, 0.0])))
     arm = ik(m, np.r_[pre, q0[7:]], np.array([0.5, 0.0, 0.1]), _hand_quat(m, pre))  # the TCP 10 cm up
     v0 = np.array([1.0, -2.0, 2.0])
-    crafted = [_lift_qpos_qvel(arm, 0.024, [0.5, 0.0, 0.1]), _lift_qpos_qvel(arm, 0.024, [0.5, 0.0, 0.3], v0),
-               _lift_qpos_qvel(arm, 0.024, [0.5, 0.0, -0.1]), _lift_qpos_qvel(arm, 0.024, [0.95, 0.0, env.cube_rest_z]),
-               _lift_qpos_qvel(arm, 0.024, [0.5, 0.0, 0.85])]
+    crafted = [
+        _lift_qpos_qvel(arm, 0.024, [0.5, 0.0, 0.1]),
+        _lift_qpos_qvel(arm, 0.024, [0.5, 0.0, 0.3], v0),
+        _lift_qpos_qvel(arm, 0.024, [0.5, 0.0, -0.1]),
+        _lift_qpos_qvel(arm, 0.024, [0.95, 0.0, env.cube_rest_z]),
+        _lift_qpos_qvel(arm, 0.024, [0.5, 0.0, 0.85]),
+    ]
     qpos, qvel = (jnp.asarray(np.stack(x), jnp.float32) for x in zip(*crafted))
     action = jnp.asarray(np.r_[(arm - q0[:7]) / franka.ACTION_SCALE, -1.0], jnp.float32)
     target = jnp.array([0.55, 0.05, 0.35])
@@ -497,8 +542,10 @@ def test_held_gate_grid_cube_speed_and_drop_termination_on_crafted_steps():
         def one(task, qpos, qvel):
             bound = env.bind(task)
             state = bound.reset(jax.random.key(0))
-            state = state.replace(pipeline_state=state.pipeline_state.replace(qpos=qpos, qvel=qvel),
-                                  info={**state.info, "target_pos": target})
+            state = state.replace(
+                pipeline_state=state.pipeline_state.replace(qpos=qpos, qvel=qvel),
+                info={**state.info, "target_pos": target},
+            )
             return bound.step(state, action)
 
         return jax.vmap(lambda task: jax.vmap(lambda q, v: one(task, q, v))(qpos, qvel))(tasks)
@@ -509,11 +556,18 @@ def test_held_gate_grid_cube_speed_and_drop_termination_on_crafted_steps():
     np.testing.assert_array_equal(metrics["lifted"], [[1, 1, 0, 0, 1]] * 2)
     np.testing.assert_array_equal(out.done, [[0, 0, 1, 0, 0]] * 2)  # drop_termination off: FALL_Z only
     fresh = envs.make("franka_lift").task_params()
-    np.testing.assert_array_equal(jax.device_get(step(runner.stack_trees([fresh, fresh]), qpos, qvel)).reward[0],
-                                  reward[0])
+    np.testing.assert_array_equal(
+        jax.device_get(step(runner.stack_trees([fresh, fresh]), qpos, qvel)).reward[0], reward[0]
+    )
     for s in range(5):  # Isaac Lab's six terms of the stepped state (stale kinematics), weighted by hand
-        terms = env.reward_terms(data.site_xpos[0, s, env._tcp], data.xpos[0, s, env._cube], target, action,
-                                 jnp.zeros(8), data.qvel[0, s, :9])
+        terms = env.reward_terms(
+            data.site_xpos[0, s, env._tcp],
+            data.xpos[0, s, env._cube],
+            target,
+            action,
+            jnp.zeros(8),
+            data.qvel[0, s, :9],
+        )
         expected = env.dt * sum(w * float(terms[k]) for k, w in franka.FrankaLift.REWARD_WEIGHTS.items() if w != 0)
         assert float(reward[0, s]) == pytest.approx(expected, rel=1e-6), s
     assert reward[1, [0, 2, 3]].tolist() == reward[0, [0, 2, 3]].tolist()  # held, or not lifted
@@ -523,8 +577,9 @@ def test_held_gate_grid_cube_speed_and_drop_termination_on_crafted_steps():
         assert float(reward[0, s] - reward[1, s]) == pytest.approx(lift_pay, rel=1e-5), s
 
     only_speed = {k: np.float32(k == "cube_speed_unheld") for k in env.reward_weights}
-    speed = jax.device_get(step({**tasks, "reward_weights": {k: np.full(2, w) for k, w in only_speed.items()}},
-                                qpos, qvel)).reward
+    speed = jax.device_get(
+        step({**tasks, "reward_weights": {k: np.full(2, w) for k, w in only_speed.items()}}, qpos, qvel)
+    ).reward
     v1 = v0 + 2 * m.opt.timestep * m.opt.gravity  # two substeps of free flight
     np.testing.assert_allclose(speed[:, 1], env.dt * np.linalg.norm(v1), rtol=1e-5)
     np.testing.assert_array_equal(speed[:, 0], 0.0)
@@ -535,9 +590,14 @@ def test_held_gate_grid_cube_speed_and_drop_termination_on_crafted_steps():
             assert float(envs.make("franka_lift", drop_termination=on).terminated(jnp.array([0.5, 0.0, z]))) == ends
     on = envs.make("franka_lift", drop_termination=True)
     (x_low, y_low, _), (x_high, y_high, z_high) = on.WORKSPACE_LOW, on.WORKSPACE_HIGH
-    for pos, ends in (([x_high - 1e-3, y_low + 1e-3, z_high - 1e-3], 0.0), ([x_high + 1e-3, 0.0, 0.1], 1.0),
-                      ([x_low - 1e-3, 0.0, 0.1], 1.0), ([0.5, y_low - 1e-3, 0.1], 1.0), ([0.5, y_high + 1e-3, 0.1], 1.0),
-                      ([0.5, 0.0, z_high + 1e-3], 1.0)):
+    for pos, ends in (
+        ([x_high - 1e-3, y_low + 1e-3, z_high - 1e-3], 0.0),
+        ([x_high + 1e-3, 0.0, 0.1], 1.0),
+        ([x_low - 1e-3, 0.0, 0.1], 1.0),
+        ([0.5, y_low - 1e-3, 0.1], 1.0),
+        ([0.5, y_high + 1e-3, 0.1], 1.0),
+        ([0.5, 0.0, z_high + 1e-3], 1.0),
+    ):
         assert float(on.terminated(jnp.array(pos))) == ends, pos
 
 
@@ -547,8 +607,11 @@ def test_held_and_drop_options_are_traced_and_invalid_values_are_refused_before_
     assert rows["held_width"] == ("traced", 0.01) and rows["reward_weights.cube_speed_unheld"] == ("traced", 0.0)
     assert {"held_gate", "held_width", "drop_termination"} <= set(envs.make("franka_lift").task_params())
     monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
-    for option, value, allowed in (("held_gate", 2, "true or false"), ("held_width", -1, "metres > 0"),
-                                   ("drop_termination", "maybe", "true or false")):
+    for option, value, allowed in (
+        ("held_gate", 2, "true or false"),
+        ("held_width", -1, "metres > 0"),
+        ("drop_termination", "maybe", "true or false"),
+    ):
         with pytest.raises(ValueError, match=rf"env option '{option}' = {value!r} is invalid; allowed: {allowed}"):
             envs.make("franka_lift", **{option: value})
     bad = runner.Experiment(env="franka_lift", configs=[TINY] * 2, grid={"held_gate": [False, 2]})
@@ -587,19 +650,24 @@ def test_pregrasp_start_puts_the_open_fingers_around_the_cube(lift):
         np.testing.assert_allclose(d.body("hand").xmat.reshape(3, 3)[:, 2], [0, 0, -1], atol=1e-3)
         np.testing.assert_allclose(qpos[7:9], franka.FINGER_OPEN)
     half = envs.make("franka_lift", pregrasp_fraction=0.5)
-    arms = np.asarray(jax.jit(jax.vmap(half.reset))(jax.random.split(jax.random.key(4), 400)).pipeline_state.qpos[:, :7])
+    arms = np.asarray(
+        jax.jit(jax.vmap(half.reset))(jax.random.split(jax.random.key(4), 400)).pipeline_state.qpos[:, :7]
+    )
     at_default = np.all(arms == np.asarray(m.key("home").qpos[:7], np.float32), axis=1)
     assert 160 <= (~at_default).sum() <= 240  # 200 +- 4 binomial std
     # Close on the cube from the pre-grasp pose, then raise the TCP 10 cm (MJX, the batched wrapper).
     state = reset(jax.random.key(5))
     cubes = np.asarray(state.pipeline_state.qpos[:, 9:12])
     q_pre = np.asarray(jax.vmap(env.pregrasp_arm)(jnp.asarray(cubes[:, :2])))
-    state = state.replace(pipeline_state=state.pipeline_state.replace(
-        qpos=state.pipeline_state.qpos.at[:, :7].set(q_pre)))
+    state = state.replace(
+        pipeline_state=state.pipeline_state.replace(qpos=state.pipeline_state.qpos.at[:, :7].set(q_pre))
+    )
     q0 = np.asarray(m.key("home").qpos)
     q_up = np.stack([ik(m, np.r_[q, q0[7:]], c + [0, 0, 0.1], _hand_quat(m, q)) for q, c in zip(q_pre, cubes)])
     close, rise = 15, 40
-    arm = np.concatenate([np.repeat(q_pre[None], close, 0), q_pre + np.linspace(0, 1, rise)[:, None, None] * (q_up - q_pre)])
+    arm = np.concatenate(
+        [np.repeat(q_pre[None], close, 0), q_pre + np.linspace(0, 1, rise)[:, None, None] * (q_up - q_pre)]
+    )
     actions = np.concatenate([(arm - q0[:7]) / franka.ACTION_SCALE, -np.ones(arm.shape[:2] + (1,))], -1)
     _, out = rollout(state, jnp.asarray(actions, jnp.float32))
     cube_z = np.asarray(out["qpos"])[-1, :, 11]
@@ -646,8 +714,11 @@ def test_scripted_grasp_holds_cube(lift):
     def smooth(qa, qb, n):
         t = np.linspace(0.0, 1.0, n)[:, None]
         peak = 1.0 / (1.0 - ramp)  # cruise speed, in units of the mean speed
-        s = np.where(t < ramp, 0.5 * peak * t**2 / ramp,
-                     np.where(t < 1 - ramp, peak * (t - 0.5 * ramp), 1.0 - 0.5 * peak * (1 - t) ** 2 / ramp))
+        s = np.where(
+            t < ramp,
+            0.5 * peak * t**2 / ramp,
+            np.where(t < 1 - ramp, peak * (t - 0.5 * ramp), 1.0 - 0.5 * peak * (1 - t) ** 2 / ramp),
+        )
         return qa + s * (qb - qa)
 
     waypoints = []  # per env: default, above, grasp, grasp (closing), up
@@ -669,9 +740,12 @@ def test_scripted_grasp_holds_cube(lift):
     assert hold.stop <= env.episode_length, steps_of
     plans = []
     for wp in waypoints:
-        q = np.concatenate([smooth(wp[k], wp[k + 1], n) for k, n in enumerate(steps_of)]
-                           + [np.repeat(wp[-1:], N_STEPS - lifted_at, 0)])
-        g = np.concatenate([np.full(n, gripper[k]) for k, n in enumerate(steps_of)] + [np.full(N_STEPS - lifted_at, -1.0)])
+        q = np.concatenate(
+            [smooth(wp[k], wp[k + 1], n) for k, n in enumerate(steps_of)] + [np.repeat(wp[-1:], N_STEPS - lifted_at, 0)]
+        )
+        g = np.concatenate(
+            [np.full(n, gripper[k]) for k, n in enumerate(steps_of)] + [np.full(N_STEPS - lifted_at, -1.0)]
+        )
         plans.append(np.c_[(q - q0[:7]) / franka.ACTION_SCALE, g])
     actions = jnp.asarray(np.stack(plans, axis=1), dtype=jnp.float32)
     assert actions.shape == (N_STEPS, N_ENVS, 8)
@@ -693,10 +767,41 @@ def test_palm_pressed_on_the_table_does_not_launch_the_cube(lift):
     iterations, one MJX step sent the cube up at 10 m/s; MuJoCo C (float64, 100 iterations)
     gives < 0.1 m/s. The MJX step must agree with MuJoCo C."""
     env = lift[0]
-    qpos = [-1.53129, 1.63918, 0.74789, -1.91114, -1.54278, 3.77342, 0.53252, 0.0101, 0.01002,
-            0.61299, -0.18453, 0.02496, 0.96215, 0.02565, -0.02376, 0.27027]
-    qvel = [2.0023, -0.727, -1.8707, 0.6974, 0.7936, 2.4402, -2.4559, -0.7587, -0.7883,
-            -0.1227, -0.2016, -0.1283, -0.4617, -7.1167, 2.0636]
+    qpos = [
+        -1.53129,
+        1.63918,
+        0.74789,
+        -1.91114,
+        -1.54278,
+        3.77342,
+        0.53252,
+        0.0101,
+        0.01002,
+        0.61299,
+        -0.18453,
+        0.02496,
+        0.96215,
+        0.02565,
+        -0.02376,
+        0.27027,
+    ]
+    qvel = [
+        2.0023,
+        -0.727,
+        -1.8707,
+        0.6974,
+        0.7936,
+        2.4402,
+        -2.4559,
+        -0.7587,
+        -0.7883,
+        -0.1227,
+        -0.2016,
+        -0.1283,
+        -0.4617,
+        -7.1167,
+        2.0636,
+    ]
     ctrl = [-1.1546, 2.8738, 1.4003, -1.3053, 1.8524, 4.8747, 0.795, 0.04]
     m = copy.deepcopy(env.mj_model)
     m.opt.iterations, m.opt.ls_iterations = 100, 50
@@ -740,19 +845,19 @@ def test_random_actions_stay_finite(task, request):
     assert np.abs(np.asarray(out["qpos"])[..., :9]).max() < 4.0
     # The joints move no faster than the Panda's limits: measured from the positions, over
     # control steps that did not end in a reset (and the servos really push against them).
-    q = np.asarray(out["qpos"])[..., :franka.ARM_DOF]
+    q = np.asarray(out["qpos"])[..., : franka.ARM_DOF]
     moving = np.asarray(out["done"])[1:] == 0
     speed = (np.abs(np.diff(q, axis=0)) / env.dt)[moving].max(axis=0)
     limits = np.asarray(franka.JOINT_SPEED_LIMITS)
     assert (speed <= limits * (1 + 1e-4)).all(), speed
     assert (speed > 0.9 * limits).any()
-    assert (np.abs(np.asarray(out["qvel"])[..., :franka.ARM_DOF]) <= limits + 1e-5).all()
+    assert (np.abs(np.asarray(out["qvel"])[..., : franka.ARM_DOF]) <= limits + 1e-5).all()
     steps = np.asarray(out["steps"])
     if task == "reach":
         # Time limit resets at 360 steps; the target is resampled every 120 steps.
         assert (steps[wrapped.episode_length - 1] == 0).all()
         changed = np.any(np.diff(np.asarray(out["target_pos"]), axis=0) != 0, axis=-1)
-        expected = (steps[1:] % 120 == 0)
+        expected = steps[1:] % 120 == 0
         np.testing.assert_array_equal(changed, expected)
 
 
@@ -773,19 +878,26 @@ def test_process_flags_come_from_the_entry_point_not_from_importing_the_library(
     import subprocess
     import sys
 
-    code = ("import os; before = (os.environ.get('MUJOCO_GL'), os.environ['XLA_FLAGS'])\n"
-            "import envs, envs.franka, envs.biped, envs.pendulum, ppo_mjx.train, ppo_mjx.evaluate, ppo_mjx.runner\n"
-            "assert (os.environ.get('MUJOCO_GL'), os.environ['XLA_FLAGS']) == before, 'an import set process flags'\n"
-            "from ppo_mjx import process; process.configure()\n"
-            "import jax; jax.numpy.ones(1).block_until_ready()\n"
-            "print('MUJOCO_GL=' + os.environ['MUJOCO_GL']); print('XLA_FLAGS=' + os.environ['XLA_FLAGS'])")
-    for user_flags, expected in [("", ["--xla_cpu_use_fusion_emitters=false",
-                                       "--xla_cpu_enable_concurrency_optimized_scheduler=false"]),
-                                 ("--xla_cpu_use_fusion_emitters=true", ["--xla_cpu_use_fusion_emitters=true",
-                                       "--xla_cpu_enable_concurrency_optimized_scheduler=false"])]:
+    code = (
+        "import os; before = (os.environ.get('MUJOCO_GL'), os.environ['XLA_FLAGS'])\n"
+        "import envs, envs.franka, envs.biped, envs.pendulum, ppo_mjx.train, ppo_mjx.evaluate, ppo_mjx.runner\n"
+        "assert (os.environ.get('MUJOCO_GL'), os.environ['XLA_FLAGS']) == before, 'an import set process flags'\n"
+        "from ppo_mjx import process; process.configure()\n"
+        "import jax; jax.numpy.ones(1).block_until_ready()\n"
+        "print('MUJOCO_GL=' + os.environ['MUJOCO_GL']); print('XLA_FLAGS=' + os.environ['XLA_FLAGS'])"
+    )
+    for user_flags, expected in [
+        ("", ["--xla_cpu_use_fusion_emitters=false", "--xla_cpu_enable_concurrency_optimized_scheduler=false"]),
+        (
+            "--xla_cpu_use_fusion_emitters=true",
+            ["--xla_cpu_use_fusion_emitters=true", "--xla_cpu_enable_concurrency_optimized_scheduler=false"],
+        ),
+    ]:
         env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
         env.update(XLA_FLAGS=user_flags, JAX_PLATFORMS="cpu")
-        out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+        out = subprocess.run(
+            [sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120
+        )
         assert out.returncode == 0, out.stderr[-2000:]
         lines = dict(l.split("=", 1) for l in out.stdout.splitlines() if l.startswith(("MUJOCO_GL=", "XLA_FLAGS=")))
         assert sorted(lines["XLA_FLAGS"].split()) == sorted(expected)
@@ -844,8 +956,12 @@ def test_success_by_yaw_bins_a_policy_by_its_target_yaw():
     targets = np.asarray(reset["target_quat"])
     expected = np.asarray(jax.vmap(lambda q: franka.quat_angle(hand, q))(jnp.asarray(targets)))
     which = np.clip(np.digitize(reach_feasibility.target_yaw(targets), np.linspace(-np.pi, np.pi, 5)) - 1, 0, 3)
-    from_home = reach_feasibility.fixable_in_place(m, np.tile(m.key("home").qpos, (n, 1)),
-                                                   np.asarray(reset["target_pos"], np.float64), np.asarray(targets, np.float64))
+    from_home = reach_feasibility.fixable_in_place(
+        m,
+        np.tile(m.key("home").qpos, (n, 1)),
+        np.asarray(reset["target_pos"], np.float64),
+        np.asarray(targets, np.float64),
+    )
     for b, row in enumerate(rows):
         assert row["episodes"] == (which == b).sum()
         assert row["orient_error_median"] == pytest.approx(np.median(expected[which == b]), abs=0.03)

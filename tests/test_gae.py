@@ -44,4 +44,6 @@ def test_gae_matches_loop_reference_on_random_batch():
     ref_ret, ref_adv = reference_gae(r, d, v, last_v, 0.97, 0.93)
     returns, adv = gae(r, d, v, last_v, 0.97, 0.93)
     np.testing.assert_allclose(np.asarray(returns), ref_ret, rtol=1e-5, atol=1e-5)
-    np.testing.assert_allclose(np.asarray(adv), (ref_adv - ref_adv.mean()) / (ref_adv.std() + 1e-8), rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(
+        np.asarray(adv), (ref_adv - ref_adv.mean()) / (ref_adv.std() + 1e-8), rtol=1e-4, atol=1e-5
+    )

@@ -1,6 +1,7 @@
 """The gait study (issue 44) end to end at a tiny size: two reward tables of one biped in one
 program, the claims recomputed from the per-seed data with scipy, and the campaign filing it
 (claims file, results.md section, side-by-side frames and video rendered on this machine)."""
+
 import json
 import os
 import shutil
@@ -14,8 +15,22 @@ from experiments import campaign, claims_registry, gait_study
 from ppo_mjx import presets
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TINY = ["--seeds", "2", "--num-envs", "4", "--total-steps", "128", "--set", "rollout_length=16",
-        "--set", "num_minibatches=2", "--set", "num_epochs=1", "--eval-envs", "2"]
+TINY = [
+    "--seeds",
+    "2",
+    "--num-envs",
+    "4",
+    "--total-steps",
+    "128",
+    "--set",
+    "rollout_length=16",
+    "--set",
+    "num_minibatches=2",
+    "--set",
+    "num_epochs=1",
+    "--eval-envs",
+    "2",
+]
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +67,10 @@ def test_claims_recomputed_from_the_per_seed_data_with_scipy(study):
         assert record["p"] == pytest.approx(p, rel=1e-9) or (np.isnan(p) and np.isnan(record["p"]))
         ps.append(p)
     holm = sorted(ps)
-    assert max(r["p_holm"] for r in saved) == pytest.approx(min(1.0, max(holm[0] * 2, holm[1])), rel=1e-9) \
+    assert (
+        max(r["p_holm"] for r in saved) == pytest.approx(min(1.0, max(holm[0] * 2, holm[1])), rel=1e-9)
         or np.isnan(ps).any()
+    )
     registered = {e.claim for e in claims_registry.REGISTRY if e.study == gait_study.STUDY}
     assert registered == {c[3] for c in gait_study.CLAIMS}
     assert {e.family_name() for e in claims_registry.REGISTRY if e.study == gait_study.STUDY} == {"gait study"}
@@ -68,10 +85,14 @@ def test_the_campaign_files_the_study_with_both_gaits_rendered(study, tmp_path):
     written = campaign.file_step("gait", "biped_gait_study", study, str(docs), "LINE", video_steps=3)
     assert json.load(open(docs / "data" / "gait_claims.json")) == json.load(open(os.path.join(study, "claims.json")))
     results = open(docs / "results.md").read()
-    section = results[results.index(campaign.GAIT_BEGIN):results.index(campaign.GAIT_END)]
-    assert "| flight |" in section and "the gait reward halves the time in flight" in section and "From: LINE" in section
+    section = results[results.index(campaign.GAIT_BEGIN) : results.index(campaign.GAIT_END)]
+    assert (
+        "| flight |" in section and "the gait reward halves the time in flight" in section and "From: LINE" in section
+    )
     assert "](figures/biped_gait_study.png)" in section  # links relative to results.md
-    assert results.replace(section, "") .replace(campaign.GAIT_END, "").rstrip() == before.rstrip()  # nothing else touched
+    assert (
+        results.replace(section, "").replace(campaign.GAIT_END, "").rstrip() == before.rstrip()
+    )  # nothing else touched
     assert os.path.getsize(docs / "videos" / "biped_gait_study.mp4") > 0
     import matplotlib.image
 
@@ -83,8 +104,11 @@ def test_the_campaign_files_the_study_with_both_gaits_rendered(study, tmp_path):
 
 
 def test_bad_arguments_are_refused_before_anything_is_written(tmp_path):
-    for argv, message in ((["--seeds", "1"], "--seeds"), (["--eval-envs", "0"], "--eval-envs"),
-                          (["--set", "nosuch=1"], "nosuch")):
+    for argv, message in (
+        (["--seeds", "1"], "--seeds"),
+        (["--eval-envs", "0"], "--eval-envs"),
+        (["--set", "nosuch=1"], "nosuch"),
+    ):
         with pytest.raises((ValueError, SystemExit)) as e:
             gait_study.main(["--out", str(tmp_path / "never"), *argv])
         assert message in str(e.value)

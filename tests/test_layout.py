@@ -1,5 +1,6 @@
 """The import graph flows one way: the learner and the tasks never import the command line
 (only their `if __name__ == "__main__"` entry blocks do), and no module imports itself back."""
+
 import ast
 import os
 
@@ -19,8 +20,12 @@ def _modules() -> dict[str, str]:
 
 
 def _is_main_block(node: ast.AST) -> bool:
-    return (isinstance(node, ast.If) and isinstance(node.test, ast.Compare)
-            and isinstance(node.test.left, ast.Name) and node.test.left.id == "__name__")
+    return (
+        isinstance(node, ast.If)
+        and isinstance(node.test, ast.Compare)
+        and isinstance(node.test.left, ast.Name)
+        and node.test.left.id == "__name__"
+    )
 
 
 def _imports(path: str, modules: set[str]) -> set[str]:

@@ -34,6 +34,8 @@ def test_approx_kl_formula():
 def test_gaussian_log_prob_and_entropy_match_scipy_formulas():
     mean, log_std, a = jnp.array([0.5, -1.0]), jnp.log(jnp.array([0.3, 2.0])), jnp.array([0.2, 1.0])
     std = np.array([0.3, 2.0])
-    expected = np.sum(-0.5 * ((np.array([0.2, 1.0]) - np.array([0.5, -1.0])) / std) ** 2 - np.log(std * np.sqrt(2 * np.pi)))
+    expected = np.sum(
+        -0.5 * ((np.array([0.2, 1.0]) - np.array([0.5, -1.0])) / std) ** 2 - np.log(std * np.sqrt(2 * np.pi))
+    )
     assert float(networks.log_prob(mean, log_std, a)) == pytest.approx(expected, rel=1e-6)
     assert float(networks.entropy(log_std)) == pytest.approx(np.sum(0.5 * np.log(2 * np.pi * np.e * std**2)), rel=1e-6)

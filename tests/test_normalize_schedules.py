@@ -57,5 +57,6 @@ def test_schedule_selection_is_traced():
     assert float(schedules.lr_after_epoch(adaptive, 1e-3, 1.0)) == pytest.approx(1e-3 / 1.5)
     # the choice is a traced value: one vmapped program serves all three
     chosen = jax.jit(jax.vmap(lambda s: schedules.lr_for_update(base.replace(lr_schedule=s), 7e-4, 5, 10)))(
-        jnp.array([SCHEDULES["constant"], SCHEDULES["linear"], SCHEDULES["kl_adaptive"]]))
+        jnp.array([SCHEDULES["constant"], SCHEDULES["linear"], SCHEDULES["kl_adaptive"]])
+    )
     np.testing.assert_allclose(np.asarray(chosen), [1e-3, 5e-4, 7e-4], rtol=1e-6)

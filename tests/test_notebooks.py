@@ -6,6 +6,7 @@ test suite's JAX compile cache shared with the kernel. A cell that raises fails 
 The kernels inherit the tests' XLA flags (conftest: optimisation level 0, as compilation
 dominates these tiny runs).
 """
+
 import glob
 import json
 import os
@@ -39,8 +40,16 @@ def test_strip_removes_outputs_and_counts(tmp_path):
     import nbformat
     from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook, new_output
 
-    nb = new_notebook(cells=[new_markdown_cell("# t"), new_code_cell("1 + 1", execution_count=3,
-                                                                     outputs=[new_output("execute_result", {"text/plain": "2"}, execution_count=3)])])
+    nb = new_notebook(
+        cells=[
+            new_markdown_cell("# t"),
+            new_code_cell(
+                "1 + 1",
+                execution_count=3,
+                outputs=[new_output("execute_result", {"text/plain": "2"}, execution_count=3)],
+            ),
+        ]
+    )
     path = tmp_path / "t.ipynb"
     nbformat.write(nb, str(path))
     assert notebook.main(["check", str(path)]) == 1
@@ -83,8 +92,9 @@ def test_notebook_runs_in_tiny_setting(path, tmp_path, monkeypatch):
     monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
     with open(path, encoding="utf-8") as f:
         nb = nbformat.read(f, as_version=4)
-    client = nbclient.NotebookClient(nb, kernel_name="python3", timeout=TIMEOUT_S, allow_errors=False,
-                                     resources={"metadata": {"path": ROOT}})
+    client = nbclient.NotebookClient(
+        nb, kernel_name="python3", timeout=TIMEOUT_S, allow_errors=False, resources={"metadata": {"path": ROOT}}
+    )
     t0 = time.time()
     try:
         client.execute()

@@ -1,4 +1,5 @@
 """ppo_mjx.provenance: the date, commit, command and device a result names."""
+
 import datetime
 import os
 import shlex
@@ -9,10 +10,15 @@ from ppo_mjx import provenance
 
 
 def test_the_commit_is_the_source_trees_and_falls_back_to_the_environment(monkeypatch, tmp_path):
-    head = subprocess.run(["git", "-C", provenance.ROOT, "rev-parse", "HEAD"], capture_output=True, text=True,
-                          check=True).stdout.strip()
-    dirty = subprocess.run(["git", "-C", provenance.ROOT, "status", "--porcelain", "--untracked-files=no"],
-                           capture_output=True, text=True, check=True).stdout.strip()
+    head = subprocess.run(
+        ["git", "-C", provenance.ROOT, "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+    ).stdout.strip()
+    dirty = subprocess.run(
+        ["git", "-C", provenance.ROOT, "status", "--porcelain", "--untracked-files=no"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     assert provenance.commit() == head + ("+dirty" if dirty else "")
     monkeypatch.setattr(provenance, "ROOT", str(tmp_path))  # a copy of the tree without git (the GPU machine)
     monkeypatch.setenv("PPO_MJX_COMMIT", "1234abcd")

@@ -1,5 +1,6 @@
 """Nothing lost, nothing misleading: runs that refuse to overwrite, stop cleanly on a signal,
 resume what they checkpointed (and only that), and report a divergence as one."""
+
 import dataclasses
 import json
 import os
@@ -98,14 +99,30 @@ def test_checkpoints_come_by_wall_clock_and_a_resume_keeps_the_runs_cadence(tmp_
     out = str(tmp_path / "clock")
     runner.run(_grid_exp(), out, chunk_updates=1, checkpoint_minutes=0.0, keep=0, stop_after_chunks=3, progress=False)
     assert checkpoint.all_steps(os.path.join(out, "checkpoints")) == [1, 2, 3]  # due after every chunk
-    runner.run(runner.Experiment.load(out), out, chunk_updates=1, checkpoint_minutes=0.0, keep=runner.DEFAULT_KEEP,
-               resume=True, progress=False)  # a keep given on resume wins, even the default's value
+    runner.run(
+        runner.Experiment.load(out),
+        out,
+        chunk_updates=1,
+        checkpoint_minutes=0.0,
+        keep=runner.DEFAULT_KEEP,
+        resume=True,
+        progress=False,
+    )  # a keep given on resume wins, even the default's value
     assert checkpoint.all_steps(os.path.join(out, "checkpoints")) == [4, 5, 6]
     every = str(tmp_path / "every")
-    runner.run(_grid_exp(), every, chunk_updates=1, checkpoint_every=2, keep=10, checkpoint_minutes=None,
-               stop_after_chunks=2, progress=False)
-    runner.run(runner.Experiment.load(every), every, chunk_updates=1, resume=True, checkpoint_minutes=None,
-               progress=False)
+    runner.run(
+        _grid_exp(),
+        every,
+        chunk_updates=1,
+        checkpoint_every=2,
+        keep=10,
+        checkpoint_minutes=None,
+        stop_after_chunks=2,
+        progress=False,
+    )
+    runner.run(
+        runner.Experiment.load(every), every, chunk_updates=1, resume=True, checkpoint_minutes=None, progress=False
+    )
     assert checkpoint.all_steps(os.path.join(every, "checkpoints")) == [2, 4, 6]  # its every-2 and keep 10
 
 
@@ -130,8 +147,10 @@ def test_resume_refuses_an_edited_experiment_naming_the_field(tmp_path):
     runner.run(_grid_exp(), out, chunk_updates=1, stop_after_chunks=2, checkpoint_every=1, progress=False)
     path = os.path.join(out, "config.json")
     saved = json.load(open(path))
-    for edit, field in ((lambda d: d["configs"][0].update(gamma=0.5), r"configs\[0\]\.gamma: checkpoint 0.9"),
-                        (lambda d: d["env_options"].update(mass=0.3), r"env_options\.mass: checkpoint None")):
+    for edit, field in (
+        (lambda d: d["configs"][0].update(gamma=0.5), r"configs\[0\]\.gamma: checkpoint 0.9"),
+        (lambda d: d["env_options"].update(mass=0.3), r"env_options\.mass: checkpoint None"),
+    ):
         edited = json.loads(json.dumps(saved))
         edit(edited)
         json.dump(edited, open(path, "w"))
@@ -167,7 +186,8 @@ def test_a_row_cut_by_a_kill_mid_append_is_dropped_on_resume(tmp_path):
     runner.run(runner.Experiment.load(out), out, resume=True, progress=False)
     rows = logs.read_rows(csv_path)
     assert sorted((r["point"], r["seed"], r["update"]) for r in rows) == [
-        (p, s, u) for p in range(2) for s in range(2) for u in range(1, 7)]
+        (p, s, u) for p in range(2) for s in range(2) for u in range(1, 7)
+    ]
 
 
 def test_tensorboard_after_a_resume_has_each_step_once(tmp_path):
@@ -179,31 +199,64 @@ def test_tensorboard_after_a_resume_has_each_step_once(tmp_path):
 
 
 def test_a_diverged_run_says_so_at_once_and_in_its_final_line(tmp_path, capsys):
-    cli.train_main(["--env", "pendulum", "--num-envs", "8", "--total-steps", "512", "--set", "rollout_length=16",
-                    "--set", "num_minibatches=2", "--set", "num_epochs=2", "--set", "policy_hidden=16",
-                    "--set", "value_hidden=16", "--set", "lr=1e30", "--no-progress", "--out", str(tmp_path / "nan")])
+    cli.train_main(
+        [
+            "--env",
+            "pendulum",
+            "--num-envs",
+            "8",
+            "--total-steps",
+            "512",
+            "--set",
+            "rollout_length=16",
+            "--set",
+            "num_minibatches=2",
+            "--set",
+            "num_epochs=2",
+            "--set",
+            "policy_hidden=16",
+            "--set",
+            "value_hidden=16",
+            "--set",
+            "lr=1e30",
+            "--no-progress",
+            "--out",
+            str(tmp_path / "nan"),
+        ]
+    )
     out = capsys.readouterr().out
     assert re.search(r"warning: seed 0 diverged: non-finite loss at update \d+\n", out)
     assert "final {'episode_return': 'diverged', 'success': 'diverged'}" in out
 
 
-@pytest.mark.parametrize("field, value, allowed", [
-    ("learning_rate", float("inf"), "a finite number"),
-    ("gamma", float("nan"), "a finite number"),
-    ("total_steps", 100, "from one update, num_envs \\* rollout_length = 128"),
-    ("total_steps", 10**20, "from one update.*to 2147483647 updates"),
-])
+@pytest.mark.parametrize(
+    "field, value, allowed",
+    [
+        ("learning_rate", float("inf"), "a finite number"),
+        ("gamma", float("nan"), "a finite number"),
+        ("total_steps", 100, "from one update, num_envs \\* rollout_length = 128"),
+        ("total_steps", 10**20, "from one update.*to 2147483647 updates"),
+    ],
+)
 def test_config_values_outside_their_range_are_refused(field, value, allowed):
     with pytest.raises(ValueError, match=f"config field '{field}' = .* is invalid; allowed: {allowed}"):
         TINY.replace(**{field: value}).validate()
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["ppo_mjx.train", "--env", "pendulum", "--set", "observe_params=maybe"],
-     "env option 'observe_params' = 'maybe' is invalid; allowed: true or false"),
-    (["ppo_mjx.train", "--env", "pendulum", "--video", "/proc/nope/v.mp4"], "--video '/proc/nope/v.mp4': cannot create"),
-    (["ppo_mjx.train", "--env", "pendulum", "--set", "lr=inf"], "config field 'learning_rate' = inf is invalid"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["ppo_mjx.train", "--env", "pendulum", "--set", "observe_params=maybe"],
+            "env option 'observe_params' = 'maybe' is invalid; allowed: true or false",
+        ),
+        (
+            ["ppo_mjx.train", "--env", "pendulum", "--video", "/proc/nope/v.mp4"],
+            "--video '/proc/nope/v.mp4': cannot create",
+        ),
+        (["ppo_mjx.train", "--env", "pendulum", "--set", "lr=inf"], "config field 'learning_rate' = inf is invalid"),
+    ],
+)
 def test_command_line_errors_are_one_line_before_anything_compiles(argv, message, monkeypatch, tmp_path):
     monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
     monkeypatch.setattr(sys, "argv", argv + ["--out", str(tmp_path / "x")])
@@ -234,36 +287,91 @@ def test_evaluate_loads_a_checkpoint_by_step(whole):
 
 def test_a_training_state_larger_than_memory_is_refused_with_its_size():
     huge = TINY.replace(num_envs=10**9, total_steps=10**9 * 16)
-    with pytest.raises(ValueError, match=r"'num_envs' = 1000000000 is too large: the training state alone needs "
-                                         r"[\d,.]+ GiB, the 1 device\(s\) hold [\d,.]+ GiB"):
+    with pytest.raises(
+        ValueError,
+        match=r"'num_envs' = 1000000000 is too large: the training state alone needs "
+        r"[\d,.]+ GiB, the 1 device\(s\) hold [\d,.]+ GiB",
+    ):
         runner.run(runner.Experiment(env="pendulum", configs=[huge]), progress=False)
 
 
 BAD_INPUTS = [  # (entry point, argv, what the one error line must name)
-    ("train", ["--env", "pendulum", "--set", "gamma=2"], "config field 'gamma' = 2.0 is invalid; allowed: 0 < gamma <= 1"),
-    ("train", ["--env", "pendulum", "--set", "gamma=abc"], "config field 'gamma' = 'abc' is invalid; allowed: a number"),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "gamma=2"],
+        "config field 'gamma' = 2.0 is invalid; allowed: 0 < gamma <= 1",
+    ),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "gamma=abc"],
+        "config field 'gamma' = 'abc' is invalid; allowed: a number",
+    ),
     ("train", ["--env", "pendulum", "--set", "lr=-1"], "config field 'learning_rate' = -1.0 is invalid"),
     ("train", ["--env", "pendulum", "--set", "lr=inf"], "config field 'learning_rate' = inf is invalid"),
-    ("train", ["--env", "pendulum", "--set", "lr_schedule=cosine"], "'lr_schedule' = 'cosine' is invalid; allowed: ['constant'"),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "lr_schedule=cosine"],
+        "'lr_schedule' = 'cosine' is invalid; allowed: ['constant'",
+    ),
     ("train", ["--env", "pendulum", "--set", "num_minibatches=7"], "'num_minibatches' = 7 does not divide"),
     ("train", ["--env", "pendulum", "--set", "activation=gelu"], "'activation' = 'gelu' is invalid; allowed: ('tanh'"),
     ("train", ["--env", "pendulum", "--set", "policy_hidden=0"], "config field 'policy_hidden' = (0,) is invalid"),
-    ("train", ["--env", "pendulum", "--total-steps", "100"], "config field 'total_steps' = 100 is invalid; allowed: from one update"),
-    ("train", ["--env", "pendulum", "--num-envs", "0"], "config field 'num_envs' = 0 is invalid; allowed: integer >= 1"),
-    ("train", ["--env", "pendulum", "--set", "mass=-1"], "env option 'mass' = -1 is invalid; allowed: a positive number"),
+    (
+        "train",
+        ["--env", "pendulum", "--total-steps", "100"],
+        "config field 'total_steps' = 100 is invalid; allowed: from one update",
+    ),
+    (
+        "train",
+        ["--env", "pendulum", "--num-envs", "0"],
+        "config field 'num_envs' = 0 is invalid; allowed: integer >= 1",
+    ),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "mass=-1"],
+        "env option 'mass' = -1 is invalid; allowed: a positive number",
+    ),
     ("train", ["--env", "pendulum", "--set", "mass=2,1"], "env parameter 'mass': range low 2.0 > high 1.0"),
-    ("train", ["--env", "pendulum", "--set", "observe_params=maybe"], "env option 'observe_params' = 'maybe' is invalid"),
-    ("train", ["--env", "pendulum", "--set", "masss=1"], "--set 'masss': not a config field or an option of env 'pendulum'"),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "observe_params=maybe"],
+        "env option 'observe_params' = 'maybe' is invalid",
+    ),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "masss=1"],
+        "--set 'masss': not a config field or an option of env 'pendulum'",
+    ),
     ("train", ["--env", "pendulum", "--set", "reward_weights.heigth=1"], "unknown reward term 'heigth'; terms are"),
-    ("train", ["--env", "pendulum", "--set", "reward_weights.height=x"], "--set 'reward_weights.height': a reward weight is a number"),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "reward_weights.height=x"],
+        "--set 'reward_weights.height': a reward weight is a number",
+    ),
     ("train", ["--env", "pendulum", "--set", "gamma"], "--set expects key=value, got 'gamma'"),
-    ("train", ["--env", "pendulum", "--set", "cone=round"], "env option 'cone' = 'round' is invalid; allowed: ['elliptic', 'pyramidal']"),
-    ("train", ["--env", "pendulum", "--set", "timestep=0"], "env option 'timestep' = 0 is invalid; allowed: a positive number"),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "cone=round"],
+        "env option 'cone' = 'round' is invalid; allowed: ['elliptic', 'pyramidal']",
+    ),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "timestep=0"],
+        "env option 'timestep' = 0 is invalid; allowed: a positive number",
+    ),
     ("train", ["--env", "franka_lift", "--set", "lift_height=1"], "env option 'lift_height' = 1 is invalid"),
     ("train", ["--env", "franka_lift", "--set", "grasp_gate=-0.1"], "env option 'grasp_gate' = -0.1 is invalid"),
-    ("train", ["--env", "franka_lift", "--set", "pregrasp_fraction=2"], "env option 'pregrasp_fraction' = 2 is invalid"),
+    (
+        "train",
+        ["--env", "franka_lift", "--set", "pregrasp_fraction=2"],
+        "env option 'pregrasp_fraction' = 2 is invalid",
+    ),
     ("train", ["--env", "franka_reach", "--set", "actuators=isaac"], "env option 'actuators' = 'isaac' is invalid"),
-    ("train", ["--env", "biped", "--set", "fall_height_fraction=1.5"], "env option 'fall_height_fraction' = 1.5 is invalid"),
+    (
+        "train",
+        ["--env", "biped", "--set", "fall_height_fraction=1.5"],
+        "env option 'fall_height_fraction' = 1.5 is invalid",
+    ),
     ("train", ["--env", "cartpole"], "unknown env 'cartpole'; registered envs are"),
     ("train", ["--preset", "reach_gpu", "--env", "franka_lift"], "--preset 'reach_gpu' is for env 'franka_reach'"),
     ("train", ["--preset", "reach_gpux"], "unknown preset 'reach_gpux'; presets are"),
@@ -273,21 +381,51 @@ BAD_INPUTS = [  # (entry point, argv, what the one error line must name)
     ("sweep", ["--grid", "gamma=0.9", "gamma=0.99", "--env", "pendulum"], "--grid names 'gamma' twice"),
     ("sweep", ["--grid", "gamma", "--env", "pendulum"], "--grid expects KEY=V1,V2,..., got 'gamma'"),
     ("sweep", ["gamma", "--grid", "lr=1e-3", "--env", "pendulum"], "give one PARAM (with --values) or --grid"),
-    ("sweep", ["lift_height", "--values", "0.02,0.5", "--env", "franka_lift"], "env option 'lift_height' = 0.5 is invalid"),
+    (
+        "sweep",
+        ["lift_height", "--values", "0.02,0.5", "--env", "franka_lift"],
+        "env option 'lift_height' = 0.5 is invalid",
+    ),
     # issue 41: inputs that were accepted, gave tracebacks or vague errors
-    ("train", ["--env", "pendulum", "--set", "total_steps=1e400"], "--set 'total_steps' = '1e400' is invalid: '1e400' overflows"),
-    ("train", ["--env", "pendulum", "--set", "init_log_std=nan"],
-     "--set 'init_log_std' = 'nan' is invalid: 'nan' is not a number; allowed: a finite number"),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "total_steps=1e400"],
+        "--set 'total_steps' = '1e400' is invalid: '1e400' overflows",
+    ),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "init_log_std=nan"],
+        "--set 'init_log_std' = 'nan' is invalid: 'nan' is not a number; allowed: a finite number",
+    ),
     ("train", ["--env", "pendulum", "--set", "mass=nan,1"], "--set 'mass' = 'nan,1' is invalid: 'nan' is not a number"),
     ("train", ["--env", "pendulum", "--set", "mass=1,1e400"], "--set 'mass' = '1,1e400' is invalid: '1e400' overflows"),
-    ("sweep", ["init_log_std", "--values", "0,nan", "--env", "pendulum"],
-     "--values '0,nan': element 2 is invalid: 'nan' is not a number"),
+    (
+        "sweep",
+        ["init_log_std", "--values", "0,nan", "--env", "pendulum"],
+        "--values '0,nan': element 2 is invalid: 'nan' is not a number",
+    ),
     ("sweep", ["--grid", "gamma=0.9,1e400", "--env", "pendulum"], "element 2 is invalid: '1e400' overflows a float"),
-    ("train", ["--env", "pendulum", "--max-minutes", "nan"], "--max-minutes = nan is invalid; allowed: a finite number"),
+    (
+        "train",
+        ["--env", "pendulum", "--max-minutes", "nan"],
+        "--max-minutes = nan is invalid; allowed: a finite number",
+    ),
     ("train", ["--env", "pendulum", "--max-minutes", "-1"], "--max-minutes = -1.0 is invalid"),
-    ("train", ["--env", "pendulum", "--set", "gamma=0.9", "--set", "gamma=0.99"], "--set 'gamma' is given twice ('0.9', then '0.99')"),
-    ("train", ["--env", "pendulum", "--set", "lr=1e-3", "--set", "learning_rate=1e-4"], "--set 'learning_rate' is given twice"),
-    ("train", ["--env", "pendulum", "--set", "gama=0.9"], "not a config field or an option of env 'pendulum' (did you mean 'gamma'?)"),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "gamma=0.9", "--set", "gamma=0.99"],
+        "--set 'gamma' is given twice ('0.9', then '0.99')",
+    ),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "lr=1e-3", "--set", "learning_rate=1e-4"],
+        "--set 'learning_rate' is given twice",
+    ),
+    (
+        "train",
+        ["--env", "pendulum", "--set", "gama=0.9"],
+        "not a config field or an option of env 'pendulum' (did you mean 'gamma'?)",
+    ),
     ("train", ["--env", "pendulum", "--set", "entropy_coeff=0.1"], "(did you mean 'entropy_coef'?)"),
     ("train", ["--env", "franka_lift", "--set", "lift_heigth=0.1"], "(did you mean 'lift_height'?)"),
     ("train", ["--env", "franka_lift", "--set", "held_gate=2"], "env option 'held_gate' = 2 is invalid"),
@@ -296,9 +434,21 @@ BAD_INPUTS = [  # (entry point, argv, what the one error line must name)
     ("sweep", ["gamma", "--values", "0.9,,0.99", "--env", "pendulum"], "--values '0.9,,0.99': element 2 is empty"),
     ("sweep", ["gamma", "--env", "pendulum", "--seeds", "0"], "--seeds = 0 is invalid; allowed: an integer >= 1"),
     ("sweep", ["gamma", "--env", "pendulum", "--max-minutes", "nan"], "--max-minutes = nan is invalid"),
-    ("sweep", ["gamma", "--env", "pendulum", "--threshold", "nan"], "--threshold = nan is invalid; allowed: a finite number"),
-    ("sweep", ["gamma", "--env", "pendulum", "--set", "gamma=0.9", "--set", "gamma=0.9"], "--set 'gamma' is given twice"),
-    ("co_optimization", ["pendulum", "--values", "0.1,-1"], "--values '0.1,-1': element 2 ('-1') is invalid; allowed: finite numbers > 0"),
+    (
+        "sweep",
+        ["gamma", "--env", "pendulum", "--threshold", "nan"],
+        "--threshold = nan is invalid; allowed: a finite number",
+    ),
+    (
+        "sweep",
+        ["gamma", "--env", "pendulum", "--set", "gamma=0.9", "--set", "gamma=0.9"],
+        "--set 'gamma' is given twice",
+    ),
+    (
+        "co_optimization",
+        ["pendulum", "--values", "0.1,-1"],
+        "--values '0.1,-1': element 2 ('-1') is invalid; allowed: finite numbers > 0",
+    ),
     ("co_optimization", ["pendulum", "--values", "0.1,abc"], "--values '0.1,abc': element 2 ('abc') is not a number"),
     ("co_optimization", ["pendulum", "--values", "0.1,,1"], "--values '0.1,,1': element 2 is empty"),
     ("co_optimization", ["pendulum", "--eval-envs", "-4"], "--eval-envs = -4 is invalid; allowed: an integer >= 1"),
@@ -310,21 +460,31 @@ BAD_INPUTS = [  # (entry point, argv, what the one error line must name)
     ("fall_detection", ["--seeds", "1"], "--seeds = 1 is invalid; allowed: an integer >= 2"),
     ("fall_detection", ["--set", "fall_detection=false"], "'fall_detection' is what the study varies"),
     ("acceptance", ["reach", "--eval-envs", "0"], "--eval-envs = 0 is invalid; allowed: an integer >= 1"),
-    ("acceptance", ["reach", "--minutes", "nan"], "--minutes = nan is invalid; allowed: a finite number of minutes > 0"),
+    (
+        "acceptance",
+        ["reach", "--minutes", "nan"],
+        "--minutes = nan is invalid; allowed: a finite number of minutes > 0",
+    ),
     ("acceptance", ["reach", "--minutes", "0"], "--minutes = 0.0 is invalid"),
     ("acceptance", ["reach", "--set", "gamma=2"], "config field 'gamma' = 2.0 is invalid"),
 ]
 
 
 @pytest.mark.parametrize("entry, argv, message", BAD_INPUTS, ids=[" ".join(a) for _, a, _ in BAD_INPUTS])
-def test_every_bad_input_is_one_error_line_naming_the_field_before_compiling(entry, argv, message, monkeypatch,
-                                                                             tmp_path, capsys):
+def test_every_bad_input_is_one_error_line_naming_the_field_before_compiling(
+    entry, argv, message, monkeypatch, tmp_path, capsys
+):
     from experiments import sweep as sweep_cli
 
     from experiments import acceptance, co_optimization, fall_detection
 
-    main = {"train": cli.train_main, "sweep": sweep_cli.main, "co_optimization": co_optimization.main,
-            "fall_detection": fall_detection.main, "acceptance": acceptance.main}[entry]
+    main = {
+        "train": cli.train_main,
+        "sweep": sweep_cli.main,
+        "co_optimization": co_optimization.main,
+        "fall_detection": fall_detection.main,
+        "acceptance": acceptance.main,
+    }[entry]
     monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
     monkeypatch.setattr(sys, "argv", [entry] + argv + ["--out", str(tmp_path / "run"), "--no-progress"])
     with pytest.raises(SystemExit) as e:
@@ -332,7 +492,9 @@ def test_every_bad_input_is_one_error_line_naming_the_field_before_compiling(ent
     said = str(e.value.code) + capsys.readouterr().err
     assert e.value.code not in (0, None) and message in said, said
     errors = [line for line in said.splitlines() if "error" in line]
-    assert "Traceback" not in said and len(errors) == 1 and message in errors[0], said  # one error line (argparse may add its usage)
+    assert "Traceback" not in said and len(errors) == 1 and message in errors[0], (
+        said
+    )  # one error line (argparse may add its usage)
     assert not os.path.exists(tmp_path / "run")  # nothing was written
 
 
@@ -342,8 +504,11 @@ def test_a_run_directory_reads_back_what_the_run_wrote(whole, tmp_path):
     out, _ = whole
     run = runner.RunDir(out)
     assert run.holds_run() and run.experiment().to_json() == json.loads(json.dumps(_grid_exp().to_json()))
-    assert run.run_options() == {"checkpoint_every": 2, "keep": runner.DEFAULT_KEEP,
-                                 "checkpoint_minutes": runner.DEFAULT_CHECKPOINT_MINUTES}
+    assert run.run_options() == {
+        "checkpoint_every": 2,
+        "keep": runner.DEFAULT_KEEP,
+        "checkpoint_minutes": runner.DEFAULT_CHECKPOINT_MINUTES,
+    }
     assert run.checkpoint_steps() == [2, 4, 6] and run.wall_at(6) > run.wall_at(2) > 0 == run.wall_at(99)
     empty = runner.RunDir(str(tmp_path))
     assert not empty.holds_run() and empty.run_options() == {}
@@ -363,11 +528,22 @@ def test_refusals_that_need_a_run_on_disk(whole, tmp_path, monkeypatch, capsys):
     inside = os.path.join(out, "checkpoints", "new")
     cases = [
         (cli.train_main, ["--env", "pendulum", "--out", str(afile)], f"--out {str(afile)!r} is a file"),
-        (cli.train_main, ["--env", "pendulum", "--out", str(tmp_path / "r"), "--compile-cache", str(afile)],
-         f"--compile-cache {str(afile)!r} is a file"),
+        (
+            cli.train_main,
+            ["--env", "pendulum", "--out", str(tmp_path / "r"), "--compile-cache", str(afile)],
+            f"--compile-cache {str(afile)!r} is a file",
+        ),
         (cli.train_main, ["--env", "pendulum", "--out", inside], "lies inside the checkpoints of the run in"),
-        (cli.evaluate_main, [out, "--step", "3"], f"--step 3: {out!r} has no checkpoint at update 3; allowed: [2, 4, 6]"),
-        (co_optimization.main, ["pendulum", "--resume", "--out", str(tmp_path / "notarun")], "holds no study to continue"),
+        (
+            cli.evaluate_main,
+            [out, "--step", "3"],
+            f"--step 3: {out!r} has no checkpoint at update 3; allowed: [2, 4, 6]",
+        ),
+        (
+            co_optimization.main,
+            ["pendulum", "--resume", "--out", str(tmp_path / "notarun")],
+            "holds no study to continue",
+        ),
         (acceptance.main, ["reach", "--resume", "--out", str(tmp_path / "notarun")], "holds no run to continue"),
     ]
     monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
@@ -406,7 +582,9 @@ def test_a_metrics_file_missing_rows_is_refused_on_resume(whole, tmp_path):
     logs.write_rows(path, kept, append=False)
     before = open(path).read()
     assert logs.missing_updates(kept, 6) == ["point 1 seed 0: updates 2-3"] and logs.missing_updates(rows, 6) == []
-    with pytest.raises(ValueError, match=r"missing rows the checkpoint at update 6 has trained \(point 1 seed 0: updates 2-3\)"):
+    with pytest.raises(
+        ValueError, match=r"missing rows the checkpoint at update 6 has trained \(point 1 seed 0: updates 2-3\)"
+    ):
         runner.run(runner.Experiment.load(out), out, resume=True, progress=False)
     assert open(path).read() == before
 
@@ -443,6 +621,7 @@ def test_evaluating_a_diverged_policy_says_so(whole, monkeypatch, capsys):
 
 def _exit_raises(monkeypatch):
     """os._exit (the boundary's exit without teardown) raising SystemExit, so a test survives it."""
+
     def exit_now(code):
         raise SystemExit(code)
 
@@ -482,7 +661,9 @@ def test_an_os_error_names_the_path_and_the_flags(monkeypatch, capsys):
     monkeypatch.setattr(sys, "argv", ["train", "--env", "pendulum", "--out", "/proc/run", "--no-progress"])
     with pytest.raises(SystemExit):
         cli.command(cli.train_main)
-    assert "error: cannot write or read '/proc/run': No such file or directory (a path of --out" in capsys.readouterr().err
+    assert (
+        "error: cannot write or read '/proc/run': No such file or directory (a path of --out" in capsys.readouterr().err
+    )
 
     def refuses(argv):
         raise FileExistsError("'x' already holds a run")
@@ -509,11 +690,31 @@ def test_ctrl_c_during_the_first_compile_exits_130_in_one_line(tmp_path):
     import time
 
     out = str(tmp_path / "run")
-    proc = subprocess.Popen([sys.executable, "-c", SIGINT_CHILD, "--preset", "demo", "--num-envs", "4", "--total-steps",
-                             "256", "--out", out, "--no-progress", "--compile-cache", "off"],
-                            cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    while not os.path.exists(os.path.join(out, "config.json")) and proc.poll() is None:  # written just before init compiles
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            SIGINT_CHILD,
+            "--preset",
+            "demo",
+            "--num-envs",
+            "4",
+            "--total-steps",
+            "256",
+            "--out",
+            out,
+            "--no-progress",
+            "--compile-cache",
+            "off",
+        ],
+        cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    while (
+        not os.path.exists(os.path.join(out, "config.json")) and proc.poll() is None
+    ):  # written just before init compiles
         time.sleep(0.02)
     time.sleep(0.5)
     proc.send_signal(signal.SIGINT)

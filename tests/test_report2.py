@@ -1,5 +1,6 @@
 """experiments.report2: report 2's claims from several studies, decided as one Holm family,
 with a data file from which every verdict is recomputed."""
+
 import json
 import os
 import shutil
@@ -17,11 +18,19 @@ def _study_dirs(tmp_path):
     from known per-seed data (made by the same `claims.tested` the studies call)."""
     rng = np.random.default_rng(0)
     blue, orange = 10 + rng.normal(0, 1, 6), 8 + rng.normal(0, 1, 6)
-    unity = [{**claims.tested("arms", a=blue, b=orange, better="higher"), "claim": "blue beats orange"},
-             {**claims.tested("arms", a=orange + 0.01 * rng.normal(size=6), b=orange, better="higher"),
-              "claim": "orange explores more"}]
-    fall = [{**claims.tested("arms", a=[1e6, 1.2e6, 0.9e6], b=[4e6, 4e6, 4e6], better="lower"),
-             "claim": "fall detection is faster"}]
+    unity = [
+        {**claims.tested("arms", a=blue, b=orange, better="higher"), "claim": "blue beats orange"},
+        {
+            **claims.tested("arms", a=orange + 0.01 * rng.normal(size=6), b=orange, better="higher"),
+            "claim": "orange explores more",
+        },
+    ]
+    fall = [
+        {
+            **claims.tested("arms", a=[1e6, 1.2e6, 0.9e6], b=[4e6, 4e6, 4e6], better="lower"),
+            "claim": "fall detection is faster",
+        }
+    ]
     u, f = tmp_path / "unity-pendulum", tmp_path / "fall"
     u.mkdir(), f.mkdir()
     # as the studies write them: decided within the study first
@@ -62,10 +71,14 @@ def test_two_co_optimization_studies_of_one_env_are_two_studies():
     """The study's name carries the --preset its command named: the blue-preset study and the
     default one do not collide, and neither replaces the other's claims."""
     made = lambda command: {**MADE, "command": command}
-    assert report2.preset_suffix(made("python -m experiments.co_optimization pendulum --preset pendulum_blue")) \
+    assert (
+        report2.preset_suffix(made("python -m experiments.co_optimization pendulum --preset pendulum_blue"))
         == " (pendulum_blue)"
-    assert report2.preset_suffix(made("python -m experiments.co_optimization pendulum --preset=pendulum_gpu")) \
+    )
+    assert (
+        report2.preset_suffix(made("python -m experiments.co_optimization pendulum --preset=pendulum_gpu"))
         == " (pendulum_gpu)"
+    )
     assert report2.preset_suffix(made("python -m experiments.co_optimization pendulum")) == ""
     assert report2.preset_suffix(None) == ""
 
@@ -91,10 +104,12 @@ def test_an_undefined_test_written_as_null_is_recomputed_from_its_inputs(tmp_pat
     u = tmp_path / "unity-pendulum"
     u.mkdir()
     tie = {**claims.tested("arms", a=[1.0, 1.0], b=[1.0, 1.0], better="higher"), "claim": "a tie"}  # no spread: p NaN
-    json.dump(jsonable({"study": "pendulum", "claims": claims.decide([tie]), "provenance": MADE}), open(u / "claims.json", "w"))
+    json.dump(
+        jsonable({"study": "pendulum", "claims": claims.decide([tie]), "provenance": MADE}),
+        open(u / "claims.json", "w"),
+    )
     assert json.load(open(u / "claims.json"))["claims"][0]["p"] is None
     results = tmp_path / "results.md"
     decided = report2.write([str(u)], str(results))
     assert decided[0]["verdict"] == "inconclusive" and np.isnan(decided[0]["p"])
     assert "| unity pendulum | a tie | **inconclusive** | 0 (– to –) | 2 | – | – |" in results.read_text()
-

@@ -1,5 +1,6 @@
 """The reset pool (envs.wrappers): fresh starts drawn once per rollout, with the same
 distribution as the per-step reset it replaced, and bitwise resumable."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -30,7 +31,8 @@ def episode_starts(reset_pool: bool, key) -> dict:
 
     k0, k1 = jax.random.split(key)
     _, (done, mass, theta) = jax.jit(lambda s, k: jax.lax.scan(rollout, s, jax.random.split(k, ROLLOUTS)))(
-        batched.reset(k0), k1)
+        batched.reset(k0), k1
+    )
     done = np.asarray(done) > 0
     return {"mass": np.asarray(mass)[done], "theta": np.asarray(theta)[done]}
 

@@ -14,19 +14,30 @@ from ppo_mjx import evaluate, logs, runner
 from ppo_mjx.config import PPOConfig
 
 from tests.common import TINY as BASE
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_list_prints_every_parameter_with_its_grid(capsys):
     sweep.main(["--list"])
     out = capsys.readouterr().out
-    for name in ("gamma", "gae_lambda", "learning_rate", "clip_ratio", "entropy_coef", "scheduler_preprocessor", "num_envs"):
+    for name in (
+        "gamma",
+        "gae_lambda",
+        "learning_rate",
+        "clip_ratio",
+        "entropy_coef",
+        "scheduler_preprocessor",
+        "num_envs",
+    ):
         assert name in out
     assert "0.8, 0.9, 0.95, 0.99, 0.995" in out
 
 
 def test_unknown_parameter_lists_valid_names():
-    with pytest.raises(ValueError, match=r"unknown sweep parameter 'gama' \(did you mean 'gamma'\?\).*scheduler_preprocessor"):
+    with pytest.raises(
+        ValueError, match=r"unknown sweep parameter 'gama' \(did you mean 'gamma'\?\).*scheduler_preprocessor"
+    ):
         sweep.main(["gama"])  # the command's error boundary (cli.command) prints it as one line
 
 
@@ -62,8 +73,9 @@ def test_diverging_point_is_flagged_and_isolated(lr_sweep):
     assert summary["diverged"] == [1] and summary["points"][1]["diverged_seeds"] == [0, 1]
     assert "diverged (non-finite loss) in 2 of 2 seeds" in open(os.path.join(out, "summary.md")).read()
     # the healthy point equals a separate run with the same config and seed
-    single = runner.run(runner.Experiment(env="pendulum", configs=[BASE.replace(learning_rate=1e-3)], seeds=[1]),
-                        progress=False)
+    single = runner.run(
+        runner.Experiment(env="pendulum", configs=[BASE.replace(learning_rate=1e-3)], seeds=[1]), progress=False
+    )
     policy = evaluate.load_policy(out, index=1)  # point 0, seed 1
     for a, b in zip(jax.tree.leaves(policy.params), jax.tree.leaves(single.state_of(0, 0).params["policy"])):
         np.testing.assert_allclose(np.asarray(a), b, rtol=2e-4, atol=2e-5)
@@ -84,17 +96,26 @@ def test_summary_names_the_diverged_seeds_and_keeps_the_finite_ones():
     assert summary["diverged"] == [1] and summary["best_point"] == 0
     assert np.isnan(pt["final_return_mean"]) and np.isnan(pt["final_return_std"])
     assert pt["diverged_seeds"] == [2] and pt["diverged_from_env_steps"] == 600.0
-    assert pt["finite_seeds_return_mean"] == pytest.approx(np.mean([ret[1, 0, -1], ret[1, 1, -1]]))  # last 10% = 1 update
+    assert pt["finite_seeds_return_mean"] == pytest.approx(
+        np.mean([ret[1, 0, -1], ret[1, 1, -1]])
+    )  # last 10% = 1 update
     assert summary["test"]["tests"] == []  # its finite seeds do not make it a runner-up either: nothing to test
     md = sweep.summary_markdown("t", {"gamma": [0.9, 0.99]}, summary, S)
-    assert "its 2 finite seeds: 44, sd 7.1" in md  # sample sd (ddof 1) of 39 and 49 and "in 1 of 3 seeds** (seed index 2; from 600 env steps)" in md
+    assert (
+        "its 2 finite seeds: 44, sd 7.1" in md
+    )  # sample sd (ddof 1) of 39 and 49 and "in 1 of 3 seeds** (seed index 2; from 600 env steps)" in md
 
 
 def _constant_curves(final: list[list[float]], updates: int = 10) -> dict:
     """Metrics [P, S, U] whose return stays at final[p][s] for every update; finite losses."""
     ret = np.repeat(np.asarray(final, float)[..., None], updates, -1)
     steps = np.broadcast_to(100.0 * np.arange(1, updates + 1), ret.shape)
-    return {"episode_return": ret, "value_loss": np.ones_like(ret), "policy_loss": np.ones_like(ret), "env_steps": steps}
+    return {
+        "episode_return": ret,
+        "value_loss": np.ones_like(ret),
+        "policy_loss": np.ones_like(ret),
+        "env_steps": steps,
+    }
 
 
 def test_takeaway_states_the_tests_behind_it():
@@ -110,7 +131,9 @@ def test_takeaway_states_the_tests_behind_it():
     X = np.column_stack([np.repeat([0.0, 1.0, 2.0], 4), np.tile(np.eye(4), (3, 1))])
     coef, rss, *_ = np.linalg.lstsq(X, y, rcond=None)
     se = np.sqrt(rss[0] / (12 - 5) / ((np.repeat([0.0, 1.0, 2.0], 4) - 1.0) ** 2).sum())
-    assert trend["effect"] == pytest.approx(coef[0]) and trend["p"] == pytest.approx(2 * scipy_stats.t.sf(coef[0] / se, 7))
+    assert trend["effect"] == pytest.approx(coef[0]) and trend["p"] == pytest.approx(
+        2 * scipy_stats.t.sf(coef[0] / se, 7)
+    )
     d = np.subtract(best, close)
     assert versus["effect"] == pytest.approx(d.mean())
     assert versus["p"] == pytest.approx(scipy_stats.ttest_rel(best, close).pvalue)  # paired by seed
@@ -118,7 +141,9 @@ def test_takeaway_states_the_tests_behind_it():
     assert trend["verdict"] == "agrees" and versus["verdict"] == "inconclusive"
     assert "Tests (Holm over 2): the final return rises with γ: " in rising["takeaway"]
     assert "the best is not distinguishable from the runner-up (gamma=0.95)" in rising["takeaway"]
-    two = sweep.summarize({"gamma": [0.9, 0.95, 0.99], "gae_lambda": [0.9, 0.95, 0.9]}, _constant_curves([best, weak, close]))
+    two = sweep.summarize(
+        {"gamma": [0.9, 0.95, 0.99], "gae_lambda": [0.9, 0.95, 0.9]}, _constant_curves([best, weak, close])
+    )
     assert two["direction"] == "best" and [t["name"] for t in two["test"]["tests"]] == ["best"]
     assert two["test"]["tests"][0]["versus"] == 2
 
@@ -128,11 +153,13 @@ def test_a_sweep_tests_the_speed_to_its_threshold():
     ret = np.zeros((3, 3, 10))
     for p, first in enumerate([8, 5, 2]):  # about the update at which each point's seeds reach 1.0
         for s in range(3):
-            ret[p, s, first + (s + p) % 2:] = 1.0
+            ret[p, s, first + (s + p) % 2 :] = 1.0
     steps = np.broadcast_to(100.0 * np.arange(1, 11), ret.shape)
-    out = sweep.summarize({"gamma": [0.9, 0.95, 0.99]}, {"episode_return": ret, "value_loss": np.ones_like(ret),
-                                                         "policy_loss": np.ones_like(ret), "env_steps": steps},
-                          threshold=1.0)
+    out = sweep.summarize(
+        {"gamma": [0.9, 0.95, 0.99]},
+        {"episode_return": ret, "value_loss": np.ones_like(ret), "policy_loss": np.ones_like(ret), "env_steps": steps},
+        threshold=1.0,
+    )
     speed = next(t for t in out["test"]["tests"] if t["name"] == "speed")
     assert speed["effect"] == pytest.approx(300.0)  # by hand: (900 - 300) env steps over 2 grid steps, every seed
     assert speed["verdict"] == "agrees" and "higher γ reaches the threshold in fewer env steps" in out["takeaway"]
@@ -171,8 +198,12 @@ def test_sharded_run_equals_unsharded():
         print("SHARDED_OK")
         """
     )
-    env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip(),
-               JAX_PLATFORMS="cpu", PYTHONPATH=ROOT)  # the tests' XLA flags (conftest) and two CPU devices
+    env = dict(
+        os.environ,
+        XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip(),
+        JAX_PLATFORMS="cpu",
+        PYTHONPATH=ROOT,
+    )  # the tests' XLA flags (conftest) and two CPU devices
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert "SHARDED_OK" in res.stdout, res.stderr[-3000:]
 
@@ -209,7 +240,7 @@ def test_report_collects_summaries(lr_sweep, tmp_path):
     json.dump(lift_summary, open(tmp_path / "lift" / "gamma" / "summary.json", "w"))
     report.main([str(tmp_path / "lift"), "--out", str(doc)])
     both = doc.read_text()
-    assert both.count("### ") == 2 and text[text.index("### "):text.index("<!-- /studies -->")] in both
+    assert both.count("### ") == 2 and text[text.index("### ") : text.index("<!-- /studies -->")] in both
     assert (tmp_path / "docs" / "figures" / "lift_gamma.png").exists()
     report.main([str(tmp_path / "reach"), "--out", str(doc)])  # regenerating one keeps the text as it was
     assert doc.read_text() == both
@@ -262,8 +293,15 @@ def test_a_study_cut_from_the_merged_program_keeps_its_rows(tmp_path):
     run_dir = str(tmp_path / "all")
     metrics, splits, _ = sweep.train_grid("pendulum", base, union, [0], run_dir, progress=False)
     out = str(tmp_path / "clip_ratio")
-    summary = sweep.write_outputs(out, "pendulum", grids["clip_ratio"], [0], {k: v[[2, 1]] for k, v in metrics.items()},
-                                  splits, trained_in=(run_dir, [2, 1]))
+    summary = sweep.write_outputs(
+        out,
+        "pendulum",
+        grids["clip_ratio"],
+        [0],
+        {k: v[[2, 1]] for k, v in metrics.items()},
+        splits,
+        trained_in=(run_dir, [2, 1]),
+    )
     rows = logs_rows(out)
     union_rows = logs_rows(run_dir)
     for p, u in ((0, 2), (1, 1)):
@@ -289,7 +327,8 @@ def test_sweep_in_parts_equals_the_uninterrupted_sweep(lr_sweep, tmp_path):
     assert not os.path.exists(os.path.join(out, "summary.md"))
     parts = sweep.sweep("pendulum", BASE, grid, [0, 1], out, progress=False, resume=True)
     assert [p["final_return_mean"] for p in parts["points"]] == pytest.approx(
-        [p["final_return_mean"] for p in full["points"]], nan_ok=True)
+        [p["final_return_mean"] for p in full["points"]], nan_ok=True
+    )
     assert parts["best_point"] == full["best_point"] and parts["diverged"] == full["diverged"]
     rows_full = [r for r in logs.read_rows(os.path.join(full_out, "metrics.csv"))]
     rows_parts = [r for r in logs.read_rows(os.path.join(out, "metrics.csv"))]
@@ -300,8 +339,9 @@ def test_sweep_in_parts_equals_the_uninterrupted_sweep(lr_sweep, tmp_path):
 def test_resume_or_budget_errors_before_compiling(tmp_path, lr_sweep):
     full_out, _ = lr_sweep
     with pytest.raises(sweep.PartsError, match="different experiment"):
-        sweep.train_grid("pendulum", BASE, {"learning_rate": [1e-3, 3e-3]}, [0, 1], full_out, progress=False,
-                         resume=True)
+        sweep.train_grid(
+            "pendulum", BASE, {"learning_rate": [1e-3, 3e-3]}, [0, 1], full_out, progress=False, resume=True
+        )
     with pytest.raises(sweep.PartsError, match=r"traced fields; \['num_envs'\] are static"):
         sweep.train_grid("pendulum", BASE, {"num_envs": [8, 16]}, [0], str(tmp_path), max_seconds=60)
     with pytest.raises(ValueError, match=r"--max-minutes = 0.0 is invalid; allowed: a finite number of minutes > 0"):
@@ -325,7 +365,9 @@ def test_studies_only_takes_the_five_studies(tmp_path):
 
 def test_the_options_doc_is_generated_from_the_code():
     with open(os.path.join(ROOT, "docs", "options.md")) as f:
-        assert f.read() == sweep.options_markdown(), "regenerate: python -m experiments.sweep --list --markdown docs/options.md"
+        assert f.read() == sweep.options_markdown(), (
+            "regenerate: python -m experiments.sweep --list --markdown docs/options.md"
+        )
 
 
 def test_a_sweep_without_preset_or_env_trains_the_pumping_pendulum(monkeypatch, capsys):
@@ -333,8 +375,11 @@ def test_a_sweep_without_preset_or_env_trains_the_pumping_pendulum(monkeypatch, 
     0.5 kg pendulum, above its 0.204 kg lift threshold), the γ grid over PPOConfig's defaults
     but unclipped value targets; --env keeps the env's own defaults (0.1 kg)."""
     calls = []
-    monkeypatch.setattr(sweep, "sweep", lambda env, base, grid, seeds, out, env_options, **kw: calls.append(
-        (env, base, grid, seeds, env_options)))
+    monkeypatch.setattr(
+        sweep,
+        "sweep",
+        lambda env, base, grid, seeds, out, env_options, **kw: calls.append((env, base, grid, seeds, env_options)),
+    )
     sweep.main(["gamma"])
     env, base, grid, seeds, options = calls[-1]
     assert (env, options, seeds) == ("pendulum", {"mass": 0.5}, [0, 1, 2])

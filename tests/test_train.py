@@ -42,11 +42,14 @@ def test_kl_early_stop_really_skips_updates(pendulum):
     assert max(float(d) for d in delta_off) > max(float(d) for d in delta)
 
 
-@pytest.mark.parametrize("schedule, kl, lr_factors", [
-    ("kl_adaptive", 0.0, [1.0, 1.5, 1.5**2]),  # KL < target / 2: x1.5 after every epoch
-    ("kl_adaptive", 1.0, [1.0, 1 / 1.5, 1 / 1.5**2]),  # KL > 2 target: / 1.5
-    ("constant", 0.0, [1.0, 1.0, 1.0]),
-])
+@pytest.mark.parametrize(
+    "schedule, kl, lr_factors",
+    [
+        ("kl_adaptive", 0.0, [1.0, 1.5, 1.5**2]),  # KL < target / 2: x1.5 after every epoch
+        ("kl_adaptive", 1.0, [1.0, 1 / 1.5, 1 / 1.5**2]),  # KL > 2 target: / 1.5
+        ("constant", 0.0, [1.0, 1.0, 1.0]),
+    ],
+)
 def test_each_epoch_steps_at_the_lr_the_previous_epoch_left(schedule, kl, lr_factors):
     # A linear loss g . w has a constant gradient, so every Adam step is -lr * g / (|g| + eps)
     # exactly (bias-corrected moments m = g, v = g^2): w after 3 epochs x 2 mini-batches is
@@ -55,13 +58,20 @@ def test_each_epoch_steps_at_the_lr_the_previous_epoch_left(schedule, kl, lr_fac
 
     g = jnp.array([1.0, -2.0, 0.5])
     loss_fn = lambda params, mb: (jnp.dot(g, params["w"]) + 0.0 * mb["x"].sum(), {"approx_kl": jnp.asarray(kl)})
-    cfg = PPOConfig(lr_schedule=jnp.asarray(SCHEDULES[schedule]), kl_target=0.01, min_lr=1e-9, max_lr=1.0,
-                    kl_threshold=0.0, max_grad_norm=0.0)
+    cfg = PPOConfig(
+        lr_schedule=jnp.asarray(SCHEDULES[schedule]),
+        kl_target=0.01,
+        min_lr=1e-9,
+        max_lr=1.0,
+        kl_threshold=0.0,
+        max_grad_norm=0.0,
+    )
     params = {"w": jnp.zeros(3)}
     adam = optax.scale_by_adam(eps=ADAM_EPS)
     lr0 = 1e-3
     new, _, lr, m = jax.jit(lambda p, o, lr, b, k: sgd_epochs(loss_fn, adam, cfg, 3, 2, p, o, lr, b, k))(
-        params, adam.init(params), jnp.asarray(lr0), {"x": jnp.zeros((4, 1))}, jax.random.PRNGKey(0))
+        params, adam.init(params), jnp.asarray(lr0), {"x": jnp.zeros((4, 1))}, jax.random.PRNGKey(0)
+    )
     expected = -2 * lr0 * sum(lr_factors) * g / (jnp.abs(g) + ADAM_EPS)
     np.testing.assert_allclose(np.asarray(new["w"]), np.asarray(expected), rtol=1e-5)
     last = {"kl_adaptive": lr_factors[-1] * (1.5 if kl == 0.0 else 1 / 1.5), "constant": 1.0}[schedule]
@@ -92,8 +102,11 @@ def test_a_shorter_last_chunk_compiles_nothing_new_and_trains_the_same(monkeypat
     built = []  # each program is traced (exported or plain-jitted) or loaded from the cache
     for way in ("_compile", "_export", "_load"):
         real = getattr(compile_cache.Executable, way)
-        monkeypatch.setattr(compile_cache.Executable, way,
-                            lambda self, *a, real=real, way=way: built.append((self.name, way)) or real(self, *a))
+        monkeypatch.setattr(
+            compile_cache.Executable,
+            way,
+            lambda self, *a, real=real, way=way: built.append((self.name, way)) or real(self, *a),
+        )
 
     def run(updates):
         cfg = TINY.replace(total_steps=TINY.batch_size * updates)
@@ -160,8 +173,16 @@ def test_bad_inputs_raise_naming_the_field_before_compiling(overrides, field, mo
         runner.run(runner.Experiment(env="pendulum", configs=[cfg]), progress=False)
 
 
-@pytest.mark.parametrize("name, value, low", [("checkpoint_every", -1, 1), ("checkpoint_every", 0, 1), ("keep", -1, 0),
-                                             ("max_parallel", -2, 1), ("max_seconds", -1.0, 0)])
+@pytest.mark.parametrize(
+    "name, value, low",
+    [
+        ("checkpoint_every", -1, 1),
+        ("checkpoint_every", 0, 1),
+        ("keep", -1, 0),
+        ("max_parallel", -2, 1),
+        ("max_seconds", -1.0, 0),
+    ],
+)
 def test_bad_run_options_raise_naming_the_option_before_compiling(name, value, low, monkeypatch):
     monkeypatch.setattr(jax, "jit", lambda *a, **k: pytest.fail("compiled before validating"))
     with pytest.raises(ValueError, match=f"{name} = {value!r} is invalid; allowed: a number >= {low}"):
@@ -175,18 +196,33 @@ def test_unknown_field_and_schedule_names_are_listed():
         PPOConfig().with_overrides({"lr_schedule": "cosine"})
 
 
-@pytest.mark.parametrize("env, pair, message", [
-    ("pendulum", "gamma=abc", "config field 'gamma' = 'abc' is invalid; allowed: a number"),
-    ("pendulum", "num_envs=abc", "config field 'num_envs' = 'abc' is invalid; allowed: an integer"),
-    ("pendulum", "policy_hidden=abc", "config field 'policy_hidden' = 'abc' is invalid; allowed: integers like 256,128"),
-    ("pendulum", "mass=abc", "env option 'mass' = 'abc' is invalid; allowed: a positive number"),
-    ("pendulum", "mass=-1", "env option 'mass' = -1 is invalid; allowed: a positive number"),
-    ("pendulum", "mass=0.1,0.5,1", "env parameter 'mass' = [0.1, 0.5, 1] is invalid; allowed: a number or a (low, high) pair"),
-    ("pendulum", "episode_seconds=-1", "env option 'episode_seconds' = -1 is invalid; allowed: seconds > 0"),
-    ("pendulum", "episode_seconds=0", "env option 'episode_seconds' = 0 is invalid; allowed: seconds > 0"),
-    ("franka_reach", "target_quat_flip_yaw=abc", "env option 'target_quat_flip_yaw' = 'abc' is invalid"),
-    ("biped", "fall_height_fraction=1.5", "env option 'fall_height_fraction' = 1.5 is invalid; allowed: a fraction in (0, 1)"),
-])
+@pytest.mark.parametrize(
+    "env, pair, message",
+    [
+        ("pendulum", "gamma=abc", "config field 'gamma' = 'abc' is invalid; allowed: a number"),
+        ("pendulum", "num_envs=abc", "config field 'num_envs' = 'abc' is invalid; allowed: an integer"),
+        (
+            "pendulum",
+            "policy_hidden=abc",
+            "config field 'policy_hidden' = 'abc' is invalid; allowed: integers like 256,128",
+        ),
+        ("pendulum", "mass=abc", "env option 'mass' = 'abc' is invalid; allowed: a positive number"),
+        ("pendulum", "mass=-1", "env option 'mass' = -1 is invalid; allowed: a positive number"),
+        (
+            "pendulum",
+            "mass=0.1,0.5,1",
+            "env parameter 'mass' = [0.1, 0.5, 1] is invalid; allowed: a number or a (low, high) pair",
+        ),
+        ("pendulum", "episode_seconds=-1", "env option 'episode_seconds' = -1 is invalid; allowed: seconds > 0"),
+        ("pendulum", "episode_seconds=0", "env option 'episode_seconds' = 0 is invalid; allowed: seconds > 0"),
+        ("franka_reach", "target_quat_flip_yaw=abc", "env option 'target_quat_flip_yaw' = 'abc' is invalid"),
+        (
+            "biped",
+            "fall_height_fraction=1.5",
+            "env option 'fall_height_fraction' = 1.5 is invalid; allowed: a fraction in (0, 1)",
+        ),
+    ],
+)
 def test_set_values_that_do_not_parse_name_the_field_and_allowed_values(env, pair, message):
     from ppo_mjx import cli
 
@@ -221,7 +257,6 @@ def test_vmapping_a_static_field_is_an_error():
         runner.run(runner.Experiment(env="pendulum", configs=configs), progress=False)
 
 
-
 def test_time_limit_bootstrap_adds_discounted_value_only_at_truncation():
     from ppo_mjx import rollout
 
@@ -230,16 +265,25 @@ def test_time_limit_bootstrap_adds_discounted_value_only_at_truncation():
     state = learner.init(TINY, jax.random.PRNGKey(0))
 
     def collect(cfg):
-        return rollout.rollout(learner.env, learner.nets, cfg, state.params, state.obs_stats,
-                               state.value_stats, state.env_state, jax.random.PRNGKey(1))[1]
+        return rollout.rollout(
+            learner.env,
+            learner.nets,
+            cfg,
+            state.params,
+            state.obs_stats,
+            state.value_stats,
+            state.env_state,
+            jax.random.PRNGKey(1),
+        )[1]
 
     on, off = jax.jit(collect)(TINY.replace(bootstrap_truncation=True)), jax.jit(collect)(TINY)
     diff = np.asarray(on.rewards - off.rewards)
     truncated = np.asarray(off.dones) > 0
     assert truncated.any() and np.all(diff[~truncated] == 0)
     # Independent replay of the same actions to get V(s_final) before each auto-reset.
-    value_of = jax.jit(lambda obs: learner.nets.policy_value(state.params, state.obs_stats,
-                                                        state.value_stats, TINY, obs)[3])
+    value_of = jax.jit(
+        lambda obs: learner.nets.policy_value(state.params, state.obs_stats, state.value_stats, TINY, obs)[3]
+    )
     env_state, step = learner.env.refresh_pool(state.env_state), jax.jit(learner.env.step)  # as rollout does
     for t in range(TINY.rollout_length):
         env_state = step(env_state, off.actions[t])
@@ -308,7 +352,12 @@ def test_a_preset_with_another_env_is_refused():
 
     p = argparse.ArgumentParser()
     cli.add_common(p)
-    with pytest.raises(ValueError, match=r"'reach_gpu' is for env 'franka_reach', not --env 'franka_lift'.*"
-                                         r"\['lift_budget', 'lift_gpu', 'lift_skrl'\]"):
+    with pytest.raises(
+        ValueError,
+        match=r"'reach_gpu' is for env 'franka_reach', not --env 'franka_lift'.*"
+        r"\['lift_budget', 'lift_gpu', 'lift_skrl'\]",
+    ):
         cli.build(p.parse_args(["--preset", "reach_gpu", "--env", "franka_lift"]))
-    assert cli.build(p.parse_args(["--preset", "reach_gpu", "--env", "franka_reach"]))[2]["target_quat_flip_yaw"] == 0.85
+    assert (
+        cli.build(p.parse_args(["--preset", "reach_gpu", "--env", "franka_reach"]))[2]["target_quat_flip_yaw"] == 0.85
+    )

@@ -1,5 +1,6 @@
 """Report 2's hyperparameter claims (experiments.unity_studies): the grids hold the report's
 settings, each claim is tested on the data it names, and a tiny pendulum study runs end to end."""
+
 import json
 import os
 
@@ -17,7 +18,9 @@ def test_the_grids_hold_the_reports_settings():
     names, grid = unity_studies.settings("biped")
     assert len(names) == 12 and grid["fall_detection"] == [False] * 6 + [True] * 6
     red = presets.get("biped_red").config
-    assert [grid[f][0] for f in unity_studies.TUNED] == [6e-5, 2e-4, 0.25, 0.93] == [red[f] for f in unity_studies.TUNED]
+    assert (
+        [grid[f][0] for f in unity_studies.TUNED] == [6e-5, 2e-4, 0.25, 0.93] == [red[f] for f in unity_studies.TUNED]
+    )
     defaults = names.index("ML-Agents defaults, fall detection off")
     assert [grid[f][defaults] for f in unity_studies.TUNED] == [3e-4, 5e-3, 0.2, 0.95]
     lr = names.index("lr 3e-4, fall detection on")  # one field departs, the others stay red's
@@ -29,12 +32,18 @@ def test_biped_claims_read_the_evaluation_distance():
     best (agrees) and the settings differ less with fall detection (agrees)."""
     names, _ = unity_studies.settings("biped")
     rng = np.random.default_rng(0)
-    evaluation = [{"distance_per_seed": ((10.0 if i == 0 else 5.0) if i < 6 else 8.0) + rng.normal(0, 0.2, 5)}
-                  for i in range(12)]
+    evaluation = [
+        {"distance_per_seed": ((10.0 if i == 0 else 5.0) if i < 6 else 8.0) + rng.normal(0, 0.2, 5)} for i in range(12)
+    ]
     summary = {"points": [{"final_return_per_seed": [0.0] * 5} for _ in names]}
     red, tuning = unity_studies.decide_claims("biped", names, summary, {}, evaluation)
-    assert red["verdict"] == "agrees" and set(red["comparisons"]) == {"lr 3e-4", "beta 5e-3", "epsilon 0.2",
-                                                                      "lambd 0.95", "ML-Agents defaults"}
+    assert red["verdict"] == "agrees" and set(red["comparisons"]) == {
+        "lr 3e-4",
+        "beta 5e-3",
+        "epsilon 0.2",
+        "lambd 0.95",
+        "ML-Agents defaults",
+    }
     assert red["effect"] == pytest.approx(min(c["effect"] for c in red["comparisons"].values()), abs=1.0)
     assert tuning["verdict"] == "agrees" and tuning["effect"] > 1.5  # sd(10, 5 x 5) = 2.04 against ~0.2
     assert [c["p_holm"] for c in (red, tuning)] == claims.holm([red["p"], tuning["p"]])

@@ -1,4 +1,5 @@
 """GPU benchmarks (`python -m experiments.bench`); see experiments/bench/__main__.py."""
+
 from __future__ import annotations
 
 import datetime
@@ -9,7 +10,12 @@ from ppo_mjx import presets
 from ppo_mjx.config import PPOConfig
 
 # the preset each env is benchmarked with (the fused section's goal uses the skrl presets)
-ENV_PRESETS = {"pendulum": "pendulum_gpu", "biped": "biped_gpu", "franka_reach": "reach_skrl", "franka_lift": "lift_skrl"}
+ENV_PRESETS = {
+    "pendulum": "pendulum_gpu",
+    "biped": "biped_gpu",
+    "franka_reach": "reach_skrl",
+    "franka_lift": "lift_skrl",
+}
 
 
 def device_info() -> dict:
@@ -18,10 +24,17 @@ def device_info() -> dict:
     import mujoco
 
     d = jax.devices()[0]
-    return {"device": getattr(d, "device_kind", d.platform), "platform": d.platform, "num_devices": len(jax.devices()),
-            "jax": jax.__version__, "mujoco": mujoco.__version__, "mujoco_mjx": _version("mujoco-mjx"),
-            "brax": _version("brax"), "date": datetime.date.today().isoformat(),
-            "started": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
+    return {
+        "device": getattr(d, "device_kind", d.platform),
+        "platform": d.platform,
+        "num_devices": len(jax.devices()),
+        "jax": jax.__version__,
+        "mujoco": mujoco.__version__,
+        "mujoco_mjx": _version("mujoco-mjx"),
+        "brax": _version("brax"),
+        "date": datetime.date.today().isoformat(),
+        "started": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+    }
 
 
 def _version(pkg: str) -> str:
@@ -33,8 +46,9 @@ def _version(pkg: str) -> str:
         return "not installed"
 
 
-def bench_config(env_name: str, num_envs: int, quick: bool, brax_matched: bool = False,
-                 preset: str | None = None) -> PPOConfig:
+def bench_config(
+    env_name: str, num_envs: int, quick: bool, brax_matched: bool = False, preset: str | None = None
+) -> PPOConfig:
     """The env's benchmark config (`preset`, default ENV_PRESETS) at `num_envs`; `quick`: tiny
     networks and rollouts (CPU smoke runs); `brax_matched`: without the features Brax's PPO lacks."""
     cfg = presets.get(preset or ENV_PRESETS[env_name]).build_config(num_envs=num_envs)

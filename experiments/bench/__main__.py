@@ -28,6 +28,7 @@ sections, and the rows (env, num_envs) of the table sections; kept rows and sect
 stamped with their own device and date. `--quick` is a tiny CPU smoke run (CI): it checks the script and
 its files, not speed.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -45,8 +46,15 @@ import numpy as np
 
 import envs
 from experiments.bench import ENV_PRESETS, bench_config, device_info
-from experiments.bench.race import (RACE_OPTIONS, RACE_SIZES, RACE_THRESHOLDS, brax_race, brax_steps_per_s,
-                                    race_options, race_threshold)
+from experiments.bench.race import (
+    RACE_OPTIONS,
+    RACE_SIZES,
+    RACE_THRESHOLDS,
+    brax_race,
+    brax_steps_per_s,
+    race_options,
+    race_threshold,
+)
 from ppo_mjx import cli, presets, rollout, runner
 from ppo_mjx.config import PPOConfig
 from ppo_mjx.train import make_learner
@@ -68,6 +76,7 @@ class Program:
     """A lowered XLA program and a builder of its arguments. `compile_all` fills `compiled`
     and `compile_s`; the arguments are built only when the program runs, so programs
     waiting their turn hold no device memory."""
+
     lowered: Any
     make_args: Callable[[], tuple]
     compiled: Any = None
@@ -85,6 +94,7 @@ class Program:
 def compile_all(programs: list[Program], workers: int) -> None:
     """Compile `programs` in `workers` threads (XLA releases the GIL while it compiles).
     Each compile_s is then the wall time of that compile while up to `workers` ran at once."""
+
     def one(p: Program) -> None:
         t = time.perf_counter()
         try:
@@ -147,15 +157,21 @@ def fused_programs(env_name: str, cfg: PPOConfig, updates: int, breakdown: bool)
     key = jax.random.PRNGKey(0)
     init = jax.jit(learner.init)
     abstract = jax.eval_shape(learner.init, cfg, key)
-    out = {"train": Program(jax.jit(learner.updates, static_argnums=2).lower(cfg, abstract, updates),
-                            lambda: (cfg, init(cfg, key)))}
+    out = {
+        "train": Program(
+            jax.jit(learner.updates, static_argnums=2).lower(cfg, abstract, updates), lambda: (cfg, init(cfg, key))
+        )
+    }
     if breakdown:
-        def rollout_only(s, k):
-            return rollout.rollout(learner.env, learner.nets, cfg, s.params, s.obs_stats,
-                                   s.value_stats, s.env_state, k)[0]
 
-        out["rollout"] = Program(jax.jit(rollout_only).lower(abstract, key),
-                                 lambda: (init(cfg, key), jax.random.PRNGKey(3)))
+        def rollout_only(s, k):
+            return rollout.rollout(
+                learner.env, learner.nets, cfg, s.params, s.obs_stats, s.value_stats, s.env_state, k
+            )[0]
+
+        out["rollout"] = Program(
+            jax.jit(rollout_only).lower(abstract, key), lambda: (init(cfg, key), jax.random.PRNGKey(3))
+        )
     return out
 
 
@@ -168,8 +184,14 @@ def warm_train(p: Program) -> tuple[Any, tuple]:
     return run, (cfg_arg, state)
 
 
-def measure_fused(progs: dict[str, Program], env_name: str, cfg: PPOConfig, updates: int, repeats: int,
-                  raw_steps_per_s: float | None = None) -> dict:
+def measure_fused(
+    progs: dict[str, Program],
+    env_name: str,
+    cfg: PPOConfig,
+    updates: int,
+    repeats: int,
+    raw_steps_per_s: float | None = None,
+) -> dict:
     """Steps/s after compile; with a "rollout" program and the raw physics speed of the
     same env and num_envs, also the time per update by ablation."""
     p = progs["train"]
@@ -177,9 +199,13 @@ def measure_fused(progs: dict[str, Program], env_name: str, cfg: PPOConfig, upda
     mem = run.memory_analysis()
     sec = _median_time(lambda: run(cfg_arg, state)[1], repeats)
     out = {
-        "env": env_name, "num_envs": cfg.num_envs, "steps_per_s": updates * cfg.batch_size / sec,
+        "env": env_name,
+        "num_envs": cfg.num_envs,
+        "steps_per_s": updates * cfg.batch_size / sec,
         "compile_s": p.compile_s,
-        "program_bytes": int(mem.temp_size_in_bytes + mem.argument_size_in_bytes + mem.output_size_in_bytes) if mem else None,
+        "program_bytes": int(mem.temp_size_in_bytes + mem.argument_size_in_bytes + mem.output_size_in_bytes)
+        if mem
+        else None,
     }
     if "rollout" in progs and raw_steps_per_s:
         roll = progs["rollout"].executable()
@@ -204,15 +230,29 @@ def brax_speed(env_name: str, cfg: PPOConfig, updates: int, repeats: int, quick:
     from experiments.bench.brax_baseline import brax_train
 
     mine = measure_fused({"train": ours}, env_name, cfg, updates, repeats)
-    brax = brax_train(envs.make(env_name), cfg, (1 + repeats) * updates * cfg.batch_size, num_evals=2 + repeats,
-                      eval_envs=8 if quick else 128)
+    brax = brax_train(
+        envs.make(env_name),
+        cfg,
+        (1 + repeats) * updates * cfg.batch_size,
+        num_evals=2 + repeats,
+        eval_envs=8 if quick else 128,
+    )
     brax_sps = brax_steps_per_s(brax["train_sps"])
-    return {"env": env_name, "num_envs": cfg.num_envs, "ours_steps_per_s": mine["steps_per_s"], "brax_steps_per_s": brax_sps,
-            "speedup": mine["steps_per_s"] / brax_sps, "brax_epoch_steps_per_s": brax["train_sps"],
-            "brax_wall_s": brax["wall_s"], "ours_compile_s": mine["compile_s"]}
+    return {
+        "env": env_name,
+        "num_envs": cfg.num_envs,
+        "ours_steps_per_s": mine["steps_per_s"],
+        "brax_steps_per_s": brax_sps,
+        "speedup": mine["steps_per_s"] / brax_sps,
+        "brax_epoch_steps_per_s": brax["train_sps"],
+        "brax_wall_s": brax["wall_s"],
+        "ours_compile_s": mine["compile_s"],
+    }
 
 
-def sweep_scaling(env_name: str, points: int, seeds: int, num_envs: int, updates: int, repeats: int, quick: bool) -> dict:
+def sweep_scaling(
+    env_name: str, points: int, seeds: int, num_envs: int, updates: int, repeats: int, quick: bool
+) -> dict:
     env = envs.make(env_name)
     base = bench_config(env_name, num_envs, quick)
     configs = [base.replace(learning_rate=float(lr)) for lr in np.geomspace(1e-4, 3e-3, points)]
@@ -246,9 +286,15 @@ def sweep_scaling(env_name: str, points: int, seeds: int, num_envs: int, updates
 
     seq_s = _median_time(sequential, max(1, repeats - 1))
     return {
-        "env": env_name, "grid": f"{points} values x {seeds} seeds", "num_envs_per_config": num_envs,
-        "updates": updates, "grid_s": grid_s, "sequential_s": seq_s, "speedup": seq_s / grid_s,
-        "compile_grid_s": compile_grid, "compile_one_s": compile_one,
+        "env": env_name,
+        "grid": f"{points} values x {seeds} seeds",
+        "num_envs_per_config": num_envs,
+        "updates": updates,
+        "grid_s": grid_s,
+        "sequential_s": seq_s,
+        "speedup": seq_s / grid_s,
+        "compile_grid_s": compile_grid,
+        "compile_one_s": compile_one,
         "speedup_incl_compile_per_separate_run": (seq_s + len(flat) * compile_one) / (grid_s + compile_grid),
     }
 
@@ -264,24 +310,35 @@ def main(argv=None) -> None:
     p.add_argument("--workers", type=int, default=8, help="programs compiled in parallel")
     p.add_argument("--brax-num-envs", type=int, default=4096, help="env count of the Brax speed comparison")
     p.add_argument("--brax-updates", type=int, default=20, help="updates per timed epoch in the Brax speed comparison")
-    p.add_argument("--race-set", action="append", default=None,
-                   help="env option for the race of every env in --envs (repeatable); default: " +
-                   "; ".join(f"{e}: {','.join(o)}" for e, o in RACE_OPTIONS.items()))
+    p.add_argument(
+        "--race-set",
+        action="append",
+        default=None,
+        help="env option for the race of every env in --envs (repeatable); default: "
+        + "; ".join(f"{e}: {','.join(o)}" for e, o in RACE_OPTIONS.items()),
+    )
     sizes = "; ".join(f"{e}: {n:,} envs, {t:,} steps" for e, (n, t) in RACE_SIZES.items())
     p.add_argument("--race-steps", type=int, default=None, help=f"env steps per side; default per env: {sizes}")
     p.add_argument("--race-evals", type=int, default=25, help="return reports per side in the race")
     p.add_argument("--race-num-envs", type=int, default=None, help="default per env (see --race-steps)")
-    p.add_argument("--race-threshold", default=None,
-                   help="a return, or 'common' (the highest return both sides reach); default: " +
-                   "; ".join(f"{e}: {t}" for e, t in RACE_THRESHOLDS.items()) + "; others: common")
+    p.add_argument(
+        "--race-threshold",
+        default=None,
+        help="a return, or 'common' (the highest return both sides reach); default: "
+        + "; ".join(f"{e}: {t}" for e, t in RACE_THRESHOLDS.items())
+        + "; others: common",
+    )
     p.add_argument("--sweep-env", default="pendulum")
     p.add_argument("--sweep-updates", type=int, default=10)
     p.add_argument("--scaling-env", default="franka_reach")
     p.add_argument("--scaling-max", type=int, default=65536)
     p.add_argument("--profile-env", default="franka_reach")
     p.add_argument("--profile-num-envs", type=int, default=4096)
-    p.add_argument("--merge", action="store_true",
-                   help="keep the sections and table rows of an existing --out/benchmarks.json that this run does not measure")
+    p.add_argument(
+        "--merge",
+        action="store_true",
+        help="keep the sections and table rows of an existing --out/benchmarks.json that this run does not measure",
+    )
     p.add_argument("--quick", action="store_true", help="tiny CPU smoke run")
     p.add_argument("--out", default="docs")
     args = cli.parse_args(p, argv)
@@ -296,24 +353,37 @@ def main(argv=None) -> None:
     if unknown:
         p.error(f"--envs: unknown {unknown}; allowed: {','.join(ENV_PRESETS)}")
     try:  # the races of every env are checked before anything compiles
-        races = {e: (race_options(e, args.race_set), race_threshold(e, args.race_threshold))
-                 for e in env_names} if "race" in sections else {}
+        races = (
+            {e: (race_options(e, args.race_set), race_threshold(e, args.race_threshold)) for e in env_names}
+            if "race" in sections
+            else {}
+        )
     except ValueError as e:
         p.error(str(e))
     counts = [int(n) for n in args.num_envs.split(",")]
     if args.quick:
         counts = [16]
         args.steps, args.updates, args.repeats, args.brax_num_envs, args.brax_updates = 8, 1, 1, 16, 2
-        args.race_steps, args.race_num_envs, args.race_evals, args.sweep_updates, args.scaling_max = 16 * 8 * 7, 16, 3, 1, 32
+        args.race_steps, args.race_num_envs, args.race_evals, args.sweep_updates, args.scaling_max = (
+            16 * 8 * 7,
+            16,
+            3,
+            1,
+            32,
+        )
         args.profile_num_envs = 16
     name = "benchmarks_quick" if args.quick else "benchmarks"
     json_path, md_path = os.path.join(args.out, f"{name}.json"), os.path.join(args.out, f"{name}.md")
     info = device_info()
     previous = json.load(open(json_path)) if os.path.exists(json_path) else None
-    if previous and previous["info"]["platform"] != info["platform"]:  # never replace a GPU's results with another platform's
+    if (
+        previous and previous["info"]["platform"] != info["platform"]
+    ):  # never replace a GPU's results with another platform's
         kept = previous["info"]
-        p.error(f"--out {args.out}: {json_path} holds results measured on {kept['device']} ({kept['platform']}), "
-                f"and this run is on {info['platform']}; pass another --out to keep them")
+        p.error(
+            f"--out {args.out}: {json_path} holds results measured on {kept['device']} ({kept['platform']}), "
+            f"and this run is on {info['platform']}; pass another --out to keep them"
+        )
     results = {"info": info, "args": vars(args), "measured": {}}
     earlier = {}  # section -> rows (or dict) of the earlier run, each stamped with where it was measured
     if args.merge and previous:
@@ -371,8 +441,10 @@ class Bench:
 
     def add(self, section: str, row) -> None:
         """Log a section's row (appended to its list) and save."""
-        print(f"[bench] {section}", json.dumps(row if section != "race" else
-                                              {k: v for k, v in row.items() if k not in ("ours", "brax")}))
+        print(
+            f"[bench] {section}",
+            json.dumps(row if section != "race" else {k: v for k, v in row.items() if k not in ("ours", "brax")}),
+        )
         if isinstance(self.results.get(section), list):
             self.results[section].append(row)
         else:
@@ -407,26 +479,40 @@ def run_resets(b: Bench) -> None:
         steps, rollout_length = _raw_steps(b, e, n)
         cfg = bench_config(e, n, b.args.quick)
         raw = {mode: raw_program(e, n, steps, rollout_length, mode) for mode in ("task", "pool", "per_step")}
-        fused = {pool: fused_programs(e, cfg.replace(reset_pool=pool), b.args.updates, False)["train"]
-                 for pool in (True, False)}
+        fused = {
+            pool: fused_programs(e, cfg.replace(reset_pool=pool), b.args.updates, False)["train"]
+            for pool in (True, False)
+        }
         compile_all(list(raw.values()) + list(fused.values()), b.args.workers)
         speed = {m: measure_raw(p, e, n, steps, b.args.repeats)["steps_per_s"] for m, p in raw.items()}
-        trained = {("pool" if pool else "per_step"): measure_fused({"train": p}, e, cfg.replace(reset_pool=pool),
-                                                                     b.args.updates, b.args.repeats)["steps_per_s"]
-                   for pool, p in fused.items()}
-        b.add("resets", {
-            "env": e, "num_envs": n, "preset": ENV_PRESETS[e], "task_steps_per_s": speed["task"],
-            "raw_steps_per_s": {m: speed[m] for m in ("pool", "per_step")}, "fused_steps_per_s": trained,
-            "ratio_to_raw": {m: trained[m] / speed[m] for m in trained},
-            "ratio_to_task": {m: trained[m] / speed["task"] for m in trained},
-            "fused_speedup": trained["pool"] / trained["per_step"],
-        })
+        trained = {
+            ("pool" if pool else "per_step"): measure_fused(
+                {"train": p}, e, cfg.replace(reset_pool=pool), b.args.updates, b.args.repeats
+            )["steps_per_s"]
+            for pool, p in fused.items()
+        }
+        b.add(
+            "resets",
+            {
+                "env": e,
+                "num_envs": n,
+                "preset": ENV_PRESETS[e],
+                "task_steps_per_s": speed["task"],
+                "raw_steps_per_s": {m: speed[m] for m in ("pool", "per_step")},
+                "fused_steps_per_s": trained,
+                "ratio_to_raw": {m: trained[m] / speed[m] for m in trained},
+                "ratio_to_task": {m: trained[m] / speed["task"] for m in trained},
+                "fused_speedup": trained["pool"] / trained["per_step"],
+            },
+        )
 
 
 def _fused_rows(b: Bench, key: str, jobs) -> None:
     """jobs: (env, num_envs, breakdown) -> rows of measure_fused, OOM rows for what does not fit."""
     todo = [(e, n, bd) for e, n, bd in jobs if (e, n) not in b.fused_rows]
-    progs = dict(zip(todo, (fused_programs(e, bench_config(e, n, b.args.quick), b.args.updates, bd) for e, n, bd in todo)))
+    progs = dict(
+        zip(todo, (fused_programs(e, bench_config(e, n, b.args.quick), b.args.updates, bd) for e, n, bd in todo))
+    )
     compile_all([q for d in progs.values() for q in d.values()], b.args.workers)
     b.results[key] = []
     for e, n, bd in jobs:
@@ -435,7 +521,9 @@ def _fused_rows(b: Bench, key: str, jobs) -> None:
             continue
         d = progs[(e, n, bd)]
         try:
-            r = measure_fused(d, e, bench_config(e, n, b.args.quick), b.args.updates, b.args.repeats, b.raw_speed.get((e, n)))
+            r = measure_fused(
+                d, e, bench_config(e, n, b.args.quick), b.args.updates, b.args.repeats, b.raw_speed.get((e, n))
+            )
         except Exception as err:  # noqa: BLE001 - the largest size that fits is the answer
             if not runner.is_oom(err):
                 raise
@@ -480,8 +568,13 @@ def run_profile(b: Bench) -> None:
     finally:
         jax.config.update("jax_enable_compilation_cache", cache_on)
     run, run_args = warm_train(prog)
-    row = {"env": env, "preset": ENV_PRESETS[env], "num_envs": cfg.num_envs, "updates": b.args.updates,
-           "compiler_options": prog.compiler_options}
+    row = {
+        "env": env,
+        "preset": ENV_PRESETS[env],
+        "num_envs": cfg.num_envs,
+        "updates": b.args.updates,
+        "compiler_options": prog.compiler_options,
+    }
     try:
         row.update(profile_program(run, run_args, b.args.updates))
     except RuntimeError as e:  # a trace we cannot attribute is reported, not fatal to the benchmark
@@ -505,8 +598,12 @@ def run_compile(b: Bench) -> None:
 
     b.results["compile"] = []
     demo = presets.get("demo")  # the README's `make demo`, at its own size
-    b.add("compile", measure_compile(demo.env, "demo", b.counts[-1] if b.args.quick else demo.build_config().num_envs,
-                                     b.args.quick, parts=False))
+    b.add(
+        "compile",
+        measure_compile(
+            demo.env, "demo", b.counts[-1] if b.args.quick else demo.build_config().num_envs, b.args.quick, parts=False
+        ),
+    )
     for e in b.env_names:
         b.add("compile", measure_compile(e, ENV_PRESETS[e], b.counts[-1] if b.args.quick else 4096, b.args.quick))
 
@@ -515,19 +612,42 @@ def run_race(b: Bench) -> None:
     b.results["race"] = []  # one row per env; --merge keeps the other envs' rows
     for e, (options, threshold) in b.races.items():
         num_envs, steps = RACE_SIZES[e]
-        b.add("race", brax_race(e, b.args.race_num_envs or num_envs, b.args.race_steps or steps, threshold,
-                                b.args.quick, options, b.args.race_evals))
+        b.add(
+            "race",
+            brax_race(
+                e,
+                b.args.race_num_envs or num_envs,
+                b.args.race_steps or steps,
+                threshold,
+                b.args.quick,
+                options,
+                b.args.race_evals,
+            ),
+        )
 
 
 def run_sweep(b: Bench) -> None:
     q = b.args.quick
-    b.add("sweep", sweep_scaling(b.args.sweep_env, 2 if q else 8, 2 if q else 4, 16 if q else 512,
-                                 b.args.sweep_updates, b.args.repeats, q))
+    b.add(
+        "sweep",
+        sweep_scaling(
+            b.args.sweep_env, 2 if q else 8, 2 if q else 4, 16 if q else 512, b.args.sweep_updates, b.args.repeats, q
+        ),
+    )
 
 
 # every section's runner, in the order they run
-RUNNERS = {"raw": run_raw, "fused": run_fused, "resets": run_resets, "scaling": run_scaling, "profile": run_profile, "brax": run_brax,
-           "compile": run_compile, "race": run_race, "sweep": run_sweep}
+RUNNERS = {
+    "raw": run_raw,
+    "fused": run_fused,
+    "resets": run_resets,
+    "scaling": run_scaling,
+    "profile": run_profile,
+    "brax": run_brax,
+    "compile": run_compile,
+    "race": run_race,
+    "sweep": run_sweep,
+}
 
 
 if __name__ == "__main__":

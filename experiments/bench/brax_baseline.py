@@ -8,6 +8,7 @@ outputs are sharded over a mesh axis of that name, and an input sharded over any
 name makes Brax's training epoch compile a second time on its next call (before this was
 found, that second compile was counted in Brax's measured speed).
 """
+
 from __future__ import annotations
 
 import functools
@@ -31,8 +32,7 @@ def install_shim() -> None:
         jax.device_put_replicated = _device_put_replicated
 
 
-def brax_train(env, config, num_timesteps: int, num_evals: int = 5, seed: int = 0, eval_envs: int = 128,
-               report=None):
+def brax_train(env, config, num_timesteps: int, num_evals: int = 5, seed: int = 0, eval_envs: int = 128, report=None):
     """Train with Brax PPO under hyperparameters matched to our PPOConfig.
 
     Mapping: num_envs = num_envs, unroll_length = rollout_length, num_minibatches =

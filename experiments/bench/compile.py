@@ -11,6 +11,7 @@ It reports the seconds XLA spent compiling (JAX's backend-compile events), the w
 from `runner.run` and from the process start to the end of the first update, JAX's cache
 hits and the executables loaded.
 """
+
 from __future__ import annotations
 
 import json
@@ -47,8 +48,12 @@ print("RESULT", json.dumps({"compile_s": sum(compile_s), "first_update_s": now -
 
 # the starts of a compile row, in order on one cache: the path before programs were stored
 # (cold, then warm), then with the executable cache (store, then warm_exe)
-STARTS = {"cold": {"PPO_MJX_EXECUTABLE_CACHE": "off"}, "warm": {"PPO_MJX_EXECUTABLE_CACHE": "off"},
-          "store": {}, "warm_exe": {}}
+STARTS = {
+    "cold": {"PPO_MJX_EXECUTABLE_CACHE": "off"},
+    "warm": {"PPO_MJX_EXECUTABLE_CACHE": "off"},
+    "store": {},
+    "warm_exe": {},
+}
 
 
 def _probe(env: str, preset: str, num_envs: int, quick: bool, cache: str, environ: dict) -> dict:
@@ -98,12 +103,17 @@ print("RESULT", json.dumps(parts))
 
 def _run(script: str, *args: str, environ: dict | None = None) -> dict:
     """Run a probe script in a fresh process (with `environ` added); its last "RESULT {json}" line."""
-    proc = subprocess.run([sys.executable, "-c", script, *args], cwd=ROOT, capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": ROOT, **(environ or {})})
+    proc = subprocess.run(
+        [sys.executable, "-c", script, *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": ROOT, **(environ or {})},
+    )
     lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
     if proc.returncode or not lines:
         raise RuntimeError(f"compile probe {args} failed: {proc.stderr[-2000:]}")
-    return json.loads(lines[-1][len("RESULT "):])
+    return json.loads(lines[-1][len("RESULT ") :])
 
 
 def measure_compile(env: str, preset: str, num_envs: int, quick: bool, parts: bool = True) -> dict:
@@ -114,8 +124,16 @@ def measure_compile(env: str, preset: str, num_envs: int, quick: bool, parts: bo
         runs = {start: _probe(env, preset, num_envs, quick, cache, environ) for start, environ in STARTS.items()}
     row = {"env": env, "preset": preset, "num_envs": num_envs}
     for start, r in runs.items():
-        row.update({f"{start}_compile_s": r["compile_s"], f"{start}_first_update_s": r["first_update_s"],
-                    f"{start}_from_start_s": r["from_start_s"]})
-    row.update(warm_cache_hits=runs["warm"]["cache_hits"], warm_exe_loaded=runs["warm_exe"]["executables_loaded"],
-               store_exe_loaded=runs["store"]["executables_loaded"])
+        row.update(
+            {
+                f"{start}_compile_s": r["compile_s"],
+                f"{start}_first_update_s": r["first_update_s"],
+                f"{start}_from_start_s": r["from_start_s"],
+            }
+        )
+    row.update(
+        warm_cache_hits=runs["warm"]["cache_hits"],
+        warm_exe_loaded=runs["warm_exe"]["executables_loaded"],
+        store_exe_loaded=runs["store"]["executables_loaded"],
+    )
     return {**row, "parts_compile_s": _run(_PARTS, env, str(num_envs), "1" if quick else "0")} if parts else row

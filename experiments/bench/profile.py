@@ -8,6 +8,7 @@ instruction's `op_name` metadata. The trace's kernel events name their HLO instr
 fusion without metadata, to the majority scope of the fused computation. Everything else
 (loop bookkeeping, copies between the parts) is "other".
 """
+
 from __future__ import annotations
 
 import collections
@@ -74,13 +75,23 @@ def _by_kind(seconds: collections.Counter, updates: int) -> collections.Counter:
 def _device_events(trace: dict) -> list[dict]:
     """Complete events that name an HLO op, on the GPU's processes when there are any."""
     events = trace["traceEvents"] if isinstance(trace, dict) else trace
-    gpu_pids = {e["pid"] for e in events if e.get("ph") == "M" and e.get("name") == "process_name"
-                and "gpu" in str(e.get("args", {}).get("name", "")).lower()}
-    out = [e for e in events if e.get("ph") == "X" and "hlo_op" in e.get("args", {})
-           and (not gpu_pids or e["pid"] in gpu_pids)]
+    gpu_pids = {
+        e["pid"]
+        for e in events
+        if e.get("ph") == "M"
+        and e.get("name") == "process_name"
+        and "gpu" in str(e.get("args", {}).get("name", "")).lower()
+    }
+    out = [
+        e
+        for e in events
+        if e.get("ph") == "X" and "hlo_op" in e.get("args", {}) and (not gpu_pids or e["pid"] in gpu_pids)
+    ]
     if not out:
-        raise RuntimeError("no kernel events in the trace name their HLO op (args.hlo_op); "
-                           f"GPU processes: {sorted(gpu_pids) or 'none'}")
+        raise RuntimeError(
+            "no kernel events in the trace name their HLO op (args.hlo_op); "
+            f"GPU processes: {sorted(gpu_pids) or 'none'}"
+        )
     return out
 
 
@@ -108,8 +119,11 @@ def profile_program(compiled, args: tuple, updates: int, trace_dir: str | None =
             other[op] += dur
     total = sum(seconds.values())
     keys = SCOPES + ("other",)
-    return {"s_per_update": {k: seconds[k] / updates for k in keys},
-            "fraction": {k: seconds[k] / total if total else float("nan") for k in keys},
-            "other_by_kind": dict(_by_kind(other, updates).most_common(5)),
-            "top_other": [(op, op_names.get(op, ""), s / updates) for op, s in other.most_common(5)],
-            "kernels": len(events), "trace_dir": trace_dir}
+    return {
+        "s_per_update": {k: seconds[k] / updates for k in keys},
+        "fraction": {k: seconds[k] / total if total else float("nan") for k in keys},
+        "other_by_kind": dict(_by_kind(other, updates).most_common(5)),
+        "top_other": [(op, op_names.get(op, ""), s / updates) for op, s in other.most_common(5)],
+        "kernels": len(events),
+        "trace_dir": trace_dir,
+    }

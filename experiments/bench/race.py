@@ -1,6 +1,7 @@
 """The race against Brax's PPO (`python -m experiments.bench --sections race`): ours and
 Brax's trained on one env in one process, each side's time to a return threshold (compile
 included), final return and env steps/s after compile."""
+
 from __future__ import annotations
 
 import time
@@ -20,8 +21,12 @@ RACE_THRESHOLDS = {"pendulum": 25.0, "biped": 40.0}
 # the race's (num_envs, env steps per side) when --race-num-envs / --race-steps are not given;
 # lift learned nothing in 4M steps at 4,096 envs, and learns far more per step at 1,024
 # (docs/benchmarks.md)
-RACE_SIZES = {"pendulum": (2048, 5_000_000), "biped": (4096, 20_000_000), "franka_reach": (4096, 6_000_000),
-              "franka_lift": (1024, 10_000_000)}
+RACE_SIZES = {
+    "pendulum": (2048, 5_000_000),
+    "biped": (4096, 20_000_000),
+    "franka_reach": (4096, 6_000_000),
+    "franka_lift": (1024, 10_000_000),
+}
 
 
 def race_options(env_name: str, pairs: list[str] | None) -> dict:
@@ -74,12 +79,13 @@ def brax_times_without_evals(times: list[float], steps: list[int], train_sps: li
     training time of each epoch since, (steps[k+1] - steps[k]) / train_sps[k]. The training
     compile stays in (it is in the first epoch's time); the evaluator's second compile, which
     falls between epochs, is taken out with the evaluations."""
-    epochs = np.diff(steps)[:len(train_sps)] / np.asarray(train_sps[:len(steps) - 1])
+    epochs = np.diff(steps)[: len(train_sps)] / np.asarray(train_sps[: len(steps) - 1])
     return [float(t) for t in times[0] + np.concatenate([[0.0], np.cumsum(epochs)])]
 
 
-def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float | None, quick: bool,
-              env_options: dict, evals: int) -> dict:
+def brax_race(
+    env_name: str, num_envs: int, total_steps: int, threshold: float | None, quick: bool, env_options: dict, evals: int
+) -> dict:
     """Ours and Brax's PPO trained to `total_steps` on the same env under the Brax-matched
     config: wall-clock (compile included) to a return threshold (None: the common return),
     the final return, and each side's env steps/s after compile (`chunk_steps_per_s`,
@@ -92,8 +98,9 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
     env = envs.make(env_name, **env_options)
 
     def report(who):  # a line per evaluation, so a run stopped by a time limit shows how far it got
-        return lambda step, t, ret: print(f"[race] {env_name} {who}: {step:,} steps at {t:.1f} s, return {ret:.4g}",
-                                          flush=True)
+        return lambda step, t, ret: print(
+            f"[race] {env_name} {who}: {step:,} steps at {t:.1f} s, return {ret:.4g}", flush=True
+        )
 
     brax = brax_train(env, cfg, total_steps, num_evals=evals, eval_envs=8 if quick else 128, report=report("brax"))
     ours_report = report("ours")
@@ -126,16 +133,30 @@ def brax_race(env_name: str, num_envs: int, total_steps: int, threshold: float |
 
     ours_sps, brax_sps = chunk_steps_per_s(steps, times), brax_steps_per_s(brax["train_sps"])
     return {
-        "env": env_name, "env_options": env_options, "num_envs": num_envs, "total_steps": total_steps,
-        "threshold": threshold, "threshold_rule": rule, "speedup": ours_sps / brax_sps,
-        "ours": {"wall_s": ours_wall, "final_return": rets[-1], "time_to_threshold_s": first_time(times, rets),
-                 "steps_per_s": ours_sps, "curve": list(zip(steps, times, rets))},
-        "brax": {"wall_s": brax["wall_s"], "final_return": brax["returns"][-1],
-                 "time_to_threshold_s": first_time(brax["times"], brax["returns"]),
-                 "time_to_threshold_without_evals_s": first_time(
-                     brax_times_without_evals(brax["times"], brax["steps"], brax["train_sps"]), brax["returns"]),
-                 "steps_per_s": brax_sps,
-                 "epoch_steps_per_s": brax["train_sps"],  # Brax's own training/sps, evaluation excluded
-                 "curve": list(zip(brax["steps"], brax["times"], brax["returns"]))},
+        "env": env_name,
+        "env_options": env_options,
+        "num_envs": num_envs,
+        "total_steps": total_steps,
+        "threshold": threshold,
+        "threshold_rule": rule,
+        "speedup": ours_sps / brax_sps,
+        "ours": {
+            "wall_s": ours_wall,
+            "final_return": rets[-1],
+            "time_to_threshold_s": first_time(times, rets),
+            "steps_per_s": ours_sps,
+            "curve": list(zip(steps, times, rets)),
+        },
+        "brax": {
+            "wall_s": brax["wall_s"],
+            "final_return": brax["returns"][-1],
+            "time_to_threshold_s": first_time(brax["times"], brax["returns"]),
+            "time_to_threshold_without_evals_s": first_time(
+                brax_times_without_evals(brax["times"], brax["steps"], brax["train_sps"]), brax["returns"]
+            ),
+            "steps_per_s": brax_sps,
+            "epoch_steps_per_s": brax["train_sps"],  # Brax's own training/sps, evaluation excluded
+            "curve": list(zip(brax["steps"], brax["times"], brax["returns"])),
+        },
         "note": "ours: mean return of training episodes; Brax: its eval/episode_reward (stochastic eval)",
     }
