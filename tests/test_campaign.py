@@ -330,9 +330,7 @@ def test_fingerprint_ignores_form_and_scopes_by_env(tmp_path):
         ("franka_reach",): True,
         ("pendulum",): True,
     }
-    _edit(
-        root / "ppo_mjx" / "presets.py", "SKRL_LIFT = dict(_SKRL_COMMON,", "SKRL_LIFT = dict(_SKRL_COMMON, gamma=0.9,"
-    )
+    _edit(root / "ppo_mjx" / "presets.py", "\nPRESETS", "\nSKRL_LIFT = dict(SKRL_LIFT, gamma=0.9)\nPRESETS")
     assert scopes_equal(provenance.code_fingerprint(str(root))) == {
         ("biped",): False,
         ("franka_lift",): False,
