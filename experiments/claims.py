@@ -14,6 +14,9 @@ Two kinds of claim:
           (the smallest such p, times the number of alternatives: Bonferroni).
   spread  "tuning loses its effect with fall detection": per seed, the spread (sample sd)
           of the settings' values in one condition against the other (paired by seed).
+  logrank "fall detection makes training faster": per seed, the wall-clock to a threshold,
+          censored where a seed never reached it; the log-rank test, so a seed that never
+          got there counts as "not yet at its run's end", not as a made-up time.
 
 Verdict, over the claims of one report together (Holm's step-down adjustment of their p):
   agrees        adjusted p < 0.05 and the effect points the claimed way;
@@ -145,7 +148,41 @@ def spread(values_a: np.ndarray, values_b: np.ndarray, smaller: str = "b") -> di
     return {**r, "test": "spread", "spread_a": a.tolist(), "spread_b": b.tolist()}
 
 
-TESTS = {"trend": trend, "arms": arms, "best": best, "spread": spread}
+def logrank(
+    times_a: Sequence[float],
+    reached_a: Sequence[float],
+    times_b: Sequence[float],
+    reached_b: Sequence[float],
+    better: str = "lower",
+) -> dict:
+    """Claim "arm a reaches the threshold sooner (`better` "lower") than arm b", on censored
+    times: per seed, the time it reached the threshold, or, where it never did (`reached` 0),
+    the time it was last seen (its run's end). The log-rank test (Mantel-Haenszel, two-sided);
+    effect: the log hazard ratio of reaching, a against b, (O_a - E_a) / V (Peto's estimate),
+    with its 95% CI +-1.96 / sqrt(V), signed so that > 0 is the claimed way."""
+    ta, tb = np.asarray(times_a, float), np.asarray(times_b, float)
+    ea, eb = np.asarray(reached_a, float) > 0, np.asarray(reached_b, float) > 0
+    sign = 1 if better == "lower" else -1
+    times = np.concatenate([ta, tb])
+    events = np.concatenate([ea, eb])
+    in_a = np.concatenate([np.ones(ta.size, bool), np.zeros(tb.size, bool)])
+    observed = expected = variance = 0.0
+    for t in np.unique(times[events]):
+        at_risk = times >= t
+        n, n_a = int(at_risk.sum()), int((at_risk & in_a).sum())
+        d, d_a = int((events & (times == t)).sum()), int((events & (times == t) & in_a).sum())
+        observed += d_a
+        expected += d * n_a / n
+        variance += d * (n_a / n) * (1 - n_a / n) * (n - d) / (n - 1) if n > 1 else 0.0
+    n_seeds = int(min(ta.size, tb.size))
+    if not variance > 0:
+        return _result(float("nan"), float("nan"), float("nan"), n_seeds, sign, "log-rank", "log hazard ratio")
+    log_hr = (observed - expected) / variance
+    p = float(stats.chi2.sf((observed - expected) ** 2 / variance, 1))
+    return _result(sign * log_hr, 1.959964 / math.sqrt(variance), p, n_seeds, sign, "log-rank", "log hazard ratio")
+
+
+TESTS = {"trend": trend, "arms": arms, "best": best, "spread": spread, "logrank": logrank}
 
 
 def _plain(v):
@@ -247,6 +284,7 @@ def describe(r: dict) -> str:
         "welch": "Welch's t-test",
         "spread": "per-seed sd over the settings, paired t-test by seed",
         "best": f"against each alternative, paired by seed; decided by {r.get('against')}",
+        "log-rank": "log-rank test on censored times (a seed that never reached it: censored at its run's end)",
     }[r["test"]]
     return (
         f"**{r['verdict']}**: effect {num(r['effect'])}{unit} in the claimed direction "

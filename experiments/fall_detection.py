@@ -25,6 +25,10 @@ without / with. Wall-clock: the setting's program's cumulative time per update (
 runner's per-chunk `steps_per_s`; the first chunk includes compilation; checkpoint writes
 excluded) and, per setting, the runner's total `Result.wall_s`.
 
+Claim (registered): "fall detection makes training faster" (the report: ~5x), tested on the
+wall-clock to the threshold per seed with the log-rank test; a seed that never reached the
+threshold is censored at its run's end.
+
 Writes to --out: fall_detection.md, fall_detection.png, results.json.
 --tiny (or PPO_MJX_TINY=1): 2 seeds, 8 envs, 2 updates, 1 s episodes, 2 snapshots.
 GPU defaults: preset biped_gpu cut to 1024 envs, 5 seeds, 12M env steps per seed, 20 snapshots.
@@ -296,12 +300,18 @@ def summarize(
             speedup[k] = {"ratio": float(total) / a, "bound": ">"}
         else:
             speedup[k] = {"ratio": float("nan"), "bound": "?"}
-    budget = float(U * config.batch_size)  # a seed that never reached the threshold counts the whole run
-    censored = lambda key: np.nan_to_num(per_setting[key]["steps_to_threshold"]["per_seed"], nan=budget)
+
+    def censored(key):  # (wall-clock s, reached) per seed; a seed that never reached it: its run's end
+        wall = np.asarray(per_setting[key]["wall_to_threshold_s"]["per_seed"], float)
+        return np.where(np.isfinite(wall), wall, wall_per_update(results[key])[-1]), np.isfinite(wall).astype(float)
+
+    (t_with, r_with), (t_without, r_without) = censored("with_detection"), censored("without_detection")
     claim = {
-        **claims_lib.tested("arms", a=censored("with_detection"), b=censored("without_detection"), better="lower"),
-        "unit": "env steps to the threshold (a seed that never reached it: the whole run, so a lower bound)",
-        "claim": "fall detection makes training faster (the report: ~5x)",
+        **claims_lib.tested(
+            "logrank", times_a=t_with, reached_a=r_with, times_b=t_without, reached_b=r_without, better="lower"
+        ),
+        "unit": "log hazard ratio of reaching the threshold, by wall-clock (evaluation excluded)",
+        "claim": "fall detection makes training faster",  # as registered (experiments/claims_registry.py)
     }
     summary = {
         "metric": metric,

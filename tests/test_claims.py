@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from experiments import claims
 
@@ -103,3 +104,22 @@ def test_spread_compares_the_settings_sd_seed_by_seed():
     assert r["ci"][0] < np.std(np.arange(6.0), ddof=1) - 0.1 < r["ci"][1] + 0.1 and r["effect"] > 1.5
     assert claims.decide([r])[0]["verdict"] == "agrees"
     assert claims.decide([claims.spread(b, a)])[0]["verdict"] == "disagrees"
+
+
+def test_logrank_by_hand_and_with_censoring():
+    """a reaches at t = 1, 2; b at 3 and never by its end at 4 (censored). By hand: at t = 1,
+    4 at risk (2 of a), E_a = 1/2, V = 1/4; at t = 2, 3 at risk (1 of a), E_a = 1/3, V = 2/9;
+    at t = 3 none of a at risk. O_a - E_a = 7/6, V = 17/36: log HR = 42/17, chi2 = (7/6)^2 / V."""
+    r = claims.logrank([1, 2], [1, 1], [3, 4], [1, 0], better="lower")
+    assert r["effect"] == pytest.approx(42 / 17)
+    assert r["p"] == pytest.approx(stats.chi2.sf((7 / 6) ** 2 / (17 / 36), 1))
+    assert r["ci"] == pytest.approx([42 / 17 - 1.959964 / math.sqrt(17 / 36), 42 / 17 + 1.959964 / math.sqrt(17 / 36)])
+    assert claims.logrank([1, 2], [1, 1], [3, 4], [1, 0], better="higher")["effect"] == pytest.approx(-42 / 17)
+    # a censored time is not an event: b's 1.5 censored (left the race unseen) against reached at 1.5
+    censored, reached = (
+        claims.logrank([1, 2], [1, 1], [1.5, 3], [0, 1]),
+        claims.logrank([1, 2], [1, 1], [1.5, 3], [1, 1]),
+    )
+    assert censored["effect"] > reached["effect"] and censored["p"] != pytest.approx(reached["p"])
+    nothing = claims.logrank([5, 5], [0, 0], [5, 5], [0, 0])  # nobody reached it: undefined, not a verdict
+    assert np.isnan(nothing["p"]) and claims.decide([nothing])[0]["verdict"] == "inconclusive"

@@ -49,6 +49,21 @@ def p_value(kind: str, inputs: dict) -> tuple[float, float, int]:
         se = math.sqrt(float(rss[0]) / df * np.linalg.inv(design.T @ design)[0, 0])
         sign = 1 if inputs["direction"] == "higher" else -1
         return sign * float(coef[0]), float(2 * stats.t.sf(abs(coef[0] / se), df)), S
+    if kind == "logrank":  # scipy's log-rank test; Peto's log hazard ratio from its z and a vectorised variance
+        ta, tb = np.asarray(inputs["times_a"], float), np.asarray(inputs["times_b"], float)
+        ea, eb = np.asarray(inputs["reached_a"]) > 0, np.asarray(inputs["reached_b"]) > 0
+        res = stats.logrank(
+            stats.CensoredData(uncensored=ta[ea], right=ta[~ea]), stats.CensoredData(uncensored=tb[eb], right=tb[~eb])
+        )
+        t, e = np.concatenate([ta, tb]), np.concatenate([ea, eb])
+        u = np.unique(t[e])[:, None]
+        n = (t[None] >= u).sum(1)
+        n_a = (ta[None] >= u).sum(1)
+        d = (e[None] & (t[None] == u)).sum(1)
+        v = float(np.sum(np.where(n > 1, d * n_a * (n - n_a) * (n - d) / (n**2 * np.maximum(n - 1, 1)), 0.0)))
+        # scipy's statistic is (O_a - E_a) / sqrt(V): > 0 when a reaches the threshold sooner than expected
+        sign = 1 if inputs.get("better", "lower") == "lower" else -1
+        return sign * float(res.statistic) / math.sqrt(v), float(res.pvalue), int(min(ta.size, tb.size))
     raise NotImplementedError(f"no independent check for test kind {kind!r}: write one before publishing it")
 
 

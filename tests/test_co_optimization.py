@@ -154,9 +154,18 @@ def test_fall_detection_study_writes_its_files(tmp_path):
         assert s["steps_to_threshold"]["mean"] == 8 * 16  # one update of 8 envs x 16 steps
         assert len(s["curve"]["env_steps"]) == 2 and np.asarray(s["curve"]["distance"]).shape == (2, 2)
     assert r["speedup"]["steps_to_threshold"]["ratio"] == pytest.approx(1.0)
-    faster = r["claims"][0]  # both reached it at the first snapshot: no difference, no test
-    assert faster["inputs"] == {"a": [128.0, 128.0], "b": [128.0, 128.0], "better": "lower"}
-    assert faster["verdict"] == "inconclusive" and faster["effect"] == 0.0
+    # the claim is tested on wall-clock with the log-rank test: here every seed reached it (no censoring)
+    faster = r["claims"][0]
+    wall = {k: r["settings"][k]["wall_to_threshold_s"]["per_seed"] for k in r["settings"]}
+    assert faster["kind"] == "logrank" and faster["claim"] == "fall detection makes training faster"
+    assert faster["inputs"] == {
+        "times_a": wall["with_detection"],
+        "reached_a": [1.0, 1.0],
+        "times_b": wall["without_detection"],
+        "reached_b": [1.0, 1.0],
+        "better": "lower",
+    }
+    assert faster["verdict"] == "inconclusive"  # 2 seeds a side cannot decide it
     md = open(os.path.join(out, "fall_detection.md")).read()
     assert "| with fall detection |" in md and "| without fall detection |" in md and "Speedup" in md
     # intermediate checkpoints pruned, the final one reloads
