@@ -166,8 +166,18 @@ def test_bench_brax_sections_merge_into_an_earlier_run(tmp_path):
     assert (
         race["ours"]["steps_per_s"] > 0 and race["speedup"] == race["ours"]["steps_per_s"] / race["brax"]["steps_per_s"]
     )
+    # raced cold, then warm on the same cache, each side's startup measured and taken out
+    assert race["cache"] == "cold" and race["warm"]["threshold"] == race["threshold"]
+    for r in (race, race["warm"]):
+        for side in ("ours", "brax"):
+            startup, t = r[side]["startup_s"], r[side]["time_to_threshold_after_startup_s"]
+            assert 0 < startup < r[side]["wall_s"]
+            incl = r[side]["time_to_threshold_s" if side == "ours" else "time_to_threshold_without_evals_s"]
+            assert (t is None) == (incl is None)  # at this size ours logs no finished episode: never reached
+            assert incl is None or t == pytest.approx(max(incl - startup, 0.0))
     md = (tmp_path / "benchmarks_quick.md").read_text()
     assert "## Against Brax's PPO: speed" in md and "## Raw physics" in md
+    assert "Startup and caches" in md and "| cold |" in md and "| warm |" in md
 
 
 def test_bench_rejects_an_unknown_section(tmp_path, capsys):

@@ -14,8 +14,9 @@ Sections (all timings after compile, medians over repeats, one process, one devi
   brax     Brax's ppo.train on each env against our program, both under the Brax-matched
            config: env steps/s after compile
   race     ours and Brax's trained on each env, one after another (experiments/bench/race.py):
-           wall-clock (compile included) to a return threshold, the final return, and both
-           sides' env steps/s after compile
+           wall-clock to a return threshold with startup included and excluded, the final
+           return, and both sides' env steps/s after compile; raced in fresh processes on an
+           empty (cold), then filled (warm) JAX cache that both sides share
   sweep    one vmapped 8-value x 4-seed grid vs the same 32 configs run one after another
   compile  per env's preset, in fresh processes: XLA compile seconds and wall-clock to the
            first update, with an empty persistent cache (cold) and with it filled (warm)
@@ -51,6 +52,7 @@ from experiments.bench.race import (
     RACE_SIZES,
     RACE_THRESHOLDS,
     brax_race,
+    race_with_caches,
     brax_steps_per_s,
     race_options,
     race_threshold,
@@ -320,6 +322,13 @@ def main(argv=None) -> None:
     sizes = "; ".join(f"{e}: {n:,} envs, {t:,} steps" for e, (n, t) in RACE_SIZES.items())
     p.add_argument("--race-steps", type=int, default=None, help=f"env steps per side; default per env: {sizes}")
     p.add_argument("--race-evals", type=int, default=25, help="return reports per side in the race")
+    p.add_argument(
+        "--race-caches",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="race twice in fresh processes, on an empty then a filled JAX cache shared by both sides "
+        "(--no-race-caches: once, in this process)",
+    )
     p.add_argument("--race-num-envs", type=int, default=None, help="default per env (see --race-steps)")
     p.add_argument(
         "--race-threshold",
@@ -614,7 +623,7 @@ def run_race(b: Bench) -> None:
         num_envs, steps = RACE_SIZES[e]
         b.add(
             "race",
-            brax_race(
+            (race_with_caches if b.args.race_caches else brax_race)(
                 e,
                 b.args.race_num_envs or num_envs,
                 b.args.race_steps or steps,

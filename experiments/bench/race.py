@@ -1,9 +1,19 @@
 """The race against Brax's PPO (`python -m experiments.bench --sections race`): ours and
-Brax's trained on one env in one process, each side's time to a return threshold (compile
-included), final return and env steps/s after compile."""
+Brax's trained on one env in one process, each side's time to a return threshold (startup
+included and excluded), final return and env steps/s after compile.
+
+Startup is what a side spends before its first update runs at speed: ours, building the
+learner, its initial state and compiling its update program (timed, ahead of time); Brax,
+its time to its first progress report (setup, the evaluator's compile and the evaluation
+before training) plus its training epoch's compile, estimated as the first epoch's time less
+that epoch's steps at Brax's own later speed. `race_with_caches` runs the race in fresh
+processes sharing one JAX persistent compilation cache, first empty (cold), then filled
+(warm): both sides get the same cache, so the warm race is what a rerun costs either user."""
 
 from __future__ import annotations
 
+import json
+import tempfile
 import time
 
 import jax
@@ -83,6 +93,22 @@ def brax_times_without_evals(times: list[float], steps: list[int], train_sps: li
     return [float(t) for t in times[0] + np.concatenate([[0.0], np.cumsum(epochs)])]
 
 
+def brax_startup_s(times: list[float], steps: list[int], train_sps: list[float]) -> float:
+    """Brax's startup (see the module's doc): its first report's time plus the training compile
+    in its first epoch, (steps[1] - steps[0]) * (1 / train_sps[0] - 1 / later speed); nan with
+    fewer than two epochs."""
+    if len(train_sps) < 2 or len(steps) < 2:
+        return float("nan")
+    epoch = steps[1] - steps[0]
+    return float(times[0] + max(epoch / train_sps[0] - epoch / brax_steps_per_s(train_sps), 0.0))
+
+
+def after(t: float | None, startup: float) -> float | None:
+    """A time to the threshold with the startup taken out (None: never reached; 0 when reached
+    before training ran, by the untrained policy's first evaluation)."""
+    return None if t is None or not np.isfinite(startup) else float(max(t - startup, 0.0))
+
+
 def brax_race(
     env_name: str, num_envs: int, total_steps: int, threshold: float | None, quick: bool, env_options: dict, evals: int
 ) -> dict:
@@ -110,12 +136,13 @@ def brax_race(
     # (the chunk length is static), as Brax too rounds its epochs up.
     chunk = -(-cfg.num_updates // evals)
 
-    # Our run with the host loop in chunks, timing each (includes compile, as Brax's does).
+    # Our run with the host loop in chunks, timing each (startup included, as Brax's is).
     learner = make_learner(env, cfg)
     state = jax.jit(learner.init)(cfg, jax.random.PRNGKey(0))
-    run = jax.jit(learner.updates, static_argnums=2)
+    run = jax.jit(learner.updates, static_argnums=2).lower(cfg, state, chunk).compile()
+    startup = time.time() - t0
     for done in range(chunk, cfg.num_updates + chunk, chunk):
-        state, m = run(cfg, state, chunk)
+        state, m = run(cfg, state)
         m = jax.device_get(m)
         times.append(time.time() - t0)
         rets.append(float(m["episode_return"][-1]))
@@ -132,6 +159,11 @@ def brax_race(
         return hit[0] if hit else None
 
     ours_sps, brax_sps = chunk_steps_per_s(steps, times), brax_steps_per_s(brax["train_sps"])
+    ours_time = first_time(times, rets)
+    brax_without_evals = first_time(
+        brax_times_without_evals(brax["times"], brax["steps"], brax["train_sps"]), brax["returns"]
+    )
+    brax_startup = brax_startup_s(brax["times"], brax["steps"], brax["train_sps"])
     return {
         "env": env_name,
         "env_options": env_options,
@@ -143,7 +175,9 @@ def brax_race(
         "ours": {
             "wall_s": ours_wall,
             "final_return": rets[-1],
-            "time_to_threshold_s": first_time(times, rets),
+            "time_to_threshold_s": ours_time,
+            "startup_s": startup,
+            "time_to_threshold_after_startup_s": after(ours_time, startup),
             "steps_per_s": ours_sps,
             "curve": list(zip(steps, times, rets)),
         },
@@ -151,12 +185,60 @@ def brax_race(
             "wall_s": brax["wall_s"],
             "final_return": brax["returns"][-1],
             "time_to_threshold_s": first_time(brax["times"], brax["returns"]),
-            "time_to_threshold_without_evals_s": first_time(
-                brax_times_without_evals(brax["times"], brax["steps"], brax["train_sps"]), brax["returns"]
-            ),
+            "time_to_threshold_without_evals_s": brax_without_evals,
+            "startup_s": brax_startup,  # estimated (see brax_startup_s)
+            "time_to_threshold_after_startup_s": after(brax_without_evals, brax_startup),
             "steps_per_s": brax_sps,
             "epoch_steps_per_s": brax["train_sps"],  # Brax's own training/sps, evaluation excluded
             "curve": list(zip(brax["steps"], brax["times"], brax["returns"])),
         },
         "note": "ours: mean return of training episodes; Brax: its eval/episode_reward (stochastic eval)",
+    }
+
+
+_RACE_PROBE = """
+import json, sys
+from ppo_mjx import compile_cache
+compile_cache.enable(sys.argv[1])
+from experiments.bench.race import brax_race
+print("RESULT", json.dumps(brax_race(**json.loads(sys.argv[2]))))
+"""
+CACHES = ("cold", "warm")
+
+
+def race_with_caches(
+    env_name: str, num_envs: int, total_steps: int, threshold: float | None, quick: bool, env_options: dict, evals: int
+) -> dict:
+    """`brax_race` in a fresh process on an empty JAX compilation cache, then in another on
+    the same, filled cache: the cold race's row, with the warm race's under "warm" (raced to
+    the cold race's threshold, so both race to one return)."""
+    from experiments.bench.compile import _run
+
+    args = dict(
+        env_name=env_name,
+        num_envs=num_envs,
+        total_steps=total_steps,
+        threshold=threshold,
+        quick=quick,
+        env_options=env_options,
+        evals=evals,
+    )
+    with tempfile.TemporaryDirectory() as cache:
+        cold = _run(_RACE_PROBE, cache, json.dumps(args))
+        warm = _run(_RACE_PROBE, cache, json.dumps({**args, "threshold": cold["threshold"]}))
+    keep = (
+        "wall_s",
+        "final_return",
+        "time_to_threshold_s",
+        "time_to_threshold_without_evals_s",
+        "startup_s",
+        "time_to_threshold_after_startup_s",
+    )
+    return {
+        **cold,
+        "cache": "cold",
+        "warm": {
+            "threshold": warm["threshold"],
+            **{side: {k: warm[side][k] for k in keep if k in warm[side]} for side in ("ours", "brax")},
+        },
     }

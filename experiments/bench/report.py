@@ -99,6 +99,37 @@ def _race_goal_ratio(race: dict) -> float:
     return min(ratios)
 
 
+def _race_caches_table(b: dict) -> list[str]:
+    """The race's times to its threshold with startup included and excluded, on the cold and
+    the warm cache (both sides share one JAX compilation cache; Brax without its evaluations)."""
+    lines = [
+        "Startup and caches: each race in a fresh process on one JAX compilation cache that both sides "
+        "share, first empty (cold), then filled (warm). Startup: ours, the learner's build and its "
+        "update's compile; Brax, its first report plus its first epoch's compile (estimated). Brax's times "
+        "leave out its evaluation passes after the first.",
+        "",
+        "| cache | ours startup s | ours to threshold s (excl. startup) | Brax startup s | "
+        "Brax to threshold s (excl. startup) | Brax / ours incl. startup | Brax / ours excl. startup |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for cache, r in (("cold", b), ("warm", b["warm"])):
+        ours, brax = r["ours"], r["brax"]
+        incl = _ratio(brax.get("time_to_threshold_without_evals_s"), ours["time_to_threshold_s"])
+        excl = _ratio(brax.get("time_to_threshold_after_startup_s"), ours.get("time_to_threshold_after_startup_s"))
+        lines.append(
+            f"| {cache} | {_f(ours.get('startup_s'))} | {_f(ours['time_to_threshold_s'])} "
+            f"({_f(ours.get('time_to_threshold_after_startup_s'))}) | {_f(brax.get('startup_s'))} | "
+            f"{_f(brax.get('time_to_threshold_without_evals_s'))} "
+            f"({_f(brax.get('time_to_threshold_after_startup_s'))}) | {_f(incl)} | {_f(excl)} |"
+        )
+    return lines + [""]
+
+
+def _ratio(brax: float | None, ours: float | None) -> float | None:
+    """Brax's time over ours (> 1: ours is faster); None where either never reached the threshold."""
+    return brax / ours if brax is not None and ours is not None and ours > 0 else None
+
+
 def _untrained_meets(race: dict) -> str | None:
     """Why a race measures no learning, or None: Brax's first evaluation, of its untrained
     policy at step 0, already meets the threshold (as when neither side learns and the common
@@ -319,6 +350,8 @@ def markdown(res: dict, previous: str = "") -> str:
         no_race = _untrained_meets(b)
         no_race = f" **Not a race:** {no_race}; it is left out of the race goal." if no_race else ""
         out += ["", f"{b['note']}.{speed}{_invalid(b, sentence=True)}{no_race}", ""]
+        if "warm" in b:
+            out += _race_caches_table(b)
     if "sweep" in res:
         s = res["sweep"]
         out += [
