@@ -212,9 +212,10 @@ def recompute(records: list[dict]) -> list[dict]:
     return decide([{**r, **rerun(r)} for r in records])
 
 
-def save(path: str, decided: list[dict], sources: dict[str, dict]) -> None:
+def save(path: str, decided: list[dict], sources: dict[str, dict], family_size: int | None = None) -> None:
     """Decided claims, each with the inputs of its test (the per-seed data), and the provenance
-    of every study they came from ({study: {"dir", "provenance"}}), as one JSON file (docs/data/)."""
+    of every study they came from ({study: {"dir", "provenance"}}), as one JSON file (docs/data/);
+    `family_size` as given to `decide`."""
     import json
     import os
 
@@ -234,7 +235,10 @@ def save(path: str, decided: list[dict], sources: dict[str, dict]) -> None:
         json.dump(
             clean(
                 {
-                    "rule": "Holm over every claim in this file; agrees / disagrees at adjusted p < 0.05",
+                    "rule": "Holm over every claim in this file"
+                    + (f" and the family's others, not run (p = 1): {family_size} in all" if family_size else "")
+                    + "; agrees / disagrees at adjusted p < 0.05",
+                    **({"family_size": family_size} if family_size else {}),
                     "sources": sources,
                     "claims": decided,
                 }
@@ -245,21 +249,24 @@ def save(path: str, decided: list[dict], sources: dict[str, dict]) -> None:
         f.write("\n")
 
 
-def holm(ps: Sequence[float]) -> list[float]:
-    """Holm's step-down adjusted p-values (NaN stays NaN and does not count as a test)."""
+def holm(ps: Sequence[float], family_size: int | None = None) -> list[float]:
+    """Holm's step-down adjusted p-values (NaN stays NaN and does not count as a test). With
+    `family_size`, the family's claims not among `ps` (not run) count as tests with p = 1, so
+    an adjusted p does not depend on how much of the family has run (conservative)."""
     ps = np.asarray(ps, float)
     out = np.full(ps.shape, np.nan)
     idx = [i for i in np.argsort(ps) if np.isfinite(ps[i])]
-    m, running = len(idx), 0.0
+    m, running = max(len(idx), family_size or 0), 0.0
     for k, i in enumerate(idx):
         running = max(running, min(1.0, (m - k) * ps[i]))
         out[i] = running
     return out.tolist()
 
 
-def decide(results: list[dict]) -> list[dict]:
-    """Each claim's verdict from its Holm-adjusted p over `results` (the claims of one report)."""
-    adjusted = holm([r["p"] for r in results])
+def decide(results: list[dict], family_size: int | None = None) -> list[dict]:
+    """Each claim's verdict from its Holm-adjusted p over `results` (the claims of one report;
+    `family_size`: its registered size, see `holm`)."""
+    adjusted = holm([r["p"] for r in results], family_size)
     out = []
     for r, q in zip(results, adjusted):
         if not np.isfinite(q) or q >= ALPHA:
@@ -268,6 +275,20 @@ def decide(results: list[dict]) -> list[dict]:
             v = "agrees" if r["effect"] > 0 else "disagrees"
         out.append({**r, "p_holm": q, "verdict": v})
     return out
+
+
+def table(decided: list[dict]) -> list[str]:
+    """A markdown claims table: study, claim, verdict, effect (95% CI), n, p, Holm p; one row
+    per claim (tests/test_claims_registry.py checks each against the data)."""
+    cell = lambda text: text.replace("|", "\\|")  # a "|" would end the cell
+    lines = ["| study | claim | verdict | effect (95% CI) | n | p | Holm p |", "|---|---|---|---|---|---|---|"]
+    for c in decided:
+        unit = cell(f" {c['unit']}") if c.get("unit") else ""
+        lines.append(
+            f"| {c['study']} | {cell(c['claim'])} | **{c['verdict']}** | {num(c['effect'])} "
+            f"({num(c['ci'][0])} to {num(c['ci'][1])}){unit} | {c['n']} | {num(c['p'])} | {num(c['p_holm'])} |"
+        )
+    return lines
 
 
 def num(v: float) -> str:

@@ -140,8 +140,8 @@ def _report1(task: str) -> list[Registered]:
             "clip_ratio",
             "low ε helped (lowest against highest ε)",
             "final return",
-            "lowest vs highest ε",
-            "lower",
+            "lowest ε vs highest ε",
+            "higher",  # the lowest ε's final return above the highest's (the direction of the quantity)
             "arms",
         ),
         (
@@ -171,7 +171,7 @@ def _report1(task: str) -> list[Registered]:
             d,
             test,
             evaluation="training episodes, per seed",
-            stale=True,
+            stale=task == "lift",  # lift's studies ran before the 2026-12-18 fixes; reach's reran on the GPU plan
             plan_step=plan,
         )
         for s, claim, q, arms, d, test in rows
@@ -302,6 +302,11 @@ REGISTRY: list[Registered] = [
         family="sweep gamma",
     ),
 ]
+
+
+def family_size(family: str) -> int:
+    """The number of registered claims decided in `family` (post-hoc comparisons are outside)."""
+    return sum(e.family_name() == family and not e.posthoc for e in REGISTRY)
 
 
 def data_claims(docs: str) -> dict[tuple[str, str], dict]:

@@ -18,10 +18,14 @@ import shutil
 
 import numpy as np
 
-from experiments import claims
+from experiments import claims, claims_registry
 from experiments.studies import CLAIMS, ORDER, REPORT_TAKEAWAYS
 
 BEGIN, END = "<!-- studies -->", "<!-- /studies -->"
+DATA = os.path.join("data", "report1_claims.json")  # under docs/: every decided claim with its per-seed inputs
+FAMILY = "report 1"  # the registry's Holm family of these claims
+TASKS = {"franka_reach": "reach", "franka_lift": "lift"}
+TABLE_HEADING = "Report 1's claims, decided together"
 
 
 def study_claims(study: str, summary: dict) -> list[dict]:
@@ -54,11 +58,25 @@ def study_claims(study: str, summary: dict) -> list[dict]:
                 lo, hi = order[0], order[-1]
                 good, bad = (lo, hi) if how == "lower" else (hi, lo)
                 result = claims.tested(
-                    "arms", a=per_seed("final_return_per_seed", good), b=per_seed("final_return_per_seed", bad)
+                    "arms",
+                    a=per_seed("final_return_per_seed", good),
+                    b=per_seed("final_return_per_seed", bad),
+                    better="higher",
                 )
                 result["unit"] = "final return"
-        out.append({**result, "claim": text, "study": study})
+        out.append({**result, "claim": text, "study": registry_study(study, summary)})
     return out
+
+
+def registry_study(study: str, summary: dict) -> str:
+    """The registry's name of a report-1 study ("report 1: reach gamma")."""
+    return f"report 1: {TASKS.get(summary['env'], summary['env'])} {study}"
+
+
+def _owns(key: str, study: str) -> bool:
+    """Whether the section headed `key` ("### gamma on franka_reach") is registry study `study`."""
+    name, _, env = key[4:].partition(" on ")
+    return study == f"report 1: {TASKS.get(env, env)} {name}"
 
 
 def _number(v) -> float:
@@ -83,7 +101,9 @@ def section(study_dir: str, docs: str, verdicts: list[dict]) -> str:
     )
     plot = os.path.join(docs, "figures", f"{tag}.png")
     os.makedirs(os.path.dirname(plot), exist_ok=True)
-    shutil.copy(os.path.join(study_dir, "learning_curve.png"), plot)
+    curve = os.path.join(study_dir, "learning_curve.png")
+    if os.path.exists(curve) or not os.path.exists(plot):  # a study filed from its data alone keeps its figure
+        shutil.copy(curve, plot)
     theirs = REPORT_TAKEAWAYS[study][1] if study else "–"
     lines = [
         f"### {summary['name']} ({len(summary['seeds'])} seeds)",
@@ -109,7 +129,7 @@ def _key(section_text: str) -> str:
 
 def _sections(block: str) -> dict[str, str]:
     """The study sections ("### ..." up to the next one) of a generated block, by _key."""
-    parts = block.split("\n### ")[1:]
+    parts = [part for part in block.split("\n### ")[1:] if not part.startswith(TABLE_HEADING)]  # remade each time
     return {_key("### " + part): "### " + part.rstrip("\n") + "\n" for part in parts}
 
 
@@ -143,11 +163,41 @@ def main(argv=None) -> None:
         study_claims(_study(d), json.load(open(os.path.join(d, "summary.json")))) if _study(d) else []
         for d in study_dirs
     ]
-    decided = iter(claims.decide([c for group in tested for c in group]))  # Holm over the report's claims
-    for d, group in zip(study_dirs, tested):
-        new = section(d, docs, [next(decided) for _ in group])
+    # Holm over the registry's family: these claims, those of studies reported before (kept in the
+    # data file) and the family's claims not run yet (p = 1)
+    path = os.path.join(docs, DATA)
+    new_studies = {c["study"] for group in tested for c in group}
+    kept = json.load(open(path)) if os.path.exists(path) else {"claims": [], "sources": {}}
+    records = [c for c in kept["claims"] if c["study"] not in new_studies] + [c for group in tested for c in group]
+    order = list(dict.fromkeys([c["study"] for c in kept["claims"]] + [c["study"] for c in records]))
+    records.sort(key=lambda c: order.index(c["study"]))  # a study given again keeps its place (stable sort)
+    size = claims_registry.family_size(FAMILY)
+    decided = claims.decide([{k: v for k, v in c.items() if k not in ("verdict", "p_holm")} for c in records], size)
+    sources = dict(kept["sources"])
+    for d in study_dirs:
+        summary = json.load(open(os.path.join(d, "summary.json")))
+        if _study(d):
+            sources[registry_study(_study(d), summary)] = {"dir": d, "provenance": summary.get("provenance")}
+    claims.save(path, decided, sources, size)
+    for d in study_dirs:
+        summary = json.load(open(os.path.join(d, "summary.json")))
+        mine = [c for c in decided if _study(d) and c["study"] == registry_study(_study(d), summary)]
+        new = section(d, docs, mine)
         sections[_key(new)] = new
-    body = "\n".join([BEGIN, "## Hyperparameter studies (report 1)", ""] + list(sections.values()) + [END])
+    for c in decided:  # a kept section's claim lines, decided again with the new claims
+        line = re.compile(rf'^- \*\*Claim "{re.escape(c["claim"])}":\*\* .*$', flags=re.M)
+        for key in [k for k in sections if _owns(k, c["study"])]:
+            sections[key] = line.sub(lambda m, c=c: f'- **Claim "{c["claim"]}":** {claims.describe(c)}', sections[key])
+    table = [
+        f"### {TABLE_HEADING} (Holm over the registry's {size} claims of report 1; those not run count with p = 1)",
+        "",
+        f"Per-seed data of every test: [{DATA}]({DATA}); `tests/test_claims_registry.py` recomputes each verdict "
+        "from it with scipy, independently of `experiments.claims`.",
+        "",
+        *claims.table(decided),
+        "",
+    ]
+    body = "\n".join([BEGIN, "## Hyperparameter studies (report 1)", ""] + table + list(sections.values()) + [END])
     text = (
         text[: text.index(BEGIN)] + body + text[text.index(END) + len(END) :]
         if BEGIN in text

@@ -87,13 +87,7 @@ def collect(dirs: list[str]) -> tuple[list[dict], dict[str, dict]]:
     return claims.recompute(records), sources
 
 
-def cell(text: str) -> str:
-    """Text for a markdown table cell (a "|" would end the cell)."""
-    return text.replace("|", "\\|")
-
-
 def markdown(decided: list[dict], sources: dict[str, dict], command: str) -> str:
-    num = claims.num
     lines = [
         BEGIN,
         f"### Report 2's claims, decided together (generated: `{command}`)",
@@ -105,14 +99,7 @@ def markdown(decided: list[dict], sources: dict[str, dict], command: str) -> str
     for study, s in sources.items():
         made = s["provenance"]
         lines.append(f"- {study}: " + (provenance.line(made) if made else "provenance not recorded"))
-    lines += ["", "| study | claim | verdict | effect (95% CI) | n | p | Holm p |", "|---|---|---|---|---|---|---|"]
-    for c in decided:
-        unit = cell(f" {c['unit']}") if c.get("unit") else ""
-        lines.append(
-            f"| {c['study']} | {cell(c['claim'])} | **{c['verdict']}** | {num(c['effect'])} "
-            f"({num(c['ci'][0])} to {num(c['ci'][1])}){unit} | {c['n']} | {num(c['p'])} | {num(c['p_holm'])} |"
-        )
-    return "\n".join(lines + [END])
+    return "\n".join(lines + [""] + claims.table(decided) + [END])
 
 
 def write(dirs: list[str], results: str = "docs/results.md", update: bool = False) -> list[dict]:

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from experiments import campaign
+from experiments import campaign, claims_registry
 from experiments.claims_registry import REGISTRY, data_claims, status
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -77,12 +77,14 @@ def holm(ps: list[float]) -> list[float]:
     return out
 
 
-def problems_of_file(records: list[dict]) -> list[str]:
+def problems_of_file(records: list[dict], family_size: int | None = None) -> list[str]:
     """Where a data file's published effect, p, adjusted p or verdict differs from the
-    independent recomputation (Holm over the file's family: every claim in it)."""
+    independent recomputation (Holm over the file's family: every claim in it, and, where the
+    file names its registered `family_size`, the family's claims not run, at p = 1)."""
     found = []
     recomputed = [p_value(c["kind"], c["inputs"]) for c in records]
-    adjusted = holm([p for _, p, _ in recomputed])
+    padding = [1.0] * max(0, (family_size or 0) - len(records))
+    adjusted = holm([p for _, p, _ in recomputed] + padding)[: len(records)]
     for c, (effect, p, n), p_holm in zip(records, recomputed, adjusted):
         verdict = "inconclusive" if not p_holm < 0.05 else ("agrees" if effect > 0 else "disagrees")
         for name, mine, theirs in (("effect", effect, c["effect"]), ("p", p, c["p"]), ("Holm p", p_holm, c["p_holm"])):
@@ -122,7 +124,12 @@ FILES = sorted(glob.glob(os.path.join(DOCS, "data", "*_claims.json")))
 
 @pytest.mark.parametrize("path", FILES, ids=[os.path.basename(p) for p in FILES])
 def test_every_published_verdict_is_recomputed_independently(path):
-    assert problems_of_file(json.load(open(path))["claims"]) == []
+    saved = json.load(open(path))
+    assert problems_of_file(saved["claims"], saved.get("family_size")) == []
+    if "family_size" in saved:  # the registry's size of the family, not what has run
+        keys = {(c["study"], c["claim"]) for c in saved["claims"]}
+        family = {e.family_name() for e in REGISTRY if e.key in keys}
+        assert len(family) == 1 and saved["family_size"] == claims_registry.family_size(family.pop())
 
 
 @pytest.mark.parametrize("path", FILES, ids=[os.path.basename(p) for p in FILES])

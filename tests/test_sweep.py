@@ -225,14 +225,16 @@ def test_report_collects_summaries(lr_sweep, tmp_path):
     # each claim tested as stated: the diverged lr point leaves no seed finite at every point
     assert '**Claim "higher η helped":** **inconclusive**' in text
     assert '**Claim "higher η converges faster":** **' in text and "Holm-adjusted" in text
+    sections = lambda t: t.count("### ") - t.count("### " + report.TABLE_HEADING)  # the claims table is one heading
+    assert text.count("### " + report.TABLE_HEADING) == 1 and "| **inconclusive** |" in text
     report.main([str(tmp_path / "reach"), "--out", str(doc)])  # regenerating replaces, not appends
-    assert doc.read_text().count("### ") == 1
+    assert sections(doc.read_text()) == 1
     # a section of the same study and task from an older run (other seeds, no plot) is replaced too
     name = json.load(open(study / "summary.json"))["name"]
     stale = f"### {name} (3 seeds)\n\n**No current verdict** (stale).\n"
     doc.write_text(doc.read_text().replace("### ", stale + "\n### ", 1))
     report.main([str(tmp_path / "reach"), "--out", str(doc)])
-    assert doc.read_text().count("### ") == 1 and "stale" not in doc.read_text()
+    assert sections(doc.read_text()) == 1 and "stale" not in doc.read_text()
     # another task's study is added next to it, and the first one's section is kept as it was
     shutil.copytree(study, tmp_path / "lift" / "gamma")
     lift_summary = json.load(open(tmp_path / "lift" / "gamma" / "summary.json"))
@@ -240,7 +242,8 @@ def test_report_collects_summaries(lr_sweep, tmp_path):
     json.dump(lift_summary, open(tmp_path / "lift" / "gamma" / "summary.json", "w"))
     report.main([str(tmp_path / "lift"), "--out", str(doc)])
     both = doc.read_text()
-    assert both.count("### ") == 2 and text[text.index("### ") : text.index("<!-- /studies -->")] in both
+    first = text.index(f"### {name} (")  # the first study's section, after the claims table
+    assert sections(both) == 2 and text[first : text.index("<!-- /studies -->")] in both
     assert (tmp_path / "docs" / "figures" / "lift_gamma.png").exists()
     report.main([str(tmp_path / "reach"), "--out", str(doc)])  # regenerating one keeps the text as it was
     assert doc.read_text() == both
