@@ -25,25 +25,16 @@ import os
 
 import numpy as np
 
+import envs
+from envs.biped import GAIT_METRICS
 from experiments import claims, stats, sweep
 from ppo_mjx import cli, presets, provenance
 
 STUDY = "gait study biped"
 PRESET = "biped_gait"
 TERMS = tuple(presets.BIPED_GAIT_WEIGHTS)
-METRICS = (
-    "distance",
-    "mean_speed",
-    "flight",
-    "single_support",
-    "double_support",
-    "cadence",
-    "stride_length",
-    "pitch_range",
-    "torque_rms",
-    "contact_symmetry",
-    "fell",
-)
+METRICS = ("distance", *GAIT_METRICS, "fell")  # what the table reports, per arm
+ARMS = ("report", "gait")
 # (metric, the way the gait arm should go, the fraction of the report arm it is held against, the claim)
 CLAIMS = (
     ("flight", "lower", 0.5, "the gait reward halves the time in flight"),
@@ -53,8 +44,6 @@ CLAIMS = (
 
 def report_weights() -> dict[str, float]:
     """The report's reward table over TERMS: the biped's defaults (gait terms 0)."""
-    import envs
-
     return {t: float(envs.get_class("biped").REWARD_WEIGHTS[t]) for t in TERMS}
 
 
@@ -62,9 +51,6 @@ def grid() -> dict[str, list]:
     """{reward_weights.TERM: [report, gait]}: two points whose weights move together."""
     report, gait = report_weights(), presets.BIPED_GAIT_WEIGHTS
     return {f"reward_weights.{t}": [report[t], float(gait[t])] for t in TERMS}
-
-
-ARMS = ("report", "gait")
 
 
 def train(out: str, seeds: int, overrides: dict, env_options: dict, max_seconds=None, resume=False) -> bool:

@@ -76,7 +76,7 @@ def registry_study(study: str, summary: dict) -> str:
 def _owns(key: str, study: str) -> bool:
     """Whether the section headed `key` ("### gamma on franka_reach") is registry study `study`."""
     name, _, env = key[4:].partition(" on ")
-    return study == f"report 1: {TASKS.get(env, env)} {name}"
+    return study == registry_study(name, {"env": env})
 
 
 def _number(v) -> float:
@@ -159,10 +159,9 @@ def main(argv=None) -> None:
     text = open(args.out).read() if os.path.exists(args.out) else "# Results\n\n"
     # a study reported before and not given now keeps its section; one given again is replaced in place
     sections = _sections(text[text.index(BEGIN) : text.index(END)]) if BEGIN in text else {}
-    tested = [
-        study_claims(_study(d), json.load(open(os.path.join(d, "summary.json")))) if _study(d) else []
-        for d in study_dirs
-    ]
+    summaries = {d: json.load(open(os.path.join(d, "summary.json"))) for d in study_dirs}
+    names = {d: registry_study(_study(d), summaries[d]) for d in study_dirs if _study(d)}  # report 1's studies
+    tested = [study_claims(_study(d), summaries[d]) if d in names else [] for d in study_dirs]
     # Holm over the registry's family: these claims, those of studies reported before (kept in the
     # data file) and the family's claims not run yet (p = 1)
     path = os.path.join(docs, DATA)
@@ -173,16 +172,10 @@ def main(argv=None) -> None:
     records.sort(key=lambda c: order.index(c["study"]))  # a study given again keeps its place (stable sort)
     size = claims_registry.family_size(FAMILY)
     decided = claims.decide([{k: v for k, v in c.items() if k not in ("verdict", "p_holm")} for c in records], size)
-    sources = dict(kept["sources"])
-    for d in study_dirs:
-        summary = json.load(open(os.path.join(d, "summary.json")))
-        if _study(d):
-            sources[registry_study(_study(d), summary)] = {"dir": d, "provenance": summary.get("provenance")}
+    sources = {**kept["sources"], **{names[d]: {"dir": d, "provenance": summaries[d].get("provenance")} for d in names}}
     claims.save(path, decided, sources, size)
     for d in study_dirs:
-        summary = json.load(open(os.path.join(d, "summary.json")))
-        mine = [c for c in decided if _study(d) and c["study"] == registry_study(_study(d), summary)]
-        new = section(d, docs, mine)
+        new = section(d, docs, [c for c in decided if c["study"] == names.get(d)])
         sections[_key(new)] = new
     for c in decided:  # a kept section's claim lines, decided again with the new claims
         line = re.compile(rf'^- \*\*Claim "{re.escape(c["claim"])}":\*\* .*$', flags=re.M)

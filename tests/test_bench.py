@@ -103,7 +103,7 @@ def test_bench_compile_parts_time_each_part_and_each_cut_loop():
     from experiments.bench import compile as bench_compile
     from experiments.bench.report import PARTS, markdown
 
-    parts = bench_compile._run(bench_compile._PARTS, "pendulum", "16", "1")
+    parts = bench_compile.run_probe(bench_compile._PARTS, "pendulum", "16", "1")
     assert set(parts) == set(PARTS) and all(v > 0 for v in parts.values())
     from experiments.bench import device_info
 

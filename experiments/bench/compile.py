@@ -57,7 +57,7 @@ STARTS = {
 
 
 def _probe(env: str, preset: str, num_envs: int, quick: bool, cache: str, environ: dict) -> dict:
-    return _run(_PROBE, env, preset, str(num_envs), "1" if quick else "0", cache, environ=environ)
+    return run_probe(_PROBE, env, preset, str(num_envs), "1" if quick else "0", cache, environ=environ)
 
 
 # Where a cold compile goes: the XLA compile seconds of the update's parts, and of the whole
@@ -101,7 +101,7 @@ print("RESULT", json.dumps(parts))
 """
 
 
-def _run(script: str, *args: str, environ: dict | None = None) -> dict:
+def run_probe(script: str, *args: str, environ: dict | None = None) -> dict:
     """Run a probe script in a fresh process (with `environ` added); its last "RESULT {json}" line."""
     proc = subprocess.run(
         [sys.executable, "-c", script, *args],
@@ -136,4 +136,4 @@ def measure_compile(env: str, preset: str, num_envs: int, quick: bool, parts: bo
         warm_exe_loaded=runs["warm_exe"]["executables_loaded"],
         store_exe_loaded=runs["store"]["executables_loaded"],
     )
-    return {**row, "parts_compile_s": _run(_PARTS, env, str(num_envs), "1" if quick else "0")} if parts else row
+    return {**row, "parts_compile_s": run_probe(_PARTS, env, str(num_envs), "1" if quick else "0")} if parts else row

@@ -212,7 +212,7 @@ def race_with_caches(
     """`brax_race` in a fresh process on an empty JAX compilation cache, then in another on
     the same, filled cache: the cold race's row, with the warm race's under "warm" (raced to
     the cold race's threshold, so both race to one return)."""
-    from experiments.bench.compile import _run
+    from experiments.bench.compile import run_probe
 
     args = dict(
         env_name=env_name,
@@ -224,8 +224,8 @@ def race_with_caches(
         evals=evals,
     )
     with tempfile.TemporaryDirectory() as cache:
-        cold = _run(_RACE_PROBE, cache, json.dumps(args))
-        warm = _run(_RACE_PROBE, cache, json.dumps({**args, "threshold": cold["threshold"]}))
+        cold = run_probe(_RACE_PROBE, cache, json.dumps(args))
+        warm = run_probe(_RACE_PROBE, cache, json.dumps({**args, "threshold": cold["threshold"]}))
     keep = (
         "wall_s",
         "final_return",
