@@ -744,6 +744,32 @@ def campaign_block(filed: dict) -> str:
     return "\n".join(lines + ["", END])
 
 
+def fileable(step: dict) -> bool:
+    """Whether ingest files the step: a finished one, or a failed bench whose sections that ran
+    to the end were merged into its benchmarks.json before the failure (filed as "partial", so
+    that the step is not current and the next campaign runs it again)."""
+    return step["status"] == "done" or (step["status"] == "failed" and step["kind"] == "bench")
+
+
+def bench_sections(step_dir: str) -> list[str]:
+    """The sections a bench step measured in its run, in order: those whose rows its log printed
+    (`[bench] SECTION {...}`) and whose benchmarks*.json holds them."""
+    log_path = os.path.join(step_dir, "log.txt")
+    if not os.path.exists(log_path) or not glob.glob(os.path.join(step_dir, "benchmarks*.json")):
+        return []
+    printed = [line.split()[1] for line in open(log_path, errors="replace") if line.startswith("[bench] ")]
+    kept = set().union(*(json.load(open(f)) for f in glob.glob(os.path.join(step_dir, "benchmarks*.json"))))
+    return [name for name in dict.fromkeys(printed) if name in kept]
+
+
+def failure(step_dir: str) -> str:
+    """The last error line of a step's log (an exception's `Type: message`), shortened."""
+    lines = [line.strip() for line in open(os.path.join(step_dir, "log.txt"), errors="replace")]
+    errors = [line for line in lines if line.partition(":")[0].endswith(("Error", "Exception"))]
+    text = (errors or ["see its log.txt"])[-1]
+    return f"`{text[:160]}{'...' if len(text) > 160 else ''}`"
+
+
 def ingest(
     bundle: str,
     docs: str = "docs",
@@ -759,7 +785,7 @@ def ingest(
             provenance.scoped(record["code"], s.get("uses", [])), provenance.scoped(ours, s.get("uses", []))
         )
         for s in record["steps"]
-        if s["status"] == "done"
+        if fileable(s)
     }
     diffs = list(dict.fromkeys(d for ds in step_diffs.values() for d in ds))
     if diffs and not allow_commit:
@@ -777,16 +803,17 @@ def ingest(
     filed = json.load(open(path)) if os.path.exists(path) else {"steps": {}}
     done = {}
     for step in record["steps"]:
-        if step["status"] != "done":
+        src = os.path.join(stage, step["name"])
+        measured = bench_sections(src) if step["status"] == "failed" and fileable(step) else None
+        if step["status"] != "done" and not measured:
             continue
         other = step_diffs[step["name"]]
         line = stamp(record, step) + (f"; **made by other code** ({len(other)} files differ)" if other else "")
-        src = os.path.join(stage, step["name"])
         written = file_step(step["kind"], step["name"], src, docs, line, video_steps)
         done[step["name"]] = {
             "what": step["what"],
             "kind": step["kind"],
-            "status": "done",
+            "status": "done" if step["status"] == "done" else "partial",
             "date": step["attempts"][-1]["started"][:10],
             "commit": record["commit"],
             "code_id": record["code_id"] if not other else None,
@@ -795,7 +822,9 @@ def ingest(
             "device": step["attempts"][-1]["device"],
             "exclusive": step["attempts"][-1]["gpu"]["exclusive"],
             "line": line,
-            "headline": headline(step["kind"], src),
+            "headline": headline(step["kind"], src)
+            if step["status"] == "done"
+            else f"**partial**: sections {', '.join(measured)} measured and merged; then it failed: {failure(src)}",
             "files": [os.path.relpath(w, docs) for w in written],
         }
         print(f"[campaign] filed {step['name']}: {done[step['name']]['headline']}")

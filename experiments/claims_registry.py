@@ -214,7 +214,7 @@ REGISTRY: list[Registered] = [
         sidedness="one-sided per alternative (intersection-union: red must beat each); "
         "refuted if any beats it (Bonferroni)",
         evaluation="training episodes, per seed",
-        plan_step="report2_biped",
+        plan_step="unity_biped",
     ),
     Registered(
         "report 2",
@@ -225,7 +225,7 @@ REGISTRY: list[Registered] = [
         "lower",
         "spread",
         evaluation="training episodes, per seed",
-        plan_step="report2_biped",
+        plan_step="unity_biped",
     ),
     Registered(
         "report 2",

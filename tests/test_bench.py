@@ -483,3 +483,20 @@ def test_bench_will_not_replace_another_platforms_results(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "NVIDIA H100 80GB HBM3 (gpu)" in err and "this run is on cpu" in err and "another --out" in err
     assert kept.read_bytes() == before and not (tmp_path / "benchmarks.md").exists()
+
+
+def test_bench_probe_keeps_the_callers_python_path(tmp_path, monkeypatch):
+    """A probe process finds what the caller's PYTHONPATH holds (the GPU machine installs the
+    dependencies into a --target folder named there; a probe that saw only the project failed
+    to import mujoco in the campaign of 2026-12-22) and the project before it."""
+    from experiments.bench import compile as bench_compile
+
+    (tmp_path / "only_on_callers_path.py").write_text("VALUE = 17\n")
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    script = (
+        "import json, sys, only_on_callers_path, experiments\n"
+        "print('RESULT', json.dumps({'value': only_on_callers_path.VALUE, 'first': sys.path[1]}))"
+    )
+    result = bench_compile.run_probe(script)
+    assert result["value"] == 17
+    assert result["first"] == bench_compile.ROOT

@@ -219,6 +219,53 @@ def test_ingest_refuses_other_code(cut_and_resumed, tmp_path):
     assert ours and all(e["code_id"] is None for e in ours)  # never current for any code
 
 
+def test_ingest_files_the_measured_sections_of_a_failed_bench(cut_and_resumed, tmp_path):
+    """A bench step that failed after some sections had merged their rows (as the compile
+    section's probes did on the GPU on 2026-12-22) is filed as partial, naming the sections and
+    the error, and stays not current; a failed step of another kind is not filed."""
+    import io
+    import tarfile
+
+    out = cut_and_resumed[0]
+    record = json.load(open(os.path.join(out, "campaign.json")))
+    by_name = {s["name"]: s for s in record["steps"]}
+    bench, sweep = dict(by_name["tiny_bench"], status="failed"), dict(by_name["tiny_sweep"], status="failed")
+    record["steps"] = [bench, sweep]
+    rows = {"info": {"device": "cpu"}, "raw": [{"env": "pendulum", "num_envs": 16, "steps_per_s": 1.0}]}
+    log = (
+        '[bench] raw {"env": "pendulum"}\n[bench] compile ...\nTraceback (most recent call last):\n'
+        '  File "x.py", line 1\nRuntimeError: compile probe failed: Traceback\n'
+        "ModuleNotFoundError: No module named 'mujoco'\n"
+    )
+    files = {
+        "tiny_bench/log.txt": log,
+        "tiny_bench/benchmarks_quick.json": json.dumps(rows),
+        "tiny_sweep/log.txt": "ValueError: never filed\n",
+    }
+    blob = io.BytesIO()
+    with tarfile.open(fileobj=blob, mode="w:gz") as tar:
+        for name, text in files.items():
+            info = tarfile.TarInfo(name)
+            info.size = len(text.encode())
+            tar.addfile(info, io.BytesIO(text.encode()))
+    bundle = tmp_path / "bundle"
+    bundle.mkdir()
+    (bundle / "bundle.tar.gz.00").write_bytes(blob.getvalue())
+    (bundle / "campaign.json").write_text(json.dumps(record))
+    docs = tmp_path / "docs"
+    shutil.copytree(DOCS, docs)
+
+    done = campaign.ingest(str(bundle), str(docs), video_steps=0, stage=str(tmp_path / "stage"))
+    assert sorted(done) == ["tiny_bench"]
+    entry = done["tiny_bench"]
+    assert entry["status"] == "partial"
+    assert "sections raw measured" in entry["headline"] and "No module named 'mujoco'" in entry["headline"]
+    assert json.load(open(docs / "benchmarks_quick.json")) == rows
+    assert "| partial |" in open(docs / "results.md").read()
+    plan = [s for s in campaign.load_plan("tiny") if s.name == "tiny_bench"]
+    assert campaign.current_steps(str(docs), record["code"], plan) == {}  # the next campaign runs it again
+
+
 def test_plan_errors_name_the_field(tmp_path):
     plan = tmp_path / "p.toml"
     cases = [
@@ -247,21 +294,23 @@ def test_plan_errors_name_the_field(tmp_path):
 
 def test_default_plan_order():
     """The committed plan's steps in order of value: the campaign issue's order, but with the
-    lift grid at success 0 everywhere (2026-12-22), reach's band acceptance and the bench
-    (7 + 9 min) go before the 23-minute lift acceptance."""
-    names = [s.name for s in campaign.load_plan("default")]
+    lift grid at success 0 everywhere (2026-12-22) and reach's band acceptance first, then the
+    23-minute lift acceptance (no lift run of the current code has been on a GPU; a 26-minute
+    window runs it), then the short steps a smaller window can still run."""
+    plan = campaign.load_plan("default")
+    names = [s.name for s in plan]
     assert names[:8] == [
         "lift_grid",
         "lift_grid_isaac_reset",
         "reach_acceptance_s0",
         "reach_band",
         "reach_band_acceptance_s0",
-        "bench_franka",
         "lift_acceptance_s0",
+        "bench_compile",
         "report1_reach",
     ]
-    assert names.index("report2_biped") < names.index("reach_acceptance_s1")
-    assert all(s.minutes <= 25 for s in campaign.load_plan("default"))  # each fits one GPU window
+    assert names.index("report2_biped") < names.index("unity_biped") < names.index("reach_acceptance_s1")
+    assert all(s.minutes <= 25 for s in plan)  # each fits one GPU window
     assert names[-1] == "bench_franka_throughput"  # a 4-minute window's step, after all the rest
 
 
@@ -379,7 +428,7 @@ def test_every_default_step_names_the_envs_it_uses():
     """A step without `uses` would be rerun after work on any task; only the bench's compile
     section (every preset) depends on all of them."""
     for step in campaign.load_plan("default"):
-        assert step.uses or step.name == "bench_franka", step.name
+        assert step.uses or step.name == "bench_compile", step.name
         for token, env in (("lift", "franka_lift"), ("reach", "franka_reach"), ("biped", "biped")):
             if token in step.name:
                 assert env in step.uses or not step.uses, step.name

@@ -101,6 +101,12 @@ print("RESULT", json.dumps(parts))
 """
 
 
+def search_path() -> str:
+    """PYTHONPATH for a probe: the project first, then the caller's entries (where the
+    dependencies may live, as on the GPU machine, which installs them into a --target folder)."""
+    return os.pathsep.join(p for p in (ROOT, os.environ.get("PYTHONPATH")) if p)
+
+
 def run_probe(script: str, *args: str, environ: dict | None = None) -> dict:
     """Run a probe script in a fresh process (with `environ` added); its last "RESULT {json}" line."""
     proc = subprocess.run(
@@ -108,7 +114,7 @@ def run_probe(script: str, *args: str, environ: dict | None = None) -> dict:
         cwd=ROOT,
         capture_output=True,
         text=True,
-        env={**os.environ, "PYTHONPATH": ROOT, **(environ or {})},
+        env={**os.environ, "PYTHONPATH": search_path(), **(environ or {})},
     )
     lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
     if proc.returncode or not lines:
