@@ -19,8 +19,9 @@ unattended command, carried home in a bundle and filed into docs/ by one more.
         on a CPU machine: refuses a bundle made by other task and learner code (naming the files
         that differ) unless --allow-commit; files every finished step into docs/, stamped with the
         bundle's provenance: acceptance pages, figures and a video rendered from the policy,
-        bench rows (merged on the GPU through the bench's --merge), sweep and study data, and
-        the results.md blocks regenerated.
+        bench rows (merged on the GPU through the bench's --merge; a failed bench's measured
+        sections as "partial"), sweep and study data, the results.md blocks regenerated, and
+        (into the project's own docs/) the README's numbers table (experiments.numbers).
 
 The code fingerprint (provenance.code_fingerprint) hashes the task and learner code
 (provenance.CODE_DIRS, less provenance.FRONT_DOOR), Python by its syntax tree: it needs no git,
@@ -884,6 +885,11 @@ def main(argv=None) -> None:
         else:
             done = ingest(args.bundle, args.docs, args.allow_commit, args.video_steps)
             print(f"[campaign] filed {len(done)} steps into {args.docs}")
+            if os.path.abspath(args.docs) == os.path.join(ROOT, "docs"):  # the README's table reads these docs
+                from experiments import numbers
+
+                numbers.main([])
+                print("[campaign] README.md's numbers regenerated (python -m experiments.numbers)")
     except (ValueError, FileNotFoundError, FileExistsError) as e:
         sys.exit(f"error: {e}")
 

@@ -190,10 +190,11 @@ def readme_problems(readme: str, bench: dict, report2: list[dict]) -> list[str]:
     for env, key in (("pendulum", "pendulum"), ("biped", "biped"), ("franka_reach", "reach"), ("franka_lift", "lift")):
         if key not in printed or abs(float(printed[key]) - race[env]) > 0.006:
             found.append(f"README race {key}: {printed.get(key)} printed, {race[env]:.3f} in benchmarks.json")
+    found += fused_problems(readme, bench)
     verdicts = [c["verdict"] for c in report2]
-    row = next(l for l in readme.splitlines() if l.startswith("| report 2's pendulum claims"))
+    row = next(l for l in readme.splitlines() if l.startswith("| report 2's claims with data"))
     want = (
-        f"{len(verdicts)} tested together",
+        f"({len(verdicts)} of the ",
         f"{verdicts.count('agrees')} agree",
         f"{verdicts.count('disagrees')} refuted",
         f"{verdicts.count('inconclusive')} inconclusive",
@@ -202,11 +203,37 @@ def readme_problems(readme: str, bench: dict, report2: list[dict]) -> list[str]:
     return found
 
 
+def fused_problems(readme: str, bench: dict) -> list[str]:
+    """The fused/raw row against env steps/s in benchmarks.json, divided here: fused over raw of
+    the same env at 4,096 envs, and the resets section's pool columns."""
+    row = next(l for l in readme.splitlines() if l.startswith("| fused training against the env's raw physics"))
+    fused_part, _, pool_part = row.split(" | ")[1].partition("side by side:")
+    found = []
+    for env, key in (("franka_reach", "reach"), ("franka_lift", "lift")):
+        at = [r for section in ("raw", "fused") for r in bench[section] if r["env"] == env and r["num_envs"] == 4096]
+        raw, fused = (next(r["steps_per_s"] for r in at if (r.get("preset") is not None) == f) for f in (False, True))
+        resets = next(r for r in bench["resets"] if r["env"] == env and r["num_envs"] == 4096)
+        pool = resets["fused_steps_per_s"]["pool"] / resets["raw_steps_per_s"]["pool"]
+        for part, want, what in ((fused_part, fused / raw, "fused/raw"), (pool_part, pool, "fused/raw, pool")):
+            printed = re.search(rf"{key} (\d+\.\d+)", part)
+            if not printed or abs(float(printed.group(1)) - want) > 0.0006:
+                found.append(f"README {what} {key}: {printed and printed.group(1)} printed, {want:.4f} in the data")
+    return found
+
+
 def test_readme_numbers_come_from_the_data():
     readme = open(os.path.join(ROOT, "README.md")).read()
     bench = json.load(open(os.path.join(DOCS, "benchmarks.json")))
     report2 = json.load(open(os.path.join(DOCS, "data", "report2_claims.json")))["claims"]
     assert readme_problems(readme, bench, report2) == []
+    from experiments import numbers
+
+    block = readme[readme.index(numbers.BEGIN) : readme.index(numbers.END) + len(numbers.END)]
+    assert block == numbers.table(DOCS)  # `python -m experiments.numbers` wrote every row; none is typed
+    for path in glob.glob(os.path.join(DOCS, "data", "campaign", "*", "acceptance.json")):  # each filed run's
+        r = json.load(open(path))  # final value, as the acceptance wrote it, is in its task's row
+        row = next(l for l in readme.splitlines() if l.startswith(f"| {r['task']} ≥"))
+        assert f"{r['final'][r['metric']]:.3g} at {r['final']['wall_s'] / 60:.1f} min" in row, (path, row)
 
 
 # ------------------------------------------------------------------ the check fails where it should
@@ -242,3 +269,5 @@ def test_mutations_are_caught(tmp_path):
     bench = json.load(open(os.path.join(DOCS, "benchmarks.json")))
     assert readme_problems(readme.replace("3 agree", "4 agree"), bench, records)
     assert readme_problems(readme.replace("biped 1.55×", "biped 2.4×"), bench, records)
+    assert readme_problems(readme.replace("lift 0.869", "lift 0.9"), bench, records)  # an edited fused/raw
+    assert readme_problems(readme.replace("lift 0.842", "lift 0.872"), bench, records)  # the pool's, swapped

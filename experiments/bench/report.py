@@ -196,6 +196,94 @@ def _compiler_options(options: dict) -> str:
     return text + "."
 
 
+def goals(res: dict) -> list[dict]:
+    """The bench's goals measured in `res` (benchmarks.json): per goal of GOALS, in order, its
+    key, text and failure mode, the counted value per label (the lowest valid measurement),
+    the values as shown and the verdict (`met`: "yes", "**no**", "not measured", with gaps)."""
+    races = res.get("race", [])
+
+    def gap(r, race=False):  # why a measurement does not count: "invalid", "not a race" or None
+        return "invalid" if "invalid" in r else "not a race" if race and _untrained_meets(r) else None
+
+    measurements = {  # goal -> (label, value, gap) per measurement
+        "fused": [
+            (r["env"], r.get("ratio_to_raw"), None)
+            for r in res.get("fused", [])
+            if r["num_envs"] == 4096 and r["env"] in ("franka_reach", "franka_lift")
+        ],
+        "resets": [
+            (r["env"], r["ratio_to_raw"]["pool"], None)
+            for r in res.get("resets", [])
+            if r["num_envs"] == 4096 and r["env"] in ("franka_reach", "franka_lift")
+        ],
+        "brax": [(r["env"], r["speedup"], gap(r)) for r in res.get("brax", []) + races if "speedup" in r],
+        "race": [(b["env"], _race_goal_ratio(b), gap(b, race=True)) for b in races],
+        "sweep": [("", res["sweep"]["speedup"], None)] if "sweep" in res else [],
+        # lower is better: stored as limit / value, so >= 1 meets it like the other goals
+        "compile": [
+            (r["env"], 30.0 / r["cold_compile_s"] if r["cold_compile_s"] else None, None)
+            for r in res.get("compile", [])
+            if r["preset"] != "demo"
+        ],
+        "compile_warm": [
+            (r["env"], 5.0 / r.get("warm_exe_first_update_s", r["warm_first_update_s"]), None)
+            for r in res.get("compile", [])
+            if r["preset"] != "demo"
+        ],
+        "compile_exe": [
+            (f"{r['env']} ({r['preset']})", r["warm_first_update_s"] / r["warm_exe_first_update_s"], None)
+            for r in res.get("compile", [])
+            if "warm_exe_first_update_s" in r
+        ],
+    }
+    labels = {
+        "fused": ("franka_reach", "franka_lift"),
+        "resets": ("franka_reach", "franka_lift"),
+        "brax": ENVS,
+        "race": ENVS,
+        "sweep": ("",),
+        "compile": ENVS,
+        "compile_warm": ENVS,
+        "compile_exe": tuple(f"{r['env']} ({r['preset']})" for r in res.get("compile", [])),
+    }
+    limits = {
+        "fused": 0.8,
+        "resets": 0.9,
+        "brax": 1.5,
+        "race": 1.0,
+        "sweep": 8.0,
+        "compile": 1.0,
+        "compile_warm": 1.0,
+        "compile_exe": 5.0,
+    }
+    rows = []
+    for key, (goal, fail) in GOALS.items():
+        valid = {}  # label -> the lowest valid value (every valid measurement must meet the goal)
+        for label, v, why in measurements[key]:
+            if _measured(v) and why is None:
+                valid[label] = min(v, valid.get(label, v))
+        vals = {k: valid[k] for k in labels[key] if k in valid}
+        seen = {label for label, v, _ in measurements[key] if _measured(v)}
+        # measured, but only by rows that do not count, grouped by why (an invalid row wins)
+        why_not = {}
+        for label, v, why in measurements[key]:
+            if _measured(v) and why and label not in valid and why_not.get(label) != "invalid":
+                why_not[label] = why
+        missing = [k for k in labels[key] if k not in seen]
+        shown = ", ".join(f"{k} {_f(v)}".strip() for k, v in vals.items()) or "–"
+        met = ("yes" if all(v >= limits[key] for v in vals.values()) else "**no**") if vals else "not measured"
+        gaps = [
+            f"{why}: {', '.join(k for k in labels[key] if why_not.get(k) == why)}"
+            for why in ("invalid", "not a race")
+            if why in why_not.values()
+        ]
+        gaps += [f"not measured: {', '.join(missing)}"] if missing and missing != [""] else []
+        if gaps:
+            met = f"{met} where measured; {'; '.join(gaps)}" if vals else "; ".join(gaps)
+        rows.append({"key": key, "goal": goal, "fail": fail, "values": vals, "shown": shown, "met": met})
+    return rows
+
+
 def markdown(res: dict, previous: str = "") -> str:
     info = res["info"]
     workers = res.get("args", {}).get("workers")
@@ -412,86 +500,7 @@ def markdown(res: dict, previous: str = "") -> str:
             ]
             out.append("")
     out += ["## Goals", "", "| goal | measured | met | what would make it fail |", "|---|---|---|---|"]
-    races = res.get("race", [])
-
-    def gap(r, race=False):  # why a measurement does not count: "invalid", "not a race" or None
-        return "invalid" if "invalid" in r else "not a race" if race and _untrained_meets(r) else None
-
-    measurements = {  # goal -> (label, value, gap) per measurement
-        "fused": [
-            (r["env"], r.get("ratio_to_raw"), None)
-            for r in res.get("fused", [])
-            if r["num_envs"] == 4096 and r["env"] in ("franka_reach", "franka_lift")
-        ],
-        "resets": [
-            (r["env"], r["ratio_to_raw"]["pool"], None)
-            for r in res.get("resets", [])
-            if r["num_envs"] == 4096 and r["env"] in ("franka_reach", "franka_lift")
-        ],
-        "brax": [(r["env"], r["speedup"], gap(r)) for r in res.get("brax", []) + races if "speedup" in r],
-        "race": [(b["env"], _race_goal_ratio(b), gap(b, race=True)) for b in races],
-        "sweep": [("", res["sweep"]["speedup"], None)] if "sweep" in res else [],
-        # lower is better: stored as limit / value, so >= 1 meets it like the other goals
-        "compile": [
-            (r["env"], 30.0 / r["cold_compile_s"] if r["cold_compile_s"] else None, None)
-            for r in res.get("compile", [])
-            if r["preset"] != "demo"
-        ],
-        "compile_warm": [
-            (r["env"], 5.0 / r.get("warm_exe_first_update_s", r["warm_first_update_s"]), None)
-            for r in res.get("compile", [])
-            if r["preset"] != "demo"
-        ],
-        "compile_exe": [
-            (f"{r['env']} ({r['preset']})", r["warm_first_update_s"] / r["warm_exe_first_update_s"], None)
-            for r in res.get("compile", [])
-            if "warm_exe_first_update_s" in r
-        ],
-    }
-    labels = {
-        "fused": ("franka_reach", "franka_lift"),
-        "resets": ("franka_reach", "franka_lift"),
-        "brax": ENVS,
-        "race": ENVS,
-        "sweep": ("",),
-        "compile": ENVS,
-        "compile_warm": ENVS,
-        "compile_exe": tuple(f"{r['env']} ({r['preset']})" for r in res.get("compile", [])),
-    }
-    limits = {
-        "fused": 0.8,
-        "resets": 0.9,
-        "brax": 1.5,
-        "race": 1.0,
-        "sweep": 8.0,
-        "compile": 1.0,
-        "compile_warm": 1.0,
-        "compile_exe": 5.0,
-    }
-    for key, (goal, fail) in GOALS.items():
-        valid = {}  # label -> the lowest valid value (every valid measurement must meet the goal)
-        for label, v, why in measurements[key]:
-            if _measured(v) and why is None:
-                valid[label] = min(v, valid.get(label, v))
-        vals = {k: valid[k] for k in labels[key] if k in valid}
-        seen = {label for label, v, _ in measurements[key] if _measured(v)}
-        # measured, but only by rows that do not count, grouped by why (an invalid row wins)
-        why_not = {}
-        for label, v, why in measurements[key]:
-            if _measured(v) and why and label not in valid and why_not.get(label) != "invalid":
-                why_not[label] = why
-        missing = [k for k in labels[key] if k not in seen]
-        shown = ", ".join(f"{k} {_f(v)}".strip() for k, v in vals.items()) or "–"
-        met = ("yes" if all(v >= limits[key] for v in vals.values()) else "**no**") if vals else "not measured"
-        gaps = [
-            f"{why}: {', '.join(k for k in labels[key] if why_not.get(k) == why)}"
-            for why in ("invalid", "not a race")
-            if why in why_not.values()
-        ]
-        gaps += [f"not measured: {', '.join(missing)}"] if missing and missing != [""] else []
-        if gaps:
-            met = f"{met} where measured; {'; '.join(gaps)}" if vals else "; ".join(gaps)
-        out.append(f"| {goal} | {shown} | {met} | {fail} |")
+    out += [f"| {g['goal']} | {g['shown']} | {g['met']} | {g['fail']} |" for g in goals(res)]
     out.append("")
     if MARK in previous and END in previous:
         out.append(previous[previous.index(MARK) : previous.index(END) + len(END)])
