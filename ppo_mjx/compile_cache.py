@@ -330,10 +330,12 @@ def task_id(env) -> str | None:
 
 @functools.lru_cache(maxsize=1)
 def _code() -> dict[str, str]:
-    """The code this process runs (its modules are imported once)."""
+    """The code this process runs (its modules are imported once), by its files' bytes: an
+    edit of form only costs a rerun one trace, and hashing syntax trees would cost every warm
+    start a tenth of a second."""
     from ppo_mjx import provenance
 
-    return provenance.code_fingerprint()
+    return provenance.code_fingerprint(by_bytes=True)
 
 
 def _bin_files(directory: str) -> list[str]:

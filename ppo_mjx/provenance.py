@@ -51,12 +51,14 @@ def _commit(root: str) -> str:
         return os.environ.get("PPO_MJX_COMMIT", "unknown")
 
 
-def code_fingerprint(root: str = ROOT) -> dict[str, str]:
+def code_fingerprint(root: str = ROOT, by_bytes: bool = False) -> dict[str, str]:
     """{key: sha256} of the task and learner code under `root` (CODE_DIRS less FRONT_DOOR; MJCF
     assets included), computed without git. A Python file counts by its syntax tree without
     docstrings (reformatting, comments and docs change no result); ppo_mjx/presets.py counts
     one key per preset, `ppo_mjx/presets.py::ENV::NAME`, and one for the rest of the module, so
-    that a preset added or edited for one task leaves every other task's results current."""
+    that a preset added or edited for one task leaves every other task's results current.
+    `by_bytes`: every file by its bytes, one key each (a hundredth of the time; any edit
+    changes it), for a key that only needs to change when the code may have."""
     out = {}
     for d in CODE_DIRS:
         for path in sorted(glob.glob(os.path.join(root, d, "**", "*"), recursive=True)):
@@ -65,7 +67,9 @@ def code_fingerprint(root: str = ROOT) -> dict[str, str]:
                 continue
             with open(path, "rb") as f:
                 data = f.read()
-            if rel == PRESETS_FILE:
+            if by_bytes:
+                out[rel] = hashlib.sha256(data).hexdigest()
+            elif rel == PRESETS_FILE:
                 out.update(_preset_digests(data))
             elif rel.endswith(".py"):
                 out[rel] = _sha(_dump(_without_docstrings(ast.parse(data))))

@@ -355,11 +355,14 @@ def test_fingerprint_ignores_form_and_scopes_by_env(tmp_path):
     root = _tree_copy(tmp_path)
     base = provenance.code_fingerprint(str(root))
     assert base == provenance.code_fingerprint()  # the copy is the tree
+    exact = provenance.code_fingerprint(str(root), by_bytes=True)  # the stored programs' key: any edit
     gae = root / "ppo_mjx" / "gae.py"
     text = gae.read_text()
     body = text.split('"""', 2)[2]  # the module without its docstring
     gae.write_text('"""Another docstring."""\n# a comment\n\n' + body.replace("\n", "\n\n", 3))
     assert provenance.code_fingerprint(str(root)) == base
+    edited = provenance.code_fingerprint(str(root), by_bytes=True)
+    assert [k for k in exact if edited[k] != exact[k]] == ["ppo_mjx/gae.py"] and edited.keys() == exact.keys()
     gae.write_text(text + "\nX = 1\n")
     changed = provenance.code_fingerprint(str(root))
     assert campaign.code_differences(base, changed) == ["ppo_mjx/gae.py (changed)"]
