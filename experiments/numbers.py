@@ -100,6 +100,7 @@ def bench_rows(res: dict) -> list[tuple[str, str, str]]:
     ):
         value = f"{_values(g[key], '×')}: {_verdict(g[key], limit)}" if g[key]["values"] else "not measured"
         rows.append((f"{claim} ({_when(res, 'race')}; goal {limit:g}×)", value, link))
+    rows.append(fair_race_row(res, link))
     compile_ = [g[k] for k in ("compile", "compile_warm")]
     rows.append(
         (
@@ -109,6 +110,23 @@ def bench_rows(res: dict) -> list[tuple[str, str, str]]:
         )
     )
     return rows
+
+
+def fair_race_row(res: dict, link: str) -> tuple[str, str, str]:
+    """The race as a user feels it on a rerun: both sides on one warm JAX cache, Brax / ours
+    time to the threshold with startup included and excluded (races run with the cold/warm pair)."""
+    from experiments.bench.report import startup_ratios
+
+    raced = [r for r in res.get("race", []) if "warm" in r]
+    claim = "Brax / ours, time to a return on a rerun: one warm JAX cache shared by both sides"
+    if not raced:
+        return f"{claim} (GPU; goal 1×)", "not measured (the GPU plan's `bench_race`)", link
+    parts = []
+    for r in raced:
+        shown = [f"{v:.3g}×" if v is not None else "– (a side never reached it)" for v in startup_ratios(r["warm"])]
+        parts.append(f"{SHORT.get(r['env'], r['env'])} {shown[0]} (startup excluded: {shown[1]})")
+    info = raced[-1].get("measured", res.get("measured", {}).get("race", res["info"]))
+    return f"{claim} ({_gpu(info['device'])}, {info['date']}; goal 1×)", "; ".join(parts), link
 
 
 def _acceptance_json(docs: str, step: str) -> dict | None:

@@ -114,8 +114,7 @@ def _race_caches_table(b: dict) -> list[str]:
     ]
     for cache, r in (("cold", b), ("warm", b["warm"])):
         ours, brax = r["ours"], r["brax"]
-        incl = _ratio(brax.get("time_to_threshold_without_evals_s"), ours["time_to_threshold_s"])
-        excl = _ratio(brax.get("time_to_threshold_after_startup_s"), ours.get("time_to_threshold_after_startup_s"))
+        incl, excl = startup_ratios(r)
         lines.append(
             f"| {cache} | {_f(ours.get('startup_s'))} | {_f(ours['time_to_threshold_s'])} "
             f"({_f(ours.get('time_to_threshold_after_startup_s'))}) | {_f(brax.get('startup_s'))} | "
@@ -128,6 +127,16 @@ def _race_caches_table(b: dict) -> list[str]:
 def _ratio(brax: float | None, ours: float | None) -> float | None:
     """Brax's time over ours (> 1: ours is faster); None where either never reached the threshold."""
     return brax / ours if brax is not None and ours is not None and ours > 0 else None
+
+
+def startup_ratios(race: dict) -> tuple[float | None, float | None]:
+    """Brax / ours time to a race's threshold, startup included and excluded (Brax without its
+    evaluation passes), of one race (a cold or warm one of the race section's pair)."""
+    ours, brax = race["ours"], race["brax"]
+    return (
+        _ratio(brax.get("time_to_threshold_without_evals_s"), ours["time_to_threshold_s"]),
+        _ratio(brax.get("time_to_threshold_after_startup_s"), ours.get("time_to_threshold_after_startup_s")),
+    )
 
 
 def _untrained_meets(race: dict) -> str | None:
