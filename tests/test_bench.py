@@ -500,3 +500,34 @@ def test_bench_probe_keeps_the_callers_python_path(tmp_path, monkeypatch):
     result = bench_compile.run_probe(script)
     assert result["value"] == 17
     assert result["first"] == bench_compile.ROOT
+
+
+def test_bench_compile_parts_follow_the_flag(tmp_path, monkeypatch):
+    """--no-compile-parts measures every preset's starts without the parts' cold compiles (the
+    GPU plan's Franka compile step fits its window so); the demo row never has parts."""
+    from experiments.bench import compile as bench_compile
+
+    calls = []
+
+    def fake(env, preset, num_envs, quick, parts=True):
+        calls.append((env, preset, parts))
+        return {
+            "env": env,
+            "preset": preset,
+            "num_envs": num_envs,
+            "cold_compile_s": 1.0,
+            "cold_first_update_s": 2.0,
+            "warm_compile_s": 0.0,
+            "warm_first_update_s": 1.0,
+            "warm_cache_hits": 2,
+        }
+
+    monkeypatch.setattr(bench_compile, "measure_compile", fake)
+    for flag, parts in (("--no-compile-parts", False), ("--compile-parts", True)):
+        calls.clear()
+        main(["--quick", "--sections", "compile", "--envs", "pendulum,biped", flag, "--out", str(tmp_path)])
+        assert calls == [
+            ("pendulum", "demo", False),
+            ("pendulum", "pendulum_gpu", parts),
+            ("biped", "biped_gpu", parts),
+        ]

@@ -428,10 +428,9 @@ def test_a_filed_step_stays_current_while_the_code_it_uses_is_unchanged(tmp_path
 
 
 def test_every_default_step_names_the_envs_it_uses():
-    """A step without `uses` would be rerun after work on any task; only the bench's compile
-    section (every preset) depends on all of them."""
+    """A step without `uses` would be rerun after work on any task: every step names its envs."""
     for step in campaign.load_plan("default"):
-        assert step.uses or step.name == "bench_compile", step.name
+        assert step.uses, step.name
         for token, env in (("lift", "franka_lift"), ("reach", "franka_reach"), ("biped", "biped")):
             if token in step.name:
                 assert env in step.uses or not step.uses, step.name

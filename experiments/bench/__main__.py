@@ -329,6 +329,13 @@ def main(argv=None) -> None:
         help="race twice in fresh processes, on an empty then a filled JAX cache shared by both sides "
         "(--no-race-caches: once, in this process)",
     )
+    p.add_argument(
+        "--compile-parts",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="the compile section also times each part of the update cold, in one more process per env "
+        "(--no-compile-parts: the starts only, about half the section's time)",
+    )
     p.add_argument("--race-num-envs", type=int, default=None, help="default per env (see --race-steps)")
     p.add_argument(
         "--race-threshold",
@@ -614,7 +621,12 @@ def run_compile(b: Bench) -> None:
         ),
     )
     for e in b.env_names:
-        b.add("compile", measure_compile(e, ENV_PRESETS[e], b.counts[-1] if b.args.quick else 4096, b.args.quick))
+        b.add(
+            "compile",
+            measure_compile(
+                e, ENV_PRESETS[e], b.counts[-1] if b.args.quick else 4096, b.args.quick, parts=b.args.compile_parts
+            ),
+        )
 
 
 def run_race(b: Bench) -> None:
