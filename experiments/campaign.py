@@ -48,6 +48,7 @@ import sys
 import tarfile
 import time
 
+from experiments.common import write_block
 from ppo_mjx import provenance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -717,19 +718,6 @@ def render_video(run_dir: str, path: str, steps: int | None) -> None:
     policy = load_policy(run_dir)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     evaluate(policy, steps=steps or int(policy.env.episode_length), episodes=1, video=path)
-
-
-def write_block(path: str, begin: str, end: str, block: str) -> None:
-    """`block` (which starts with `begin` and ends with `end`) in place of the one between those
-    markers in the file at `path`, or appended; the rest of the file is left as it is."""
-    text = open(path).read() if os.path.exists(path) else "# Results\n"
-    text = (
-        (text[: text.index(begin)] + block + text[text.index(end) + len(end) :])
-        if begin in text
-        else text.rstrip("\n") + "\n\n" + block + "\n"
-    )
-    with open(path, "w") as f:
-        f.write(text)
 
 
 def campaign_block(filed: dict) -> str:

@@ -59,6 +59,7 @@ import numpy as np
 
 import envs
 from experiments import claims as claims_lib
+from experiments.common import fmt, is_tiny, jsonable, tiny_config, wall_per_update
 from experiments.stats import ci95
 from ppo_mjx import cli, evaluate, logs, presets, provenance, runner
 from ppo_mjx.config import PPOConfig
@@ -115,23 +116,7 @@ SETTINGS = {  # key -> (report number, description, random mass?, mass input?)
     "random_blind": ("(5)", "random mass, no mass input (extra)", True, False),
 }
 ROWS = [("fixed", "low"), ("co_opt", "low"), ("co_opt", "high"), ("fixed", "high"), ("random_blind", "high")]
-TINY_CONFIG = dict(
-    num_envs=16,
-    rollout_length=16,
-    num_epochs=2,
-    num_minibatches=2,
-    total_steps=16 * 16 * 4,
-    policy_hidden=(16,),
-    value_hidden=(16,),
-)
 TINY_SEEDS, TINY_EVAL_ENVS, GPU_SEEDS = 2, 4, 10
-
-
-def is_tiny(tiny: bool | None = None) -> bool:
-    """`tiny` if given, else the one shared setting PPO_MJX_TINY=1 (ppo_mjx.notebook.tiny)."""
-    from ppo_mjx import notebook
-
-    return bool(tiny) if tiny is not None else notebook.tiny()
 
 
 def default_config(env_name: str, tiny: bool = False, preset: str | None = None, **overrides) -> PPOConfig:
@@ -142,7 +127,7 @@ def default_config(env_name: str, tiny: bool = False, preset: str | None = None,
         raise ValueError(f"preset {preset!r} is for env {base.env!r}, not {env_name!r}")
     cfg = base.build_config(**({} if preset else spec["overrides"]))
     if tiny:
-        cfg = cfg.with_overrides(TINY_CONFIG)
+        cfg = cfg.with_overrides(tiny_config(4))
     return cfg.with_overrides(overrides).validate()
 
 
@@ -182,14 +167,6 @@ def smooth(x: np.ndarray, window: int) -> np.ndarray:
     num, den = c[..., idx] - c[..., lo], k[..., idx] - k[..., lo]
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(den > 0, num / np.maximum(den, 1), np.nan)
-
-
-def wall_per_update(result: runner.Result) -> np.ndarray:
-    """Cumulative wall-clock seconds [U] at the end of each update of a runner.Result (all of
-    its runs share one program; the first chunk includes compilation)."""
-    sps = result.metrics["steps_per_s"][0, 0]
-    batch = result.experiment.configs[0].batch_size * result.split["runs"]
-    return np.cumsum(batch / sps)
 
 
 def convergence(result: runner.Result, fraction: float = 0.9) -> dict:
@@ -558,32 +535,7 @@ def _speedup(conv: dict) -> dict:
     return {"steps_ratio_co_opt_over_fixed": ratio("steps"), "wall_ratio_co_opt_over_fixed": ratio("wall_s")}
 
 
-def jsonable(x):
-    if isinstance(x, dict):
-        return {(k if isinstance(k, str) else str(k)): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return float(x) if np.isfinite(x) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
-
-
 # ------------------------------------------------------------------ markdown
-def fmt(c: dict, digits: int = 3) -> str:
-    """'mean ± ci' (or 'mean' when the CI is undefined, e.g. one seed)."""
-    if not np.isfinite(c["mean"]):
-        return "–"
-    if not np.isfinite(c.get("ci", float("nan"))):
-        return f"{c['mean']:.{digits}g}"
-    return f"{c['mean']:.{digits}g} ± {c['ci']:.2g}"
-
-
 def table_markdown(summary: dict, spec: dict) -> str:
     env, param, unit = summary["env"], summary["param"], summary["unit"]
     metrics = spec["metrics"] + spec["extra_metrics"]

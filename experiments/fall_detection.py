@@ -52,7 +52,7 @@ import numpy as np
 
 import envs
 from experiments import claims as claims_lib
-from experiments.co_optimization import jsonable, fmt, is_tiny, wall_per_update
+from experiments.common import fmt, is_tiny, jsonable, tiny_config, wall_per_update
 from experiments.stats import ci95
 from ppo_mjx import cli, evaluate, logs, presets, provenance, runner
 from ppo_mjx.config import PPOConfig
@@ -65,15 +65,6 @@ METRICS = {
     "time_upright": "time before falling (s)",
 }
 GPU_DEFAULTS = dict(preset="biped_gpu", seeds=5, num_envs=1024, total_steps=12_000_000, snapshots=20, eval_envs=16)
-TINY_CONFIG = dict(
-    num_envs=8,
-    rollout_length=16,
-    num_epochs=2,
-    num_minibatches=2,
-    total_steps=8 * 16 * 2,
-    policy_hidden=(16,),
-    value_hidden=(16,),
-)
 TINY = dict(seeds=2, snapshots=2, eval_envs=2, env_options={"episode_seconds": 1.0})
 
 
@@ -84,7 +75,7 @@ def default_config(tiny: bool = False, preset: str | None = None, **overrides) -
     sizing = {k: GPU_DEFAULTS[k] for k in ("num_envs", "total_steps")}
     cfg = base.build_config(**({} if preset else sizing))
     if tiny:
-        cfg = cfg.with_overrides(TINY_CONFIG)
+        cfg = cfg.with_overrides(tiny_config(2))
     return cfg.with_overrides(overrides).validate()
 
 

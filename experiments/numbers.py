@@ -16,6 +16,8 @@ import os
 import re
 import sys
 
+from experiments.common import replace_block
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BEGIN, END = "<!-- numbers -->", "<!-- /numbers -->"
 SHORT = {"franka_reach": "reach", "franka_lift": "lift", "pendulum": "pendulum", "biped": "biped"}
@@ -234,7 +236,7 @@ def main(argv=None) -> None:
     if BEGIN not in text or END not in text:
         raise SystemExit(f"{args.readme}: no {BEGIN} ... {END} block to write the numbers into")
     block = table(args.docs)
-    new = text[: text.index(BEGIN)] + block + text[text.index(END) + len(END) :]
+    new = replace_block(text, BEGIN, END, block)
     if args.check:
         if new != text:
             old = text[text.index(BEGIN) : text.index(END) + len(END)].splitlines()

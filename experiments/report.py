@@ -19,6 +19,7 @@ import shutil
 import numpy as np
 
 from experiments import claims, claims_registry
+from experiments.common import replace_block
 from experiments.studies import CLAIMS, ORDER, REPORT_TAKEAWAYS
 
 BEGIN, END = "<!-- studies -->", "<!-- /studies -->"
@@ -80,9 +81,9 @@ def _owns(key: str, study: str) -> bool:
 
 
 def _number(v) -> float:
-    from experiments.sweep import _as_number
+    from experiments.sweep import as_number
 
-    return _as_number(v)
+    return as_number(v)
 
 
 def _study(study_dir: str) -> str | None:
@@ -191,11 +192,7 @@ def main(argv=None) -> None:
         "",
     ]
     body = "\n".join([BEGIN, "## Hyperparameter studies (report 1)", ""] + table + list(sections.values()) + [END])
-    text = (
-        text[: text.index(BEGIN)] + body + text[text.index(END) + len(END) :]
-        if BEGIN in text
-        else text + "\n" + body + "\n"
-    )
+    text = replace_block(text, BEGIN, END, body)
     os.makedirs(docs, exist_ok=True)
     with open(args.out, "w") as f:
         f.write(text)

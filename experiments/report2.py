@@ -22,6 +22,7 @@ import os
 import shlex
 
 from experiments import claims
+from experiments.common import write_block
 from experiments.co_optimization import SPECS
 from ppo_mjx import cli, provenance
 
@@ -123,15 +124,7 @@ def write(dirs: list[str], results: str = "docs/results.md", update: bool = Fals
         records = sorted(records, key=lambda c: order.index(c["study"]))  # stable: a study's claims keep their order
         decided = claims.decide([{k: v for k, v in c.items() if k not in UNDECIDED} for c in records])
     claims.save(path, decided, sources)
-    text = open(results).read() if os.path.exists(results) else "# Results\n"
-    block = markdown(decided, sources, "python -m experiments.report2 " + " ".join(dirs))
-    text = (
-        (text[: text.index(BEGIN)] + block + text[text.index(END) + len(END) :])
-        if BEGIN in text
-        else text.rstrip("\n") + "\n\n" + block + "\n"
-    )
-    with open(results, "w") as f:
-        f.write(text)
+    write_block(results, BEGIN, END, markdown(decided, sources, "python -m experiments.report2 " + " ".join(dirs)))
     return decided
 
 

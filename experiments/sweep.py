@@ -397,7 +397,8 @@ def write_outputs(
         if static:
             for i in range(P):
                 rows += [
-                    {**row, "point": i} for row in logs.read_rows(os.path.join(out, _label(grid, i), "metrics.csv"))
+                    {**row, "point": i}
+                    for row in logs.read_rows(os.path.join(out, point_label(grid, i), "metrics.csv"))
                 ]
         else:
             ours = {u: i for i, u in enumerate(trained_in[1])}
@@ -405,13 +406,13 @@ def write_outputs(
                 if row["point"] in ours:
                     rows.append({**row, "point": ours[row["point"]]})
         logs.write_rows(os.path.join(out, "metrics.csv"), rows, append=False)
-        labels = [_label(grid, i) for i in range(P)]
+        labels = [point_label(grid, i) for i in range(P)]
         curve_metrics = ("episode_return",) + tuple(envs.get_class(env).CURVE_METRICS)
         logs.plot_curves(
             rows, os.path.join(out, "learning_curve.png"), labels, len(seeds), curve_metrics, title=name or env
         )
     if static:
-        run_dir, index = os.path.join(out, _label(grid, best)), 0
+        run_dir, index = os.path.join(out, point_label(grid, best)), 0
     elif trained_in:
         run_dir, index = trained_in[0], trained_in[1][best] * len(seeds)
     else:
@@ -450,7 +451,7 @@ def write_outputs(
     return summary
 
 
-def _label(grid: dict[str, list], i: int, sep: str = ",") -> str:
+def point_label(grid: dict[str, list], i: int, sep: str = ",") -> str:
     """Grid point i as "field=value,field=value" (a run directory's name; sep=", " for prose)."""
     return sep.join(f"{k}={runner.format_value(v[i])}" for k, v in grid.items())
 
@@ -552,8 +553,8 @@ def evidence(grid: dict[str, list], final: np.ndarray, steps_to: np.ndarray, bud
     field = next(iter(grid))
     numeric = len(grid) == 1 and all(_is_number(v) for v in grid[field])
     if numeric and len(ranked) >= 3:
-        order = sorted(ranked, key=lambda p: _as_number(grid[field][p]))
-        x = [_as_number(grid[field][p]) for p in order]
+        order = sorted(ranked, key=lambda p: as_number(grid[field][p]))
+        x = [as_number(grid[field][p]) for p in order]
         word = WORDS.get(field, field)
         tests.append(
             (
@@ -587,7 +588,7 @@ def evidence(grid: dict[str, list], final: np.ndarray, steps_to: np.ndarray, bud
                 )
             )
     if len(ranked) >= 2:
-        other, versus = ranked[1], _label(grid, ranked[1], ", ")
+        other, versus = ranked[1], point_label(grid, ranked[1], ", ")
         tests.append(
             (
                 {
@@ -595,7 +596,7 @@ def evidence(grid: dict[str, list], final: np.ndarray, steps_to: np.ndarray, bud
                     "name": "best",
                     "versus": other,
                     "unit": "final return",
-                    "claim": f"{_label(grid, best, ', ')} beats the runner-up {versus}",
+                    "claim": f"{point_label(grid, best, ', ')} beats the runner-up {versus}",
                 },  # names the best
                 (
                     f"the best beats the runner-up ({versus})",
@@ -623,7 +624,7 @@ def evidence(grid: dict[str, list], final: np.ndarray, steps_to: np.ndarray, bud
 
 def _is_number(v: Any) -> bool:
     try:
-        _as_number(v)
+        as_number(v)
         return not isinstance(v, bool)
     except (TypeError, ValueError):
         return False
@@ -635,12 +636,12 @@ def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> tuple[
     grid), "none" (the best is an end but there is no trend), "best" (several fields)."""
     fields = list(grid)
     ok = np.isfinite(final_mean)
-    best_desc = _label(grid, best, ", ")
+    best_desc = point_label(grid, best, ", ")
     if len(fields) > 1 or ok.sum() < 2:
         return f"best: {best_desc} (final return {final_mean[best]:.3g})", "best"
     field = fields[0]
     word = WORDS.get(field, field)
-    vals = np.array([_as_number(v) for v in grid[field]], dtype=float)
+    vals = np.array([as_number(v) for v in grid[field]], dtype=float)
     order = np.argsort(vals)
     v, r = vals[order][ok[order]], final_mean[order][ok[order]]
     rho = _spearman(v, r)
@@ -659,7 +660,7 @@ def takeaway(grid: dict[str, list], final_mean: np.ndarray, best: int) -> tuple[
     return f"a middle {word} was best: {best_desc} (final return {final_mean[best]:.3g}; {lo_txt}, {hi_txt})", "middle"
 
 
-def _as_number(v: Any) -> float:
+def as_number(v: Any) -> float:
     if isinstance(v, str):
         return float(SCHEDULES.get(v, v))
     return float(v)

@@ -38,7 +38,7 @@ import numpy as np
 
 from experiments import claims as claims_lib
 from experiments import sweep
-from experiments.co_optimization import TINY_CONFIG, is_tiny, jsonable
+from experiments.common import is_tiny, jsonable, tiny_config
 from ppo_mjx import cli, evaluate, presets, provenance
 
 ML_AGENTS_DEFAULTS = {"learning_rate": 3e-4, "entropy_coef": 5e-3, "clip_ratio": 0.2, "gae_lambda": 0.95}
@@ -131,7 +131,7 @@ def markdown(
         f"{config.num_updates * config.batch_size:,} env steps per seed; env options: "
         + (", ".join(f"{k}={v}" for k, v in sorted(env_options.items())) or "the env's defaults")
         + "; "
-        "grid points: " + "; ".join(f"**{n}** ({sweep._label(grid, i, ', ')})" for i, n in enumerate(names)),
+        "grid points: " + "; ".join(f"**{n}** ({sweep.point_label(grid, i, ', ')})" for i, n in enumerate(names)),
         "",
     ]
     for c in claims:
@@ -168,7 +168,7 @@ def run_study(
         raise ValueError(
             f"the {study} study needs a preset of env {presets.get(spec['preset']).env!r}, not one of {preset.env!r}"
         )
-    config = (config or preset.build_config(**(TINY_CONFIG if tiny else {}))).validate()
+    config = (config or preset.build_config(**(tiny_config(4) if tiny else {}))).validate()
     seeds = seeds or list(range(TINY["seeds"] if tiny else spec["seeds"]))
     env_options = {
         **preset.env_options,
@@ -234,7 +234,7 @@ def main(argv=None) -> None:
     varied = sorted(set(cfg_over) & set(settings(args.study)[1]))
     if varied:
         raise ValueError(f"--set {varied}: the {args.study} study varies them; allowed: any other field")
-    config = preset.build_config(**{**(TINY_CONFIG if tiny else {}), **cfg_over}).validate()
+    config = preset.build_config(**{**(tiny_config(4) if tiny else {}), **cfg_over}).validate()
     seeds = [args.seed + i for i in range(args.seeds or (TINY["seeds"] if tiny else spec["seeds"]))]
     out = args.out or os.path.join("runs", f"unity-{args.study}")
     run_study(

@@ -97,9 +97,9 @@ def test_a_claim_without_its_inputs_is_refused_before_anything_is_written(tmp_pa
 
 
 def test_an_undefined_test_written_as_null_is_recomputed_from_its_inputs(tmp_path):
-    """The studies' JSON (co_optimization.jsonable) writes NaN as null; the family is decided from
+    """The studies' JSON (experiments.common.jsonable) writes NaN as null; the family is decided from
     the inputs, so such a claim is inconclusive with "–" in the table, not an error."""
-    from experiments.co_optimization import jsonable
+    from experiments.common import jsonable
 
     u = tmp_path / "unity-pendulum"
     u.mkdir()
