@@ -191,15 +191,35 @@ def readme_problems(readme: str, bench: dict, report2: list[dict]) -> list[str]:
         if key not in printed or abs(float(printed[key]) - race[env]) > 0.006:
             found.append(f"README race {key}: {printed.get(key)} printed, {race[env]:.3f} in benchmarks.json")
     found += fused_problems(readme, bench)
-    verdicts = [c["verdict"] for c in report2]
-    row = next(l for l in readme.splitlines() if l.startswith("| report 2's claims with data"))
-    want = (
-        f"({len(verdicts)} of the ",
-        f"{verdicts.count('agrees')} agree",
-        f"{verdicts.count('disagrees')} refuted",
-        f"{verdicts.count('inconclusive')} inconclusive",
-    )
-    found += [f"README report 2 row lacks {w!r}" for w in want if w not in row]
+    speed = {}  # ours / Brax env steps/s: per env the lowest of the speed table and the races, divided here
+    for r in bench.get("brax", []) + bench["race"]:
+        if "invalid" not in r:
+            ours, brax = (
+                (r["ours"]["steps_per_s"], r["brax"]["steps_per_s"])
+                if "ours" in r
+                else (r["ours_steps_per_s"], r["brax_steps_per_s"])
+            )
+            speed[r["env"]] = min(ours / brax, speed.get(r["env"], ours / brax))
+    row = next(l for l in readme.splitlines() if l.startswith("| ours / Brax's PPO, env steps/s"))
+    printed = dict(re.findall(r"(pendulum|biped|reach|lift) (\d+\.\d+)×", row))
+    for env, key in (("pendulum", "pendulum"), ("biped", "biped"), ("franka_reach", "reach"), ("franka_lift", "lift")):
+        if key not in printed or abs(float(printed[key]) - speed[env]) > 0.006:
+            found.append(f"README speed {key}: {printed.get(key)} printed, {speed[env]:.3f} in benchmarks.json")
+    row = next(l for l in readme.splitlines() if l.startswith("| vmapped 8 × 4 sweep"))
+    sweep = bench["sweep"]["sequential_s"] / bench["sweep"]["grid_s"]
+    if f"{sweep:.2g}× faster" not in row:
+        found.append(f"README sweep: {row.split(' | ')[1]!r} printed, {sweep:.3g}× in benchmarks.json")
+    report1 = json.load(open(os.path.join(DOCS, "data", "report1_claims.json")))["claims"]
+    for report, records in (("report 1", report1), ("report 2", report2)):
+        verdicts = [c["verdict"] for c in records]
+        row = next(l for l in readme.splitlines() if l.startswith(f"| {report}'s claims with data"))
+        want = (
+            f"({len(verdicts)} of the ",
+            f"{verdicts.count('agrees')} agree",
+            f"{verdicts.count('disagrees')} refuted",
+            f"{verdicts.count('inconclusive')} inconclusive",
+        )
+        found += [f"README {report} row lacks {w!r}" for w in want if w not in row]
     return found
 
 
@@ -268,6 +288,9 @@ def test_mutations_are_caught(tmp_path):
     readme = open(os.path.join(ROOT, "README.md")).read()
     bench = json.load(open(os.path.join(DOCS, "benchmarks.json")))
     assert readme_problems(readme.replace("3 agree", "4 agree"), bench, records)
+    assert readme_problems(readme.replace("1 agree, 1 refuted", "2 agree, 0 refuted"), bench, records)  # report 1
     assert readme_problems(readme.replace("biped 1.55×", "biped 2.4×"), bench, records)
     assert readme_problems(readme.replace("lift 0.869", "lift 0.9"), bench, records)  # an edited fused/raw
+    assert readme_problems(readme.replace("reach 1.08×", "reach 1.8×"), bench, records)  # an edited speed
+    assert readme_problems(readme.replace("12× faster", "15× faster"), bench, records)
     assert readme_problems(readme.replace("lift 0.842", "lift 0.872"), bench, records)  # the pool's, swapped
