@@ -122,7 +122,7 @@ def _coopt(study: str, env_label: str, plan_step: str = "") -> list[Registered]:
 
 
 def _report1(task: str) -> list[Registered]:
-    plan = "report1_reach" if task == "reach" else ""
+    plan = f"report1_{task}"
     study = lambda s: f"report 1: {task} {s}"
     rows = [
         ("gamma", "higher γ helped", "final return", "γ grid 0.8–0.995", "higher", "trend"),

@@ -299,7 +299,7 @@ def test_default_plan_order():
     window runs it), then the short steps a smaller window can still run."""
     plan = campaign.load_plan("default")
     names = [s.name for s in plan]
-    assert names[:8] == [
+    assert names[:9] == [
         "lift_grid",
         "lift_grid_isaac_reset",
         "reach_acceptance_s0",
@@ -307,6 +307,7 @@ def test_default_plan_order():
         "reach_band_acceptance_s0",
         "lift_acceptance_s0",
         "bench_compile",
+        "report1_lift",
         "report1_reach",
     ]
     assert names.index("report2_biped") < names.index("unity_biped") < names.index("reach_acceptance_s1")
