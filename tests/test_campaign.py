@@ -435,3 +435,47 @@ def test_every_default_step_names_the_envs_it_uses():
         for token, env in (("lift", "franka_lift"), ("reach", "franka_reach"), ("biped", "biped")):
             if token in step.name:
                 assert env in step.uses or not step.uses, step.name
+
+
+def _plan_invocations(command: str) -> list[tuple[str, list[str]]]:
+    """(module, argv) of every `python -m MODULE ARGS` in a step's command (a `bash -c '...; ...'`
+    one included)."""
+    import shlex
+
+    words = shlex.split(command)
+    parts = [shlex.split(p) for p in words[2].split(";")] if words[:2] == ["bash", "-c"] else [words]
+    return [(p[2], p[3:]) for p in parts if p[:2] == ["python", "-m"]]
+
+
+def test_every_default_step_command_parses(tmp_path, monkeypatch):
+    """Each command of the committed GPU plan is accepted by its module's own argument parser
+    (with what the campaign appends: a best_of step's --set flags, a resumable step's --resume),
+    so that no GPU window is lost to a misspelt flag. The parse stops the command before it runs."""
+    import importlib
+
+    from ppo_mjx import cli
+
+    class Parsed(Exception):
+        pass
+
+    real = cli.parse_args
+
+    def parse_only(parser, argv=None):
+        real(parser, argv)
+        raise Parsed
+
+    monkeypatch.setattr(cli, "parse_args", parse_only)
+    mains = {
+        "experiments.bench": ("experiments.bench.__main__", "main"),
+        "ppo_mjx.evaluate": ("ppo_mjx.cli", "evaluate_main"),
+    }
+    checked = 0
+    for step in campaign.load_plan("default"):
+        command = step.command.format(out=str(tmp_path / step.name), dir=str(tmp_path))
+        for i, (module, argv) in enumerate(_plan_invocations(command)):
+            extra = (["--set", "gamma=0.99"] if step.best_of else []) + ([step.resume] if step.resume else [])
+            module_name, fn = mains.get(module, (module, "main"))
+            with pytest.raises(Parsed):
+                getattr(importlib.import_module(module_name), fn)(argv + (extra if i == 0 else []))
+            checked += 1
+    assert checked >= len(campaign.load_plan("default"))
