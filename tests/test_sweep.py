@@ -379,7 +379,7 @@ def test_a_sweep_without_preset_or_env_trains_the_pumping_pendulum(monkeypatch, 
     but unclipped value targets; --env keeps the env's own defaults (0.1 kg)."""
     calls = []
     monkeypatch.setattr(
-        sweep,
+        sweep.command,  # where the command looks it up
         "sweep",
         lambda env, base, grid, seeds, out, env_options, **kw: calls.append((env, base, grid, seeds, env_options)),
     )
