@@ -135,6 +135,25 @@ def _exit_at_once(code: int, line: str) -> None:
     os._exit(code)
 
 
+STOPPED_AT_ONCE = (
+    "[ppo_mjx] stopped at once (Ctrl-C); checkpoints already in --out are intact: "
+    "continue with --resume (the same command with --resume, or train --resume DIR)"
+)
+
+
+def _stop_at_once_on_sigint():
+    """Outside the training loop (whose handler finishes the chunk and checkpoints), Ctrl-C ends
+    the process from the signal handler itself: a KeyboardInterrupt raised there can land in a
+    finaliser that JAX runs while tracing, where Python prints it and goes on. Returns the
+    handler it replaced (None off the main thread, where none can be set)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGINT, lambda signum, frame: _exit_at_once(130, STOPPED_AT_ONCE))
+
+
 def command(main) -> None:
     """Run an entry point's `main(argv)` as a command: a user error (bad input, a run that
     exists or is missing, a corrupt or incompatible checkpoint) prints one `error: ...` line
@@ -148,19 +167,16 @@ def command(main) -> None:
 
     argv = [a for a in sys.argv[1:] if a != "--debug"]
     debug = len(argv) < len(sys.argv) - 1 or os.environ.get(DEBUG_ENV, "") not in ("", "0")
+    previous = None if debug else _stop_at_once_on_sigint()
     try:
         main(argv)
     except runner.Interrupted as e:
         print(f"[ppo_mjx] {e}", file=sys.stderr)
         sys.exit(130)
-    except KeyboardInterrupt:  # Ctrl-C outside the training loop (a compile, an evaluation) or a second one
+    except KeyboardInterrupt:  # a second Ctrl-C in the training loop, or any one with --debug
         if debug:
             traceback.print_exc()
-        _exit_at_once(
-            130,
-            "[ppo_mjx] stopped at once (Ctrl-C); checkpoints already in --out are intact: "
-            "continue with --resume (the same command with --resume, or train --resume DIR)",
-        )
+        _exit_at_once(130, STOPPED_AT_ONCE)
     except OSError as e:
         if e.errno is None and isinstance(e, (FileExistsError, FileNotFoundError)):  # raised by us: a message
             if debug:
@@ -178,6 +194,11 @@ def command(main) -> None:
         if debug:
             raise
         sys.exit(f"error: {e}")
+    finally:
+        if previous is not None:
+            import signal
+
+            signal.signal(signal.SIGINT, previous)
 
 
 def parse_args(parser: argparse.ArgumentParser, argv=None) -> argparse.Namespace:
