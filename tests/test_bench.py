@@ -10,6 +10,19 @@ import pytest
 from experiments.bench.__main__ import main
 
 
+# a device stamp for reports built from hand-made rows
+GPU_INFO = {
+    "device": "GPU",
+    "platform": "gpu",
+    "num_devices": 1,
+    "jax": "0",
+    "mujoco": "0",
+    "mujoco_mjx": "0",
+    "brax": "0",
+    "date": "today",
+}
+
+
 def test_bench_quick_writes_json_and_markdown(tmp_path):
     main(
         [
@@ -316,16 +329,7 @@ def test_brax_shim_output_compiles_brax_pmaps_once():
 def test_report_shows_invalid_rows_but_keeps_them_out_of_the_goals():
     from experiments.bench.report import markdown
 
-    info = {
-        "device": "GPU",
-        "platform": "gpu",
-        "num_devices": 1,
-        "jax": "0",
-        "mujoco": "0",
-        "mujoco_mjx": "0",
-        "brax": "0",
-        "date": "today",
-    }
+    info = GPU_INFO
     brax = [
         {"env": "pendulum", "num_envs": 16, "ours_steps_per_s": 4.0, "brax_steps_per_s": 1.0, "speedup": 4.0},
         {
@@ -365,16 +369,7 @@ def test_brax_times_without_evals_keep_setup_and_training_only():
 def test_speed_goal_takes_the_lowest_valid_measurement_of_speed_table_and_race():
     from experiments.bench.report import markdown
 
-    info = {
-        "device": "GPU",
-        "platform": "gpu",
-        "num_devices": 1,
-        "jax": "0",
-        "mujoco": "0",
-        "mujoco_mjx": "0",
-        "brax": "0",
-        "date": "today",
-    }
+    info = GPU_INFO
     side = {"wall_s": 1.0, "final_return": 1.0, "time_to_threshold_s": 1.0, "steps_per_s": 3.0}
     race = {
         "env": "pendulum",
@@ -422,16 +417,7 @@ def test_speed_goal_takes_the_lowest_valid_measurement_of_speed_table_and_race()
 def test_a_race_whose_threshold_the_untrained_policy_meets_is_left_out_of_the_race_goal():
     from experiments.bench.report import markdown
 
-    info = {
-        "device": "GPU",
-        "platform": "gpu",
-        "num_devices": 1,
-        "jax": "0",
-        "mujoco": "0",
-        "mujoco_mjx": "0",
-        "brax": "0",
-        "date": "today",
-    }
+    info = GPU_INFO
     ours = {"wall_s": 9.0, "final_return": -0.009, "time_to_threshold_s": 8.0, "steps_per_s": 2.0}
     brax = {
         "wall_s": 20.0,
