@@ -733,11 +733,26 @@ def campaign_block(filed: dict) -> str:
     return "\n".join(lines + ["", END])
 
 
+FINISHED = {"acceptance": "[acceptance] wrote ", "bench": "[bench] wrote "}  # the kind's last line when it ends
+
+
+def finished_before_cut(step: dict, step_dir: str) -> bool:
+    """Whether a step that was cut at its cap had already written its whole result: its log
+    holds the kind's closing line (printed after the last file is written), so the cut only
+    stopped the process's exit."""
+    marker = FINISHED.get(step["kind"])
+    log_path = os.path.join(step_dir, "log.txt")
+    if step["status"] != "cut" or marker is None or not os.path.exists(log_path):
+        return False
+    return any(line.startswith(marker) for line in open(log_path, errors="replace"))
+
+
 def fileable(step: dict) -> bool:
-    """Whether ingest files the step: a finished one, or a failed bench whose sections that ran
-    to the end were merged into its benchmarks.json before the failure (filed as "partial", so
-    that the step is not current and the next campaign runs it again)."""
-    return step["status"] == "done" or (step["status"] == "failed" and step["kind"] == "bench")
+    """Whether ingest may file the step: a finished one, a cut one (filed only when
+    `finished_before_cut`), or a failed bench whose sections that ran to the end were merged
+    into its benchmarks.json before the failure (filed as "partial", so that the step is not
+    current and the next campaign runs it again)."""
+    return step["status"] in ("done", "cut") or (step["status"] == "failed" and step["kind"] == "bench")
 
 
 def bench_sections(step_dir: str) -> list[str]:
@@ -794,15 +809,20 @@ def ingest(
     for step in record["steps"]:
         src = os.path.join(stage, step["name"])
         measured = bench_sections(src) if step["status"] == "failed" and fileable(step) else None
-        if step["status"] != "done" and not measured:
+        complete = step["status"] == "done" or finished_before_cut(step, src)
+        if not complete and not measured:
             continue
         other = step_diffs[step["name"]]
-        line = stamp(record, step) + (f"; **made by other code** ({len(other)} files differ)" if other else "")
+        line = (
+            stamp(record, step)
+            + ("; cut at its cap after its results were written" if step["status"] == "cut" else "")
+            + (f"; **made by other code** ({len(other)} files differ)" if other else "")
+        )
         written = file_step(step["kind"], step["name"], src, docs, line, video_steps)
         done[step["name"]] = {
             "what": step["what"],
             "kind": step["kind"],
-            "status": "done" if step["status"] == "done" else "partial",
+            "status": "done" if complete else "partial",
             "date": step["attempts"][-1]["started"][:10],
             "commit": record["commit"],
             "code_id": record["code_id"] if not other else None,
@@ -812,7 +832,7 @@ def ingest(
             "exclusive": step["attempts"][-1]["gpu"]["exclusive"],
             "line": line,
             "headline": headline(step["kind"], src)
-            if step["status"] == "done"
+            if complete
             else f"**partial**: sections {', '.join(measured)} measured and merged; then it failed: {failure(src)}",
             "files": [os.path.relpath(w, docs) for w in written],
         }

@@ -266,6 +266,35 @@ def test_ingest_files_the_measured_sections_of_a_failed_bench(cut_and_resumed, t
     assert campaign.current_steps(str(docs), record["code"], plan) == {}  # the next campaign runs it again
 
 
+def test_ingest_files_a_cut_step_only_when_it_had_written_its_result(cut_and_resumed, tmp_path):
+    """A step cut at its cap just after its closing line (lift's acceptance on 2026-12-22 printed
+    "[acceptance] wrote" 2 s before its 23-min cap) is filed as done, the cut named in its line;
+    a cut step whose log lacks the line is not filed."""
+    out = str(tmp_path / "run")
+    shutil.copytree(cut_and_resumed[0], out, ignore=shutil.ignore_patterns("bundle", "unpacked"))
+    record = json.load(open(os.path.join(out, "campaign.json")))
+    record["steps"] = [dict(s, status="cut") for s in record["steps"] if s["name"] in ("tiny_acceptance", "tiny_sweep")]
+    json.dump(record, open(os.path.join(out, "campaign.json"), "w"))
+    log_path = os.path.join(out, "tiny_acceptance", "log.txt")
+    assert "[acceptance] wrote " in open(log_path).read()
+    filed = []
+    for case in ("finished", "unfinished"):
+        if case == "unfinished":
+            kept = [l for l in open(log_path) if not l.startswith("[acceptance] wrote ")]
+            open(log_path, "w").writelines(kept)
+        campaign.pack(out)
+        docs = tmp_path / f"docs_{case}"
+        shutil.copytree(DOCS, docs)
+        filed.append(
+            campaign.ingest(os.path.join(out, "bundle"), str(docs), video_steps=0, stage=str(tmp_path / f"s_{case}"))
+        )
+    finished, unfinished = filed
+    assert sorted(finished) == ["tiny_acceptance"] and unfinished == {}  # a cut sweep has no closing line
+    entry = finished["tiny_acceptance"]
+    assert entry["status"] == "done" and "cut at its cap after its results were written" in entry["line"]
+    assert entry["headline"].startswith(("**met**", "**not met**"))
+
+
 def test_plan_errors_name_the_field(tmp_path):
     plan = tmp_path / "p.toml"
     cases = [
