@@ -79,6 +79,18 @@ def evaluate_checkpoints(run_dir: str, num_envs: int, seed: int = 0) -> list[dic
     return rows
 
 
+def sampled_final(run_dir: str, num_envs: int, seed: int = 0) -> dict:
+    """The newest checkpoint's policy with sampled (not mean) actions in `num_envs` envs for one
+    episode length, from the first states `evaluate_checkpoints` uses: means over every episode
+    that finished (an env whose episode ended early starts another), as
+    {"episodes", "return", "length", **metrics}.
+    Beside the deterministic rows it shows how much of the training policy's success its mean
+    action keeps (lift on 2026-12-22: 0.21 deterministic against 0.54 sampled)."""
+    policy = evaluate.load_policy(run_dir)
+    steps = int(policy.env.episode_length)
+    return evaluate.evaluate(policy, steps=steps, episodes=num_envs, deterministic=False, seed=seed)
+
+
 def first_met(rows: list[dict], metric: str, threshold: float) -> dict | None:
     """The first evaluated checkpoint whose mean `metric` reaches `threshold` (NaN never does)."""
     return next((r for r in rows if r[metric] >= threshold), None)
@@ -99,10 +111,13 @@ def write_report(
     note: str,
     by_yaw: list[dict] | None = None,
     gpu: dict | None = None,
+    sampled: dict | None = None,
 ) -> dict:
     """acceptance.json / .md / .png in `out`; returns the JSON dict. `by_yaw`: the final
     reach policy's success by target yaw (`reach_feasibility.success_by_yaw`); `gpu`:
-    `provenance.gpu_check()` before and after training ({"before": ..., "after": ...})."""
+    `provenance.gpu_check()` before and after training ({"before": ..., "after": ...});
+    `sampled`: the final policy with sampled actions (`sampled_final`), reported beside the
+    deterministic verdict, never instead of it."""
     met, passed = verdict(rows, target)
     info = device_info()
     cfg = runner.RunDir(out).config()
@@ -125,6 +140,7 @@ def write_report(
         "num_envs": cfg["configs"][0]["num_envs"],
         "seeds": cfg["seeds"],
         "by_yaw": by_yaw,
+        "sampled_final": sampled,
         "gpu": gpu,
         "gpu_alone": gpu_alone(gpu),
     }
@@ -196,6 +212,15 @@ def markdown(report: dict) -> str:
         lines.append(
             f"| {r['update']} | {_steps(r['env_steps'])} | {_minutes(r['wall_s'])} | {r[m]:.3g} | {r['return']:.4g} |"
         )
+    sampled, final = report.get("sampled_final"), report["final"]
+    if sampled:
+        lines += [
+            "",
+            f"The final checkpoint (update {final['update']}) with sampled actions instead of the mean, "
+            f"{sampled['episodes']} episodes from the same first states: {m} {sampled[m]:.3g} (deterministic "
+            f"{final[m]:.3g}), return {sampled['return']:.4g} ({final['return']:.4g}). The verdict is the "
+            "deterministic policy's.",
+        ]
     if report.get("by_yaw"):
         from experiments.reach_feasibility import yaw_table
 
@@ -270,13 +295,14 @@ def main(argv=None) -> None:
         )
         gpu["after"] = provenance.gpu_check(own=True)  # this process holds the GPU now: only others count
     rows = evaluate_checkpoints(out, args.eval_envs, args.seed)
+    sampled = sampled_final(out, args.eval_envs, args.seed)
     by_yaw = None
     if runner.Experiment.load(out).env == "franka_reach":
         from experiments.reach_feasibility import success_by_yaw
 
         by_yaw = success_by_yaw(evaluate.load_policy(out), args.eval_envs, seed=args.seed)
     report = write_report(
-        out, args.task, target, rows, args.minutes if args.eval_only else budget, args.note, by_yaw, gpu
+        out, args.task, target, rows, args.minutes if args.eval_only else budget, args.note, by_yaw, gpu, sampled
     )
     print(markdown(report))
     print(f"[acceptance] wrote {out}/acceptance.json, acceptance.md, acceptance.png")

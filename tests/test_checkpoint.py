@@ -197,6 +197,12 @@ def test_acceptance_evaluates_every_checkpoint_like_evaluate(uninterrupted, tmp_
     assert [r["update"] for r in report["checkpoints"]] == [3, 4]
     assert os.path.getsize(os.path.join(out, "acceptance.png")) > 10_000
     assert "| 4 | 512 |" in open(os.path.join(out, "acceptance.md")).read()
+    # beside the verdict: the newest checkpoint's first run with sampled actions, on the same first states
+    newest = evaluate.load_policy(out, step=4)
+    sampled = evaluate.evaluate(newest, steps=newest.env.episode_length, episodes=4, deterministic=False, seed=0)
+    assert report["sampled_final"]["return"] == pytest.approx(sampled["return"], rel=1e-5)
+    assert report["sampled_final"]["return"] != pytest.approx(rows[-1]["return_per_run"][0], rel=1e-3)
+    assert "with sampled actions instead of the mean" in open(os.path.join(out, "acceptance.md")).read()
 
 
 def test_acceptance_verdict_from_hand_made_rows():
