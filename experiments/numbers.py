@@ -44,7 +44,6 @@ ACCEPTANCE = (
         "lift ≥ 80% within 20 min",
         {
             "lift_acceptance_s0": "seed 0",
-            "lift_entropy0_s0": "its point with the entropy bonus off, seed 0",
             "lift_acceptance_s1": "seed 1",
         },
         "acceptance/lift_h100_speed_limit_shared.md",

@@ -324,19 +324,22 @@ def test_plan_errors_name_the_field(tmp_path):
 def test_default_plan_order():
     """The committed plan's steps in order of value: the campaign issue's order, but with the
     lift grid at success 0 everywhere (2026-12-22) and reach's band acceptance first, then the
-    25-minute lift acceptances (the one at the grid's best point, then the same with the entropy
-    bonus off: the first lift GPU run's entropy grew to 13.2 and its mean action kept 0.21 of the
-    sampled policy's 0.54 success), then the short steps a smaller window can still run."""
+    25-minute lift acceptance at the grid's best point, then a second lever grid with its mean-
+    action evaluations (that acceptance's policy steered by saturation and brought the cube to
+    the target in 93% of its episodes but ended there in 19%), then the short steps a smaller
+    window can still run."""
     plan = campaign.load_plan("default")
     names = [s.name for s in plan]
-    assert names[:10] == [
+    assert names[:12] == [
         "lift_grid",
         "lift_grid_isaac_reset",
         "reach_acceptance_s0",
         "reach_band",
         "reach_band_acceptance_s0",
         "lift_acceptance_s0",
-        "lift_entropy0_s0",
+        "lift_levers2",
+        "lift_levers2_eval",
+        "lift_levers2_isaac_reset",
         "bench_compile",
         "report1_lift",
         "report1_reach",
