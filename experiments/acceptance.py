@@ -284,12 +284,13 @@ def main(argv=None) -> None:
     if not args.eval_only:
         gpu = {"before": provenance.gpu_check()}  # before JAX's first computation: this process holds no GPU yet
         exp = runner.Experiment.load(out) if args.resume else cli.new_experiment(args, [args.seed])
+        resume = args.resume and not cli.restart_if_never_checkpointed(out)
         runner.run(
             exp,
             out,
             checkpoint_every=args.checkpoint_every,
             keep=0,
-            resume=args.resume,
+            resume=resume,
             progress=not args.no_progress,
             max_seconds=budget * 60,
         )

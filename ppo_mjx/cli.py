@@ -380,6 +380,36 @@ def final_metrics(result) -> dict:
     return {k: float(result.metrics[k][..., -1].mean()) for k in keys}
 
 
+def restart_if_never_checkpointed(out: str) -> bool:
+    """For a resume of `out`: a run stopped before its first checkpoint and its first logged
+    update (Ctrl-C or a kill during the first compile) holds only its config.json, which blocks
+    a rerun ("already holds a run") and leaves nothing to resume from. Then its config.json (and
+    a metrics.csv without rows) is taken away (the run writes it again from the experiment), a
+    checkpoints/ holding no complete checkpoint is kept aside as checkpoints.incomplete, and True
+    says "train it from the start". A run with a checkpoint, a logged row or a sweep's
+    summary.json is left as it is (False), as is a directory without config.json."""
+    from ppo_mjx import logs, runner
+
+    run = runner.RunDir(out)
+    metrics = os.path.join(out, "metrics.csv")
+    if not os.path.exists(run.config_path) or os.path.exists(os.path.join(out, "summary.json")):
+        return False
+    if run.checkpoint_steps() or (os.path.exists(metrics) and logs.read_rows(metrics)):
+        return False
+    if os.path.exists(metrics):  # a header and no row
+        os.remove(metrics)
+    if os.path.isdir(run.checkpoints):
+        aside = run.checkpoints + ".incomplete"
+        n = 1
+        while os.path.exists(aside):
+            n += 1
+            aside = f"{run.checkpoints}.incomplete-{n}"
+        os.replace(run.checkpoints, aside)
+    os.remove(run.config_path)
+    print(f"[ppo_mjx] {out} stopped before its first checkpoint: nothing to resume from; training it from the start")
+    return True
+
+
 def train_main(argv=None) -> None:
     from ppo_mjx import runner
 
@@ -421,6 +451,7 @@ def train_main(argv=None) -> None:
         if ignored:
             parser.error(f"--resume DIR continues the experiment saved in DIR; {', '.join(ignored)} would be ignored")
         exp, out = runner.Experiment.load(args.resume), args.resume
+        resume_from_start = restart_if_never_checkpointed(out)
         steps = runner.RunDir(out).checkpoint_steps()
         if steps and steps[-1] >= exp.configs[0].num_updates:
             print(
@@ -431,6 +462,7 @@ def train_main(argv=None) -> None:
     else:
         exp = new_experiment(args, [args.seed + i for i in range(args.seeds)])
         out = args.out or os.path.join("runs", f"{exp.env}-{args.seed}")
+        resume_from_start = False
     cfg = exp.configs[0]
     if args.video:
         check_writable(args.video)
@@ -443,7 +475,7 @@ def train_main(argv=None) -> None:
         out,
         checkpoint_every=args.checkpoint_every,
         keep=args.keep,
-        resume=bool(args.resume),
+        resume=bool(args.resume) and not resume_from_start,
         max_parallel=args.max_parallel,
         progress=not args.no_progress,
         max_seconds=budget,

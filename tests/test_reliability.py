@@ -673,6 +673,44 @@ def test_an_os_error_names_the_path_and_the_flags(monkeypatch, capsys):
     assert e.value.code == "error: 'x' already holds a run"
 
 
+def test_a_run_stopped_before_its_first_checkpoint_restarts_only_when_nothing_was_trained(tmp_path, capsys):
+    """cli.restart_if_never_checkpointed on crafted run directories: config.json alone, or with
+    an incomplete checkpoint (kept aside, its files intact) or a header-only metrics.csv, is
+    cleared for a fresh start; a logged row, a sweep's summary.json or no config.json is left
+    exactly as it was."""
+
+    def run_dir(name, **files):
+        d = tmp_path / name
+        d.mkdir()
+        (d / "config.json").write_text("{}")
+        for rel, text in files.items():
+            path = d / rel.replace("__", "/")
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+        return d
+
+    alone = run_dir("alone")
+    assert cli.restart_if_never_checkpointed(str(alone)) is True and os.listdir(alone) == []
+    assert "stopped before its first checkpoint" in capsys.readouterr().out
+    partial = run_dir("partial", checkpoints__7_tmp__x="half a save", **{"metrics.csv": "point,seed,update\n"})
+    assert cli.restart_if_never_checkpointed(str(partial)) is True
+    assert os.listdir(partial) == ["checkpoints.incomplete"]
+    assert (partial / "checkpoints.incomplete" / "7_tmp" / "x").read_text() == "half a save"
+    again = run_dir("again", checkpoints__3_tmp__y="")
+    (again / "checkpoints.incomplete").mkdir()
+    assert cli.restart_if_never_checkpointed(str(again)) is True
+    assert sorted(os.listdir(again)) == ["checkpoints.incomplete", "checkpoints.incomplete-2"]
+    logged = run_dir("logged")
+    logs.write_rows(str(logged / "metrics.csv"), [{"point": 0, "seed": 0, "update": 1, "episode_return": 1.0}])
+    swept = run_dir("swept", **{"summary.json": "{}"})
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    for d in (logged, swept, bare):
+        before = {f: (d / f).read_bytes() for f in os.listdir(d)}
+        assert cli.restart_if_never_checkpointed(str(d)) is False
+        assert {f: (d / f).read_bytes() for f in os.listdir(d)} == before
+
+
 SIGINT_CHILD = """
 import atexit, sys
 atexit.register(lambda: print("teardown ran", file=sys.stderr))  # a stand-in for XLA's and tensorboardX's
@@ -721,3 +759,16 @@ def test_ctrl_c_during_the_first_compile_exits_130_in_one_line(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "[ppo_mjx] stopped at once (Ctrl-C)" in err and "Traceback" not in err and "teardown ran" not in err, err
+    # what it left (config.json, no checkpoint) resumes, as the line says, from the start, and
+    # trains what the same command trains in a fresh --out
+    assert os.path.exists(os.path.join(out, "config.json")) and not runner.RunDir(out).checkpoint_steps()
+    cli.train_main(["--resume", out, "--no-progress", "--compile-cache", "off"])
+    fresh = str(tmp_path / "fresh")
+    args = ["--preset", "demo", "--num-envs", "4", "--total-steps", "256", "--no-progress", "--compile-cache", "off"]
+    cli.train_main(args + ["--out", fresh])
+    resumed_rows, fresh_rows = (logs.read_rows(os.path.join(d, "metrics.csv")) for d in (out, fresh))
+    assert [r["update"] for r in resumed_rows] == [r["update"] for r in fresh_rows] != []
+    for a, b in zip(resumed_rows, fresh_rows):  # bitwise, NaN (no finished episode) matching NaN
+        keys = sorted(set(a) - {"wall_s", "steps_per_s"})
+        np.testing.assert_array_equal([a[k] for k in keys], [b[k] for k in keys])
+    assert runner.RunDir(out).checkpoint_steps() == runner.RunDir(fresh).checkpoint_steps() != []

@@ -10,7 +10,7 @@ import numpy as np
 
 from experiments.sweep.grid import is_static
 from experiments.sweep.outputs import write_outputs
-from ppo_mjx import checkpoint, runner
+from ppo_mjx import checkpoint, cli, runner
 from ppo_mjx.config import PPOConfig
 
 
@@ -82,6 +82,8 @@ def train_grid(
     experiment; the metrics then come from its metrics.csv, all updates included. Checkpoints
     come every `checkpoint_every` updates and by the runner's wall-clock cadence, so a killed
     or interrupted sweep resumes too. An `out` that holds another run is refused."""
+    if resume and cli.restart_if_never_checkpointed(out):
+        resume = False
     if not resume:
         runner.RunDir(out).refuse_existing()
     configs = grid_configs(base, grid)
