@@ -285,15 +285,16 @@ def main(argv=None) -> None:
         gpu = {"before": provenance.gpu_check()}  # before JAX's first computation: this process holds no GPU yet
         exp = runner.Experiment.load(out) if args.resume else cli.new_experiment(args, [args.seed])
         resume = args.resume and not cli.restart_if_never_checkpointed(out)
-        runner.run(
-            exp,
-            out,
-            checkpoint_every=args.checkpoint_every,
-            keep=0,
-            resume=resume,
-            progress=not args.no_progress,
-            max_seconds=budget * 60,
-        )
+        with cli.nothing_left_if_refused(out, resume):
+            runner.run(
+                exp,
+                out,
+                checkpoint_every=args.checkpoint_every,
+                keep=0,
+                resume=resume,
+                progress=not args.no_progress,
+                max_seconds=budget * 60,
+            )
         gpu["after"] = provenance.gpu_check(own=True)  # this process holds the GPU now: only others count
     rows = evaluate_checkpoints(out, args.eval_envs, args.seed)
     sampled = sampled_final(out, args.eval_envs, args.seed)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import difflib
 import math
 import os
@@ -380,14 +381,11 @@ def final_metrics(result) -> dict:
     return {k: float(result.metrics[k][..., -1].mean()) for k in keys}
 
 
-def restart_if_never_checkpointed(out: str) -> bool:
-    """For a resume of `out`: a run stopped before its first checkpoint and its first logged
-    update (Ctrl-C or a kill during the first compile) holds only its config.json, which blocks
-    a rerun ("already holds a run") and leaves nothing to resume from. Then its config.json (and
-    a metrics.csv without rows) is taken away (the run writes it again from the experiment), a
-    checkpoints/ holding no complete checkpoint is kept aside as checkpoints.incomplete, and True
-    says "train it from the start". A run with a checkpoint, a logged row or a sweep's
-    summary.json is left as it is (False), as is a directory without config.json."""
+def clear_untrained_run(out: str) -> bool:
+    """Take away a run directory's record of a run that never trained: one holding config.json
+    but no complete checkpoint, no logged row and no sweep summary.json. Its config.json (and a
+    metrics.csv without rows) is removed, a checkpoints/ holding no complete checkpoint is kept
+    aside as checkpoints.incomplete; returns True. Anything else is left as it is (False)."""
     from ppo_mjx import logs, runner
 
     run = runner.RunDir(out)
@@ -406,8 +404,34 @@ def restart_if_never_checkpointed(out: str) -> bool:
             aside = f"{run.checkpoints}.incomplete-{n}"
         os.replace(run.checkpoints, aside)
     os.remove(run.config_path)
+    return True
+
+
+def restart_if_never_checkpointed(out: str) -> bool:
+    """For a resume of `out`: a run stopped before its first checkpoint and its first logged
+    update (Ctrl-C or a kill during the first compile) holds only its config.json, which blocks
+    a rerun ("already holds a run") and leaves nothing to resume from. Then it is cleared
+    (`clear_untrained_run`; the run writes its config.json again from the experiment) and True
+    says "train it from the start"."""
+    if not clear_untrained_run(out):
+        return False
     print(f"[ppo_mjx] {out} stopped before its first checkpoint: nothing to resume from; training it from the start")
     return True
+
+
+@contextlib.contextmanager
+def nothing_left_if_refused(out: str, resume: bool):
+    """Around a fresh run into `out`: a ValueError raised before it trained (a check that needs
+    the built program, e.g. a training state too large for the device's memory) takes its
+    config.json away again (`clear_untrained_run`), and the directory if this run made it, so
+    that the refused `--out` stays free for the corrected command."""
+    made = not os.path.exists(out)
+    try:
+        yield
+    except ValueError:
+        if not resume and clear_untrained_run(out) and made and not os.listdir(out):
+            os.rmdir(out)
+        raise
 
 
 def train_main(argv=None) -> None:
@@ -470,16 +494,18 @@ def train_main(argv=None) -> None:
         f"[ppo_mjx] {exp.env}: {cfg.num_envs} envs x {cfg.rollout_length} steps, {cfg.num_updates} updates "
         f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}"
     )
-    result = runner.run(
-        exp,
-        out,
-        checkpoint_every=args.checkpoint_every,
-        keep=args.keep,
-        resume=bool(args.resume) and not resume_from_start,
-        max_parallel=args.max_parallel,
-        progress=not args.no_progress,
-        max_seconds=budget,
-    )
+    resume = bool(args.resume) and not resume_from_start
+    with nothing_left_if_refused(out, resume):
+        result = runner.run(
+            exp,
+            out,
+            checkpoint_every=args.checkpoint_every,
+            keep=args.keep,
+            resume=resume,
+            max_parallel=args.max_parallel,
+            progress=not args.no_progress,
+            max_seconds=budget,
+        )
     print(f"[ppo_mjx] done in {result.wall_s:.1f} s; final {final_metrics(result)}")
     print(f"[ppo_mjx] wrote {out}/config.json, metrics.csv, learning_curve.png, tb/, checkpoints/")
     if args.video:

@@ -295,6 +295,27 @@ def test_a_training_state_larger_than_memory_is_refused_with_its_size():
         runner.run(runner.Experiment(env="pendulum", configs=[huge]), progress=False)
 
 
+@pytest.mark.parametrize("made", [False, True], ids=["new_out", "existing_empty_out"])
+def test_a_run_refused_for_its_memory_leaves_its_out_free(tmp_path, made):
+    """Issue 41 item 3: the memory refusal comes once the program's state is known, after
+    config.json is written; that file used to block the --out for good. Now train and sweep
+    leave nothing behind (an --out that existed stays, empty), and the corrected command runs."""
+    from experiments import sweep as sweep_pkg
+
+    for command, argv in (
+        (cli.train_main, ["--env", "pendulum", "--num-envs", "1000000000", "--total-steps", str(10**15)]),
+        (sweep_pkg.main, ["gamma", "--values", "0.9,0.99", "--num-envs", "1000000000", "--total-steps", str(10**15)]),
+    ):
+        out = tmp_path / f"{command.__module__}-{made}"
+        if made:
+            out.mkdir()
+        with pytest.raises(ValueError, match="is too large"):
+            command(argv + ["--out", str(out), "--no-progress"])
+        assert (os.listdir(out) == []) if made else not out.exists()
+    cli.train_main(["--preset", "demo", "--num-envs", "4", "--total-steps", "256", "--no-progress", "--out", str(out)])
+    assert runner.RunDir(str(out)).checkpoint_steps() != []
+
+
 BAD_INPUTS = [  # (entry point, argv, what the one error line must name)
     (
         "train",

@@ -131,17 +131,18 @@ def train_grid(
                 f"{' ...' if len(diffs) > 6 else ''}; resume with the same arguments, or start a new --out"
             )
         print(f"[sweep] {len(configs)} points x {len(seeds)} seeds = {len(configs) * len(seeds)} runs in one program")
-        result = runner.run(
-            exp,
-            out,
-            max_parallel=max_parallel,
-            progress=progress,
-            devices=devices,
-            max_seconds=max_seconds,
-            resume=resume,
-            checkpoint_every=checkpoint_every,
-            keep=keep,
-        )
+        with cli.nothing_left_if_refused(out, resume):
+            result = runner.run(
+                exp,
+                out,
+                max_parallel=max_parallel,
+                progress=progress,
+                devices=devices,
+                max_seconds=max_seconds,
+                resume=resume,
+                checkpoint_every=checkpoint_every,
+                keep=keep,
+            )
         done, total = checkpoint.latest_step(os.path.join(out, "checkpoints")), configs[0].num_updates
         if done < total:
             print(f"[sweep] stopped at update {done}/{total} (time budget); --resume continues it")
