@@ -894,7 +894,7 @@ def main(argv=None) -> None:
             done = ingest(args.bundle, args.docs, args.allow_commit, args.video_steps)
             print(f"[campaign] filed {len(done)} steps into {args.docs}")
             if os.path.abspath(args.docs) == os.path.join(ROOT, "docs"):  # the README's table reads these docs
-                from experiments import numbers
+                from experiments import numbers  # here, not at the top: numbers reads the campaign's filed steps
 
                 numbers.main([])
                 print("[campaign] README.md's numbers regenerated (python -m experiments.numbers)")

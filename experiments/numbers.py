@@ -16,7 +16,10 @@ import os
 import re
 import sys
 
+from experiments import campaign, claims_registry
+from experiments.bench.report import goals, startup_ratios
 from experiments.common import replace_block
+from ppo_mjx import provenance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BEGIN, END = "<!-- numbers -->", "<!-- /numbers -->"
@@ -76,7 +79,6 @@ def _verdict(g: dict, limit: float) -> str:
 
 def bench_rows(res: dict) -> list[tuple[str, str, str]]:
     """(claim, value, link) rows of the bench's goals."""
-    from experiments.bench.report import goals
 
     g = {row["key"]: row for row in goals(res)}
     link = "[benchmarks](docs/benchmarks.md#goals)"
@@ -120,7 +122,6 @@ def bench_rows(res: dict) -> list[tuple[str, str, str]]:
 def fair_race_row(res: dict, link: str) -> tuple[str, str, str]:
     """The race as a user feels it on a rerun: both sides on one warm JAX cache, Brax / ours
     time to the threshold with startup included and excluded (races run with the cold/warm pair)."""
-    from experiments.bench.report import startup_ratios
 
     raced = [r for r in res.get("race", []) if "warm" in r]
     claim = "Brax / ours, time to a return on a rerun: one warm JAX cache shared by both sides"
@@ -166,8 +167,6 @@ def _page_words(page: str) -> tuple[str, str]:
 
 
 def acceptance_rows(docs: str) -> list[tuple[str, str, str]]:
-    from experiments import campaign
-    from ppo_mjx import provenance
 
     plan = campaign.load_plan("default")
     current = campaign.current_steps(docs, provenance.code_fingerprint(), plan)
@@ -190,7 +189,6 @@ def acceptance_rows(docs: str) -> list[tuple[str, str, str]]:
 
 
 def claims_rows(docs: str) -> list[tuple[str, str, str]]:
-    from experiments import claims_registry
 
     rows = []
     for report, data, anchor in (
