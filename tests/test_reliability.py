@@ -783,9 +783,9 @@ def test_ctrl_c_during_the_first_compile_exits_130_in_one_line(tmp_path):
     # what it left (config.json, no checkpoint) resumes, as the line says, from the start, and
     # trains what the same command trains in a fresh --out
     assert os.path.exists(os.path.join(out, "config.json")) and not runner.RunDir(out).checkpoint_steps()
-    cli.train_main(["--resume", out, "--no-progress", "--compile-cache", "off"])
+    cli.train_main(["--resume", out, "--no-progress"])  # in this process: no --compile-cache off, which is global
     fresh = str(tmp_path / "fresh")
-    args = ["--preset", "demo", "--num-envs", "4", "--total-steps", "256", "--no-progress", "--compile-cache", "off"]
+    args = ["--preset", "demo", "--num-envs", "4", "--total-steps", "256", "--no-progress"]
     cli.train_main(args + ["--out", fresh])
     resumed_rows, fresh_rows = (logs.read_rows(os.path.join(d, "metrics.csv")) for d in (out, fresh))
     assert [r["update"] for r in resumed_rows] == [r["update"] for r in fresh_rows] != []
