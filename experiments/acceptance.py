@@ -79,14 +79,13 @@ def evaluate_checkpoints(run_dir: str, num_envs: int, seed: int = 0) -> list[dic
     return rows
 
 
-def sampled_final(run_dir: str, num_envs: int, seed: int = 0) -> dict:
-    """The newest checkpoint's policy with sampled (not mean) actions in `num_envs` envs for one
+def sampled_final(policy: evaluate.Policy, num_envs: int, seed: int = 0) -> dict:
+    """`policy` (the newest checkpoint's) with sampled (not mean) actions in `num_envs` envs for one
     episode length, from the first states `evaluate_checkpoints` uses: means over every episode
     that finished (an env whose episode ended early starts another), as
     {"episodes", "return", "length", **metrics}.
     Beside the deterministic rows it shows how much of the training policy's success its mean
     action keeps (lift on 2026-12-22: 0.21 deterministic against 0.54 sampled)."""
-    policy = evaluate.load_policy(run_dir)
     steps = int(policy.env.episode_length)
     return evaluate.evaluate(policy, steps=steps, episodes=num_envs, deterministic=False, seed=seed)
 
@@ -297,12 +296,13 @@ def main(argv=None) -> None:
             )
         gpu["after"] = provenance.gpu_check(own=True)  # this process holds the GPU now: only others count
     rows = evaluate_checkpoints(out, args.eval_envs, args.seed)
-    sampled = sampled_final(out, args.eval_envs, args.seed)
+    final_policy = evaluate.load_policy(out)
+    sampled = sampled_final(final_policy, args.eval_envs, args.seed)
     by_yaw = None
     if runner.Experiment.load(out).env == "franka_reach":
         from experiments.reach_feasibility import success_by_yaw
 
-        by_yaw = success_by_yaw(evaluate.load_policy(out), args.eval_envs, seed=args.seed)
+        by_yaw = success_by_yaw(final_policy, args.eval_envs, seed=args.seed)
     report = write_report(
         out, args.task, target, rows, args.minutes if args.eval_only else budget, args.note, by_yaw, gpu, sampled
     )

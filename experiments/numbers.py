@@ -45,10 +45,7 @@ ACCEPTANCE = (
     (
         "lift",
         "lift ≥ 80% within 20 min",
-        {
-            "lift_acceptance_s0": "seed 0",
-            "lift_acceptance_s1": "seed 1",
-        },
+        {"lift_acceptance_s0": "seed 0", "lift_acceptance_s1": "seed 1"},
         "acceptance/lift_h100_speed_limit_shared.md",
         "old code: before the learner and lift-physics fixes of 2026-12-18",
     ),
@@ -79,7 +76,6 @@ def _verdict(g: dict, limit: float) -> str:
 
 def bench_rows(res: dict) -> list[tuple[str, str, str]]:
     """(claim, value, link) rows of the bench's goals."""
-
     g = {row["key"]: row for row in goals(res)}
     link = "[benchmarks](docs/benchmarks.md#goals)"
     rows = []
@@ -122,7 +118,6 @@ def bench_rows(res: dict) -> list[tuple[str, str, str]]:
 def fair_race_row(res: dict, link: str) -> tuple[str, str, str]:
     """The race as a user feels it on a rerun: both sides on one warm JAX cache, Brax / ours
     time to the threshold with startup included and excluded (races run with the cold/warm pair)."""
-
     raced = [r for r in res.get("race", []) if "warm" in r]
     claim = "Brax / ours, time to a return on a rerun: one warm JAX cache shared by both sides"
     if not raced:
@@ -167,7 +162,6 @@ def _page_words(page: str) -> tuple[str, str]:
 
 
 def acceptance_rows(docs: str) -> list[tuple[str, str, str]]:
-
     plan = campaign.load_plan("default")
     current = campaign.current_steps(docs, provenance.code_fingerprint(), plan)
     rows = []
@@ -189,7 +183,6 @@ def acceptance_rows(docs: str) -> list[tuple[str, str, str]]:
 
 
 def claims_rows(docs: str) -> list[tuple[str, str, str]]:
-
     rows = []
     for report, data, anchor in (
         ("report 1", "report1_claims.json", "#hyperparameter-studies-report-1"),

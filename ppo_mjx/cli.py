@@ -475,7 +475,7 @@ def train_main(argv=None) -> None:
         if ignored:
             parser.error(f"--resume DIR continues the experiment saved in DIR; {', '.join(ignored)} would be ignored")
         exp, out = runner.Experiment.load(args.resume), args.resume
-        resume_from_start = restart_if_never_checkpointed(out)
+        resume = not restart_if_never_checkpointed(out)
         steps = runner.RunDir(out).checkpoint_steps()
         if steps and steps[-1] >= exp.configs[0].num_updates:
             print(
@@ -486,7 +486,7 @@ def train_main(argv=None) -> None:
     else:
         exp = new_experiment(args, [args.seed + i for i in range(args.seeds)])
         out = args.out or os.path.join("runs", f"{exp.env}-{args.seed}")
-        resume_from_start = False
+        resume = False
     cfg = exp.configs[0]
     if args.video:
         check_writable(args.video)
@@ -494,7 +494,6 @@ def train_main(argv=None) -> None:
         f"[ppo_mjx] {exp.env}: {cfg.num_envs} envs x {cfg.rollout_length} steps, {cfg.num_updates} updates "
         f"({cfg.num_updates * cfg.batch_size:,} env steps) -> {out}"
     )
-    resume = bool(args.resume) and not resume_from_start
     with nothing_left_if_refused(out, resume):
         result = runner.run(
             exp,
